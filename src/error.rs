@@ -1,0 +1,160 @@
+//! The crate's one error type.
+
+use std::fmt;
+
+/// Everything that can go wrong when configuring or running the library.
+///
+/// `Copy` on purpose (as in OpEn): errors carry only static names and numbers, so they can be
+/// returned from the hot loop and compared in tests.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Error {
+    /// A number that must be finite is NaN or infinite.
+    NonFinite {
+        /// What the number is.
+        what: &'static str,
+    },
+    /// A parameter half-width `Δp_max,i` (or a generator) is zero, negative or non-finite.
+    NonPositiveUncertainty {
+        /// Index of the offending parameter.
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// Superquadric order `k` below 1 (or NaN).
+    InvalidOrder {
+        /// The order given.
+        k: f64,
+    },
+    /// Two sizes that must agree do not.
+    DimensionMismatch {
+        /// What was measured.
+        what: &'static str,
+        /// Size required.
+        expected: usize,
+        /// Size given.
+        got: usize,
+    },
+    /// The horizon `t_f` is zero, negative or not finite.
+    NonPositiveHorizon {
+        /// The horizon given.
+        tf: f64,
+    },
+    /// The time step is zero, negative or not finite.
+    NonPositiveStep {
+        /// The step given.
+        ts: f64,
+    },
+    /// `t_f / t_s` is not an integer.
+    StepDoesNotDivideHorizon {
+        /// Horizon.
+        tf: f64,
+        /// Step.
+        ts: f64,
+    },
+    /// A count that must be positive is zero.
+    Zero {
+        /// What was counted.
+        what: &'static str,
+    },
+    /// A value is outside its admissible range.
+    OutOfRange {
+        /// What the value is.
+        what: &'static str,
+        /// The value.
+        value: f64,
+    },
+    /// A limit no trajectory can meet (e.g. a non-positive actuator limit).
+    ImpossibleLimit {
+        /// Index of the limit.
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// A simulation produced NaN or infinity at the given sample.
+    Diverged {
+        /// Sample index where the state or input stopped being finite.
+        sample: usize,
+    },
+    /// Writing a log or summary failed.
+    Io {
+        /// What was being written.
+        what: &'static str,
+        /// The operating-system error kind.
+        kind: std::io::ErrorKind,
+    },
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Error::NonFinite { what } => write!(f, "{what} must be finite (got NaN or infinity)"),
+            Error::NonPositiveUncertainty { index, value } => write!(
+                f,
+                "uncertainty half-width {index} must be positive and finite (got {value})"
+            ),
+            Error::InvalidOrder { k } => write!(f, "superquadric order k must be >= 1 (got {k})"),
+            Error::DimensionMismatch {
+                what,
+                expected,
+                got,
+            } => write!(f, "{what}: expected {expected} entries, got {got}"),
+            Error::NonPositiveHorizon { tf } => {
+                write!(f, "horizon t_f must be positive and finite (got {tf})")
+            }
+            Error::NonPositiveStep { ts } => {
+                write!(f, "time step must be positive and finite (got {ts})")
+            }
+            Error::StepDoesNotDivideHorizon { tf, ts } => write!(
+                f,
+                "time step {ts} does not divide the horizon {tf} into a whole number of steps"
+            ),
+            Error::Zero { what } => write!(f, "{what} must be at least 1"),
+            Error::OutOfRange { what, value } => write!(f, "{what} is out of range (got {value})"),
+            Error::ImpossibleLimit { index, value } => write!(
+                f,
+                "limit {index} = {value} cannot be met by any trajectory (must be positive)"
+            ),
+            Error::Diverged { sample } => {
+                write!(f, "simulation diverged (non-finite state) at sample {sample}")
+            }
+            Error::Io { what, kind } => write!(f, "could not write {what}: {kind}"),
+        }
+    }
+}
+
+impl std::error::Error for Error {}
+
+impl Error {
+    /// An I/O error while writing `what`.
+    pub fn io(what: &'static str, e: &std::io::Error) -> Self {
+        Error::Io {
+            what,
+            kind: e.kind(),
+        }
+    }
+}
+
+/// Result with the crate's [`Error`].
+pub type Result<T> = std::result::Result<T, Error>;
+
+/// `Ok(())` when every value is finite, else [`Error::NonFinite`].
+pub(crate) fn check_finite(what: &'static str, values: &[f64]) -> Result<()> {
+    if values.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(Error::NonFinite { what })
+    }
+}
+
+/// `Ok(())` when the length matches, else [`Error::DimensionMismatch`].
+pub(crate) fn check_len(what: &'static str, expected: usize, got: usize) -> Result<()> {
+    if expected == got {
+        Ok(())
+    } else {
+        Err(Error::DimensionMismatch {
+            what,
+            expected,
+            got,
+        })
+    }
+}

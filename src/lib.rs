@@ -1,0 +1,31 @@
+//! # sensitivity_tubes
+//!
+//! Robust motion planning for robots with uncertain model parameters, after *On the
+//! Computation of Sensitivity Tubes* (Pupa, Belvedere, Secchi, Robuffo Giordano).
+//!
+//! A tracking controller uses nominal parameters `p_n`; the real ones lie in a box around
+//! them. The closed-loop sensitivities `Π = ∂x/∂p`, `Θ = ∂u/∂p` (eq. 3–5) map that box to
+//! *sensitivity tubes*, worst-case envelopes of every state and input (eq. 8–10).
+//!
+//! * [`dual`]: the scalar abstraction and dual numbers (forward-mode AD);
+//! * [`sensitivity`]: the closed-loop rollout engine with exact discrete sensitivity;
+//! * [`tube`]: hyperbox, ellipsoid and superquadric radii, envelopes, volume ratio;
+//! * [`reference`]: Bézier / clamped B-spline references with pinned boundaries;
+//! * [`systems`]: the 3D point mass of the paper;
+//! * [`montecarlo`]: validation of the tubes by perturbed simulations.
+#![warn(missing_docs)]
+#![allow(clippy::needless_range_loop, clippy::too_many_arguments)]
+
+pub mod dual;
+pub mod error;
+pub mod montecarlo;
+pub mod reference;
+pub mod sensitivity;
+pub mod systems;
+pub mod tube;
+
+pub use dual::{Dual, Scalar};
+pub use error::{Error, Result};
+pub use reference::{Boundary, CurveFamily, Reference, SplineBasis, SplineReference};
+pub use sensitivity::{ClosedLoop, Dims, Grid, Integrator, RefPoint, Trajectory, rollout};
+pub use tube::{Envelope, TubeShape, Uncertainty};

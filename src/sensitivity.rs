@@ -1,0 +1,476 @@
+//! Closed-loop rollouts with their parameter sensitivity (paper eq. 1–5).
+//!
+//! A user describes the plant `ẋ = f(x, u, p)` (eq. 1) and a tracking controller with internal
+//! state `ξ̇ = g(ξ, x, y_d, p_n)`, `u = h(ξ, x, y_d, p_n)` (eq. 2) once, generic over the scalar,
+//! by implementing [`ClosedLoop`]. The engine integrates the stacked closed loop
+//! `ż = F(z, p, t)`, `z = (x, ξ)`, `u = H(z, t)` on [`Dual`] numbers whose tangents are seeded
+//! with `Π_z(0) = 0` and `∂p/∂p = I`; after each step the tangents of `x`, `ξ` and `u` are the
+//! exact derivatives of the *discrete* trajectory,
+//! `Π = ∂x/∂p` (eq. 3), `Π_ξ = ∂ξ/∂p` and `Θ = ∂u/∂p` (eq. 4), i.e. the discrete counterpart of
+//! the sensitivity ODE (eq. 5). The same code on `f64` is the plain (perturbed) simulator used
+//! by the Monte Carlo validation.
+
+use crate::dual::{Dual, Scalar};
+use crate::error::{Error, Result, check_finite, check_len};
+use crate::reference::Reference;
+
+/// Sizes of a closed-loop system.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Dims {
+    /// Plant state `x`.
+    pub nx: usize,
+    /// Controller state `ξ` (0 for a static controller).
+    pub nxi: usize,
+    /// Inputs `u`.
+    pub nu: usize,
+    /// Tracked outputs `y_d` (reference dimension).
+    pub ny: usize,
+}
+
+/// The desired output and its first two time derivatives at one instant.
+#[derive(Debug, Clone, Copy)]
+pub struct RefPoint<'a> {
+    /// `y_d(t)`.
+    pub y: &'a [f64],
+    /// `ẏ_d(t)`.
+    pub dy: &'a [f64],
+    /// `ÿ_d(t)`.
+    pub ddy: &'a [f64],
+}
+
+/// A plant with its tracking controller, written once for any [`Scalar`].
+///
+/// `NP` is the number of uncertain parameters `p` (the number of dual tangents). The controller
+/// uses the nominal parameters `p_n`, which the implementor holds; the plant receives the true
+/// `p` (nominal ones seeded as dual variables for the sensitivity, sampled ones in Monte Carlo).
+pub trait ClosedLoop<const NP: usize>: Sync {
+    /// Sizes of `x`, `ξ`, `u` and `y_d`.
+    fn dims(&self) -> Dims;
+    /// Nominal parameters `p_n`.
+    fn nominal(&self) -> [f64; NP];
+    /// Initial plant and controller state `x(0)`, `ξ(0)` (independent of `p`).
+    fn initial_state(&self, x0: &mut [f64], xi0: &mut [f64]);
+    /// Plant (eq. 1): `dx = f(x, u, p)`.
+    fn plant<S: Scalar>(&self, x: &[S], u: &[S], p: &[S; NP], dx: &mut [S]);
+    /// Controller output (eq. 2): `u = h(ξ, x, y_d, p_n)`.
+    fn control<S: Scalar>(&self, t: f64, xi: &[S], x: &[S], r: &RefPoint<'_>, u: &mut [S]);
+    /// Controller state derivative (eq. 2): `dξ = g(ξ, x, y_d, p_n)`. The default is for
+    /// static controllers (`n_ξ = 0`).
+    fn controller_state<S: Scalar>(
+        &self,
+        _t: f64,
+        _xi: &[S],
+        _x: &[S],
+        _r: &RefPoint<'_>,
+        _dxi: &mut [S],
+    ) {
+    }
+}
+
+/// Time integration scheme of the closed loop (and so of its sensitivity).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Integrator {
+    /// Forward Euler in the paper's ordering (DESIGN §6): at sample `i`, `u_i = H(z_i)` and
+    /// `Θ_i` come from `Π_i` *before* the update, then `z_{i+1} = z_i + t_s F(z_i)`; the loop
+    /// runs over all `N = t_f/t_s + 1` samples, so the terminal sensitivity is `Π_N`, after the
+    /// last update (time `t_f + t_s`). This reproduces the authors' numbers.
+    Euler,
+    /// Classical fourth-order Runge–Kutta with the controller evaluated at every stage; samples
+    /// `t_i = i t_s`, `i = 0 … N−1` with `t_{N−1} = t_f`, and the terminal sensitivity is
+    /// `Π(t_f)`.
+    Rk4,
+}
+
+/// The time grid of a rollout.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Grid {
+    /// Integrator.
+    pub integrator: Integrator,
+    /// Time step `t_s`.
+    pub ts: f64,
+    /// Horizon `t_f`.
+    pub tf: f64,
+    /// Number of samples `N = t_f/t_s + 1` (recorded `x_i`, `u_i`, `Π_i`, `Θ_i`).
+    pub samples: usize,
+}
+
+impl Grid {
+    /// A grid over `[0, t_f]` with step `t_s`; `t_s` must divide `t_f`.
+    pub fn new(integrator: Integrator, ts: f64, tf: f64) -> Result<Self> {
+        if !(tf.is_finite() && tf > 0.0) {
+            return Err(Error::NonPositiveHorizon { tf });
+        }
+        if !(ts.is_finite() && ts > 0.0) {
+            return Err(Error::NonPositiveStep { ts });
+        }
+        let steps = (tf / ts).round();
+        if steps < 1.0 || ((steps * ts - tf).abs() > 1e-9 * tf) {
+            return Err(Error::StepDoesNotDivideHorizon { tf, ts });
+        }
+        Ok(Self {
+            integrator,
+            ts,
+            tf,
+            samples: steps as usize + 1,
+        })
+    }
+    /// Time of sample `i`.
+    #[inline]
+    pub fn time(&self, i: usize) -> f64 {
+        i as f64 * self.ts
+    }
+    /// Number of integrator steps taken: `N` for [`Integrator::Euler`] (paper ordering),
+    /// `N − 1` for [`Integrator::Rk4`].
+    pub fn steps(&self) -> usize {
+        match self.integrator {
+            Integrator::Euler => self.samples,
+            Integrator::Rk4 => self.samples - 1,
+        }
+    }
+}
+
+/// Scratch memory of one rollout, reused so the hot loop allocates nothing.
+#[derive(Debug, Clone)]
+pub struct Workspace<S> {
+    dims: Dims,
+    z: Vec<S>,
+    zs: Vec<S>,
+    k: [Vec<S>; 4],
+    u: Vec<S>,
+    y: Vec<f64>,
+    dy: Vec<f64>,
+    ddy: Vec<f64>,
+    x0: Vec<f64>,
+    xi0: Vec<f64>,
+}
+
+impl<S: Scalar> Workspace<S> {
+    /// A workspace for a system of the given sizes.
+    pub fn new(dims: Dims) -> Self {
+        let nz = dims.nx + dims.nxi;
+        let zero = S::zero();
+        Self {
+            dims,
+            z: vec![zero; nz],
+            zs: vec![zero; nz],
+            k: std::array::from_fn(|_| vec![zero; nz]),
+            u: vec![zero; dims.nu],
+            y: vec![0.0; dims.ny],
+            dy: vec![0.0; dims.ny],
+            ddy: vec![0.0; dims.ny],
+            x0: vec![0.0; dims.nx],
+            xi0: vec![0.0; dims.nxi],
+        }
+    }
+    /// Sizes this workspace was made for.
+    pub fn dims(&self) -> Dims {
+        self.dims
+    }
+    /// The stacked state `z = (x, ξ)` after the last step.
+    pub fn state(&self) -> &[S] {
+        &self.z
+    }
+}
+
+/// What a visitor sees at sample `i`: time, plant state `x_i`, controller state `ξ_i` and
+/// input `u_i` (on duals the tangents are the rows of `Π_i`, `Π_ξ,i`, `Θ_i`).
+pub struct Sample<'a, S> {
+    /// Sample index.
+    pub i: usize,
+    /// Time `t_i`.
+    pub t: f64,
+    /// `x_i`.
+    pub x: &'a [S],
+    /// `ξ_i`.
+    pub xi: &'a [S],
+    /// `u_i`.
+    pub u: &'a [S],
+}
+
+/// How the rollout ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// All samples were visited; the terminal state is in the workspace.
+    Completed,
+    /// The state or input became non-finite at this sample; the rollout stopped there.
+    Diverged(usize),
+    /// The visitor asked to stop at this sample.
+    Stopped(usize),
+}
+
+/// Optional input saturation `u_i ← clamp(u_i, −u_max,i, u_max,i)` before the plant.
+pub type Saturation<'a> = Option<&'a [f64]>;
+
+#[inline]
+fn saturate<S: Scalar>(u: &mut [S], sat: Saturation<'_>) {
+    if let Some(lim) = sat {
+        for (ui, &l) in u.iter_mut().zip(lim) {
+            let v = ui.re();
+            if v > l {
+                *ui = S::cst(l);
+            } else if v < -l {
+                *ui = S::cst(-l);
+            }
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn rhs<const NP: usize, S: Scalar, Sys: ClosedLoop<NP> + ?Sized>(
+    sys: &Sys,
+    t: f64,
+    z: &[S],
+    p: &[S; NP],
+    r: &RefPoint<'_>,
+    sat: Saturation<'_>,
+    u: &mut [S],
+    dz: &mut [S],
+    nx: usize,
+) {
+    let (x, xi) = z.split_at(nx);
+    sys.control(t, xi, x, r, u);
+    saturate(u, sat);
+    let (dx, dxi) = dz.split_at_mut(nx);
+    sys.plant(x, u, p, dx);
+    sys.controller_state(t, xi, x, r, dxi);
+}
+
+/// Roll the closed loop out along `reference` with true parameters `p` (plant) and the
+/// controller's nominal ones, calling `visit` at every sample (eq. 1–2, and on duals eq. 3–5).
+///
+/// `visit` returns `false` to stop early. Non-finite states or inputs end the rollout with
+/// [`Outcome::Diverged`], so a diverging candidate never produces garbage downstream.
+pub fn simulate<const NP: usize, S, Sys, R, V>(
+    sys: &Sys,
+    reference: &R,
+    p: &[S; NP],
+    grid: &Grid,
+    saturation: Saturation<'_>,
+    ws: &mut Workspace<S>,
+    mut visit: V,
+) -> Outcome
+where
+    S: Scalar,
+    Sys: ClosedLoop<NP> + ?Sized,
+    R: Reference + ?Sized,
+    V: FnMut(&Sample<'_, S>) -> bool,
+{
+    let Dims { nx, .. } = ws.dims;
+    let Workspace {
+        z,
+        zs,
+        k,
+        u,
+        y,
+        dy,
+        ddy,
+        x0,
+        xi0,
+        ..
+    } = ws;
+    sys.initial_state(x0, xi0);
+    for (zi, &v) in z.iter_mut().zip(x0.iter().chain(xi0.iter())) {
+        *zi = S::cst(v);
+    }
+    let ts = grid.ts;
+    let n = grid.samples;
+    for i in 0..n {
+        let t = grid.time(i);
+        reference.eval(t, y, dy, ddy);
+        let r = RefPoint { y, dy, ddy };
+        // u_i = H(z_i): recorded before the update (paper ordering for Euler).
+        let [k1, k2, k3, k4] = k;
+        rhs(sys, t, z, p, &r, saturation, u, k1, nx);
+        if !(z.iter().all(|v| v.is_finite()) && u.iter().all(|v| v.is_finite())) {
+            return Outcome::Diverged(i);
+        }
+        let (x, xi) = z.split_at(nx);
+        if !visit(&Sample { i, t, x, xi, u }) {
+            return Outcome::Stopped(i);
+        }
+        match grid.integrator {
+            Integrator::Euler => {
+                for (zj, &kj) in z.iter_mut().zip(k1.iter()) {
+                    *zj += kj * ts;
+                }
+            }
+            Integrator::Rk4 => {
+                if i + 1 == n {
+                    break;
+                }
+                let h = 0.5 * ts;
+                reference.eval(t + h, y, dy, ddy);
+                let r = RefPoint { y, dy, ddy };
+                for j in 0..z.len() {
+                    zs[j] = z[j] + k1[j] * h;
+                }
+                rhs(sys, t + h, zs, p, &r, saturation, u, k2, nx);
+                for j in 0..z.len() {
+                    zs[j] = z[j] + k2[j] * h;
+                }
+                rhs(sys, t + h, zs, p, &r, saturation, u, k3, nx);
+                reference.eval(t + ts, y, dy, ddy);
+                let r = RefPoint { y, dy, ddy };
+                for j in 0..z.len() {
+                    zs[j] = z[j] + k3[j] * ts;
+                }
+                rhs(sys, t + ts, zs, p, &r, saturation, u, k4, nx);
+                let c = ts / 6.0;
+                for j in 0..z.len() {
+                    z[j] += (k1[j] + (k2[j] + k3[j]) * 2.0 + k4[j]) * c;
+                }
+            }
+        }
+    }
+    if z.iter().all(|v| v.is_finite()) {
+        Outcome::Completed
+    } else {
+        Outcome::Diverged(n)
+    }
+}
+
+/// The parameters `p_n` as dual variables: value `p_n,j`, tangent `e_j` (the seed `∂p/∂p = I`).
+pub fn seed_parameters<const NP: usize>(nominal: &[f64; NP]) -> [Dual<NP>; NP] {
+    std::array::from_fn(|j| Dual::variable(nominal[j], j))
+}
+
+/// A whole rollout with its sensitivity, stored sample by sample (row-major, flat).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectory<const NP: usize> {
+    /// Sizes.
+    pub dims: Dims,
+    /// Sample times `t_i`.
+    pub t: Vec<f64>,
+    /// `x_i` (`N × n_x`).
+    pub x: Vec<f64>,
+    /// `ξ_i` (`N × n_ξ`).
+    pub xi: Vec<f64>,
+    /// `u_i` (`N × n_u`).
+    pub u: Vec<f64>,
+    /// `Π_i = ∂x_i/∂p` (`N × n_x` rows of `NP`).
+    pub pi: Vec<[f64; NP]>,
+    /// `Π_ξ,i` (`N × n_ξ` rows of `NP`).
+    pub pi_xi: Vec<[f64; NP]>,
+    /// `Θ_i = ∂u_i/∂p` (`N × n_u` rows of `NP`).
+    pub theta: Vec<[f64; NP]>,
+    /// Terminal state after the last step (see [`Integrator`]).
+    pub x_final: Vec<f64>,
+    /// Terminal sensitivity `Π(t_f)` (`n_x` rows), the objective's argument.
+    pub pi_final: Vec<[f64; NP]>,
+}
+
+impl<const NP: usize> Trajectory<NP> {
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+    /// True when empty.
+    pub fn is_empty(&self) -> bool {
+        self.t.is_empty()
+    }
+    /// `u_i`.
+    pub fn u_at(&self, i: usize) -> &[f64] {
+        let nu = self.dims.nu;
+        &self.u[i * nu..(i + 1) * nu]
+    }
+    /// `x_i`.
+    pub fn x_at(&self, i: usize) -> &[f64] {
+        let nx = self.dims.nx;
+        &self.x[i * nx..(i + 1) * nx]
+    }
+    /// Rows of `Θ_i`.
+    pub fn theta_at(&self, i: usize) -> &[[f64; NP]] {
+        let nu = self.dims.nu;
+        &self.theta[i * nu..(i + 1) * nu]
+    }
+    /// Rows of `Π_i`.
+    pub fn pi_at(&self, i: usize) -> &[[f64; NP]] {
+        let nx = self.dims.nx;
+        &self.pi[i * nx..(i + 1) * nx]
+    }
+}
+
+/// Roll out the nominal closed loop (`p = p_n`) with sensitivity and store everything.
+///
+/// Errors: [`Error::DimensionMismatch`] if the reference does not have `n_y` outputs,
+/// [`Error::Diverged`] if the closed loop blows up.
+pub fn rollout<const NP: usize, Sys, R>(
+    sys: &Sys,
+    reference: &R,
+    grid: &Grid,
+) -> Result<Trajectory<NP>>
+where
+    Sys: ClosedLoop<NP> + ?Sized,
+    R: Reference + ?Sized,
+{
+    let dims = sys.dims();
+    check_len("reference outputs", dims.ny, reference.ny())?;
+    let nominal = sys.nominal();
+    check_finite("nominal parameters", &nominal)?;
+    let p = seed_parameters(&nominal);
+    let mut ws = Workspace::<Dual<NP>>::new(dims);
+    let n = grid.samples;
+    let mut tr = Trajectory {
+        dims,
+        t: Vec::with_capacity(n),
+        x: Vec::with_capacity(n * dims.nx),
+        xi: Vec::with_capacity(n * dims.nxi),
+        u: Vec::with_capacity(n * dims.nu),
+        pi: Vec::with_capacity(n * dims.nx),
+        pi_xi: Vec::with_capacity(n * dims.nxi),
+        theta: Vec::with_capacity(n * dims.nu),
+        x_final: Vec::new(),
+        pi_final: Vec::new(),
+    };
+    let out = simulate(sys, reference, &p, grid, None, &mut ws, |s| {
+        tr.t.push(s.t);
+        for v in s.x {
+            tr.x.push(v.re);
+            tr.pi.push(v.eps);
+        }
+        for v in s.xi {
+            tr.xi.push(v.re);
+            tr.pi_xi.push(v.eps);
+        }
+        for v in s.u {
+            tr.u.push(v.re);
+            tr.theta.push(v.eps);
+        }
+        true
+    });
+    match out {
+        Outcome::Completed => {}
+        Outcome::Diverged(i) | Outcome::Stopped(i) => return Err(Error::Diverged { sample: i }),
+    }
+    for v in &ws.state()[..dims.nx] {
+        tr.x_final.push(v.re);
+        tr.pi_final.push(v.eps);
+    }
+    Ok(tr)
+}
+
+/// Simulate the closed loop on `f64` with true parameters `p` (controller still nominal),
+/// storing `x_i` and `u_i` flat; returns `(x, u)`. Used by the Monte Carlo validation.
+pub fn simulate_perturbed<const NP: usize, Sys, R>(
+    sys: &Sys,
+    reference: &R,
+    p: &[f64; NP],
+    grid: &Grid,
+    saturation: Saturation<'_>,
+    ws: &mut Workspace<f64>,
+    x_out: &mut Vec<f64>,
+    u_out: &mut Vec<f64>,
+) -> Outcome
+where
+    Sys: ClosedLoop<NP> + ?Sized,
+    R: Reference + ?Sized,
+{
+    x_out.clear();
+    u_out.clear();
+    simulate(sys, reference, p, grid, saturation, ws, |s| {
+        x_out.extend_from_slice(s.x);
+        u_out.extend_from_slice(s.u);
+        true
+    })
+}

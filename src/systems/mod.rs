@@ -1,0 +1,5 @@
+//! Closed-loop systems: plants with their tracking controllers, generic over the scalar.
+
+pub mod mass;
+
+pub use mass::PointMass;

@@ -1,0 +1,424 @@
+//! Sensitivity-tube radii (paper eq. 8–10, with the errata of DESIGN §2) and envelopes.
+//!
+//! For a direction `n` and a sensitivity matrix `Π` (or `Θ` for inputs), let
+//! `a = W^½ Πᵀ n` (length `n_p`, `W = diag(Δp_max²)`, eq. 19). The worst-case linearised
+//! deviation `max nᵀ Π Δp` over the parameter set is
+//!
+//! * hyperbox (eq. 8, Prop. 1): `α_B = ‖a‖₁`, attained at a vertex of the box;
+//! * ellipsoid (eq. 9, 27): `α_E = ‖a‖₂`;
+//! * superquadric of order `k ≥ 1`: `α_Q = ‖a‖_q` with `q = 2k/(2k−1)`, the Hölder dual of
+//!   the `2k`-norm ball (eq. 30). The paper prints a `(2k−1)`-th root in eq. (10), (32), (43);
+//!   its derivation (42) and the authors' code use the power `(2k−1)/(2k)`, which is what makes
+//!   `k = 1` the ellipsoid and `k → ∞` the hyperbox (eq. 44). So `α_E ≤ α_Q ≤ α_B`.
+//!
+//! Correlated uncertainty (the paper's future work): a zonotope `p = p_n + G s`, `‖s‖_∞ ≤ 1`,
+//! gives `a = Gᵀ Πᵀ n`, and the same three norms; the box is `G = W^½`.
+
+use crate::error::{Error, Result, check_finite, check_len};
+
+/// The shape of the parameter set used to turn a sensitivity into a tube radius.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TubeShape {
+    /// The exact hyperbox (eq. 8): `‖a‖₁`, non-differentiable.
+    Hyperbox,
+    /// The inscribed ellipsoid (eq. 9): `‖a‖₂`.
+    Ellipsoid,
+    /// The superquadric of order `k ≥ 1` (corrected eq. 10): `‖a‖_{2k/(2k−1)}`.
+    Superquadric {
+        /// Order `k`.
+        k: f64,
+    },
+}
+
+impl TubeShape {
+    /// A superquadric of order `k`, checked (`k ≥ 1`, not NaN; `k = ∞` is the hyperbox).
+    pub fn superquadric(k: f64) -> Result<Self> {
+        if k.is_nan() || k < 1.0 {
+            return Err(Error::InvalidOrder { k });
+        }
+        Ok(if k.is_infinite() {
+            TubeShape::Hyperbox
+        } else {
+            TubeShape::Superquadric { k }
+        })
+    }
+    /// Checks the order of a superquadric.
+    pub fn validate(&self) -> Result<()> {
+        match *self {
+            TubeShape::Superquadric { k } if k.is_nan() || k < 1.0 => {
+                Err(Error::InvalidOrder { k })
+            }
+            _ => Ok(()),
+        }
+    }
+    /// Short name: `hyperbox`, `ellipsoid`, `superquadric`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            TubeShape::Hyperbox => "hyperbox",
+            TubeShape::Ellipsoid => "ellipsoid",
+            TubeShape::Superquadric { .. } => "superquadric",
+        }
+    }
+    /// The radius `α` for the scaled vector `a` (see the module docs).
+    #[inline]
+    pub fn radius(&self, a: &[f64]) -> f64 {
+        match *self {
+            TubeShape::Hyperbox => hyperbox_radius(a),
+            TubeShape::Ellipsoid => ellipsoid_radius(a),
+            TubeShape::Superquadric { k } => superquadric_radius(a, k),
+        }
+    }
+}
+
+/// Hyperbox radius `α_B = ‖a‖₁` (eq. 8).
+#[inline]
+pub fn hyperbox_radius(a: &[f64]) -> f64 {
+    a.iter().map(|v| v.abs()).sum()
+}
+
+/// Ellipsoid radius `α_E = ‖a‖₂` (eq. 9), computed without overflow.
+#[inline]
+pub fn ellipsoid_radius(a: &[f64]) -> f64 {
+    let m = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if m == 0.0 || !m.is_finite() {
+        return m;
+    }
+    m * a.iter().map(|v| (v / m) * (v / m)).sum::<f64>().sqrt()
+}
+
+/// Superquadric radius `α_Q = ‖a‖_q`, `q = 2k/(2k−1)` (corrected eq. 10/43), scaled by
+/// `max|a_i|` so that `k = 1000` neither overflows nor underflows; `a = 0` gives 0.
+/// `k = 1` is the ellipsoid; the caller guarantees `k ≥ 1` (see [`TubeShape::superquadric`]).
+#[inline]
+pub fn superquadric_radius(a: &[f64], k: f64) -> f64 {
+    let m = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if m == 0.0 || !m.is_finite() {
+        return m;
+    }
+    let q = 2.0 * k / (2.0 * k - 1.0);
+    let s: f64 = a.iter().map(|v| (v.abs() / m).powf(q)).sum();
+    m * s.powf(1.0 / q)
+}
+
+/// The uncertain parameter set: a box `p_n ± Δp_max` or a zonotope `p_n + G s`, `‖s‖_∞ ≤ 1`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Uncertainty<const NP: usize> {
+    nominal: [f64; NP],
+    half_width: [f64; NP],
+    /// Zonotope generators as columns `g_c ∈ R^{NP}`; `None` for the axis-aligned box.
+    generators: Option<Vec<[f64; NP]>>,
+}
+
+impl<const NP: usize> Uncertainty<NP> {
+    /// The box `p_n ± Δp_max` (eq. 6); every `Δp_max,i` must be positive and finite.
+    pub fn boxed(nominal: [f64; NP], half_width: [f64; NP]) -> Result<Self> {
+        check_finite("nominal parameters", &nominal)?;
+        for (index, &value) in half_width.iter().enumerate() {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(Error::NonPositiveUncertainty { index, value });
+            }
+        }
+        Ok(Self {
+            nominal,
+            half_width,
+            generators: None,
+        })
+    }
+    /// The box `p_n (1 ± r)`: a relative uncertainty `r > 0` on every (non-zero) parameter.
+    pub fn relative(nominal: [f64; NP], r: f64) -> Result<Self> {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(Error::NonPositiveUncertainty { index: 0, value: r });
+        }
+        Self::boxed(nominal, nominal.map(|p| (p * r).abs()))
+    }
+    /// A zonotope `p_n + G s`, `‖s‖_∞ ≤ 1`, from its generator columns (correlated
+    /// uncertainty). Each generator must be finite and non-zero.
+    pub fn zonotope(nominal: [f64; NP], generators: Vec<[f64; NP]>) -> Result<Self> {
+        check_finite("nominal parameters", &nominal)?;
+        if generators.is_empty() {
+            return Err(Error::Zero { what: "number of zonotope generators" });
+        }
+        let mut half_width = [0.0; NP];
+        for (index, g) in generators.iter().enumerate() {
+            check_finite("zonotope generators", g)?;
+            if g.iter().all(|v| *v == 0.0) {
+                return Err(Error::NonPositiveUncertainty { index, value: 0.0 });
+            }
+            for (h, v) in half_width.iter_mut().zip(g) {
+                *h += v.abs();
+            }
+        }
+        Ok(Self {
+            nominal,
+            half_width,
+            generators: Some(generators),
+        })
+    }
+    /// Nominal parameters `p_n`.
+    pub fn nominal(&self) -> &[f64; NP] {
+        &self.nominal
+    }
+    /// Half-widths of the bounding box (for a box, `Δp_max`).
+    pub fn half_width(&self) -> &[f64; NP] {
+        &self.half_width
+    }
+    /// `W = diag(Δp_max²)` for a box, `G Gᵀ` in general (row-major `NP × NP`).
+    pub fn weight(&self) -> [[f64; NP]; NP] {
+        let mut w = [[0.0; NP]; NP];
+        match &self.generators {
+            None => {
+                for i in 0..NP {
+                    w[i][i] = self.half_width[i] * self.half_width[i];
+                }
+            }
+            Some(g) => {
+                for c in g {
+                    for i in 0..NP {
+                        for j in 0..NP {
+                            w[i][j] += c[i] * c[j];
+                        }
+                    }
+                }
+            }
+        }
+        w
+    }
+    /// Number of entries of the scaled vector `a` (`NP` for a box, the generator count for a
+    /// zonotope).
+    pub fn n_scaled(&self) -> usize {
+        self.generators.as_ref().map_or(NP, |g| g.len())
+    }
+    /// The zonotope generators, if any.
+    pub fn generators(&self) -> Option<&[[f64; NP]]> {
+        self.generators.as_deref()
+    }
+    /// `a = Gᵀ (nᵀ Π)ᵀ` for one sensitivity row `nᵀΠ` (eq. 19: `a = W^½ Πᵀ n` for a box).
+    /// `out` must have [`Self::n_scaled`] entries.
+    #[inline]
+    pub fn scale_row(&self, row: &[f64; NP], out: &mut [f64]) {
+        match &self.generators {
+            None => {
+                for j in 0..NP {
+                    out[j] = row[j] * self.half_width[j];
+                }
+            }
+            Some(g) => {
+                for (o, c) in out.iter_mut().zip(g) {
+                    *o = (0..NP).map(|j| row[j] * c[j]).sum();
+                }
+            }
+        }
+    }
+    /// The tube radius of shape `shape` for one sensitivity row `nᵀΠ`.
+    #[inline]
+    pub fn radius(&self, shape: TubeShape, row: &[f64; NP]) -> f64 {
+        match &self.generators {
+            None => {
+                let a: [f64; NP] = std::array::from_fn(|j| row[j] * self.half_width[j]);
+                shape.radius(&a)
+            }
+            Some(g) => {
+                let a: Vec<f64> = g
+                    .iter()
+                    .map(|c| (0..NP).map(|j| row[j] * c[j]).sum())
+                    .collect();
+                shape.radius(&a)
+            }
+        }
+    }
+    /// The tube radius along an arbitrary direction `n` of a sensitivity matrix `S` given as
+    /// rows (`S = Π` or `Θ`): `α(nᵀS)`.
+    pub fn radius_along(&self, shape: TubeShape, n: &[f64], rows: &[[f64; NP]]) -> Result<f64> {
+        check_len("direction", rows.len(), n.len())?;
+        check_finite("direction", n)?;
+        shape.validate()?;
+        let mut r = [0.0; NP];
+        for (ni, row) in n.iter().zip(rows) {
+            for j in 0..NP {
+                r[j] += ni * row[j];
+            }
+        }
+        Ok(self.radius(shape, &r))
+    }
+    /// The `2^{NP}` vertices of the box (for a zonotope: of the bounding box of its
+    /// generators' signs, i.e. `p_n + G s` for `s ∈ {−1, 1}^{n_g}` when `n_g ≤ 16`).
+    pub fn vertices(&self) -> Vec<[f64; NP]> {
+        match &self.generators {
+            None => (0..1usize << NP)
+                .map(|m| {
+                    std::array::from_fn(|j| {
+                        let s = if m >> j & 1 == 1 { 1.0 } else { -1.0 };
+                        self.nominal[j] + s * self.half_width[j]
+                    })
+                })
+                .collect(),
+            Some(g) => {
+                let ng = g.len().min(16);
+                (0..1usize << ng)
+                    .map(|m| {
+                        let mut p = self.nominal;
+                        for (c, gc) in g.iter().take(ng).enumerate() {
+                            let s = if m >> c & 1 == 1 { 1.0 } else { -1.0 };
+                            for j in 0..NP {
+                                p[j] += s * gc[j];
+                            }
+                        }
+                        p
+                    })
+                    .collect()
+            }
+        }
+    }
+    /// A parameter vector from coordinates `s ∈ [−1, 1]^{n_g}` (box: `p_n + Δp ∘ s`).
+    pub fn point(&self, s: &[f64]) -> [f64; NP] {
+        match &self.generators {
+            None => std::array::from_fn(|j| self.nominal[j] + s[j] * self.half_width[j]),
+            Some(g) => {
+                let mut p = self.nominal;
+                for (sc, gc) in s.iter().zip(g) {
+                    for j in 0..NP {
+                        p[j] += sc * gc[j];
+                    }
+                }
+                p
+            }
+        }
+    }
+}
+
+/// Volume ratio of the order-`k` superquadric to the box in `n_p` dimensions (eq. 45):
+/// `V_Q/V_B = Γ(1 + 1/(2k))^{n_p} / Γ(1 + n_p/(2k))`.
+pub fn volume_ratio(np: usize, k: f64) -> Result<f64> {
+    if k.is_nan() || k < 1.0 {
+        return Err(Error::InvalidOrder { k });
+    }
+    if np == 0 {
+        return Err(Error::Zero { what: "number of parameters" });
+    }
+    if k.is_infinite() {
+        return Ok(1.0);
+    }
+    let n = np as f64;
+    let l = n * libm::lgamma(1.0 + 1.0 / (2.0 * k)) - libm::lgamma(1.0 + n / (2.0 * k));
+    Ok(l.exp())
+}
+
+/// The smallest order `k ≥ 1` whose superquadric covers at least the fraction `r ∈ (0, 1)` of
+/// the box (inverse of eq. 45; the ratio increases with `k`). Real-valued; round up for an
+/// integer order.
+pub fn order_for_coverage(np: usize, r: f64) -> Result<f64> {
+    if !(r > 0.0 && r < 1.0) {
+        return Err(Error::OutOfRange {
+            what: "coverage ratio (must be in (0, 1))",
+            value: r,
+        });
+    }
+    if volume_ratio(np, 1.0)? >= r {
+        return Ok(1.0);
+    }
+    let (mut lo, mut hi) = (1.0f64, 2.0f64);
+    while volume_ratio(np, hi)? < r {
+        lo = hi;
+        hi *= 2.0;
+        if hi > 1e15 {
+            return Err(Error::OutOfRange {
+                what: "coverage ratio (too close to 1)",
+                value: r,
+            });
+        }
+    }
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if volume_ratio(np, mid)? >= r {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+        if hi - lo <= 1e-12 * hi {
+            break;
+        }
+    }
+    Ok(hi)
+}
+
+/// Upper and lower envelopes `v ± α` of every component of a signal along a rollout.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Envelope {
+    /// Components per sample.
+    pub dim: usize,
+    /// Radii `α_{i,c}` (`N × dim`).
+    pub radius: Vec<f64>,
+    /// `v + α`.
+    pub upper: Vec<f64>,
+    /// `v − α`.
+    pub lower: Vec<f64>,
+}
+
+impl Envelope {
+    /// The envelope of signal `values` (`N × dim`) with sensitivity rows `rows` (`N × dim`
+    /// rows of `NP`), radius `α = radius(e_cᵀ S)` per component, zero on the first `skip`
+    /// samples (the paper sets `α = 0` on the first 3 samples of the mass problem).
+    pub fn new<const NP: usize>(
+        unc: &Uncertainty<NP>,
+        shape: TubeShape,
+        values: &[f64],
+        rows: &[[f64; NP]],
+        dim: usize,
+        skip: usize,
+    ) -> Result<Self> {
+        shape.validate()?;
+        check_len("sensitivity rows", values.len(), rows.len())?;
+        if dim == 0 || values.len() % dim != 0 {
+            return Err(Error::DimensionMismatch {
+                what: "signal length (multiple of its dimension)",
+                expected: dim,
+                got: values.len(),
+            });
+        }
+        let radius: Vec<f64> = rows
+            .iter()
+            .enumerate()
+            .map(|(idx, r)| {
+                if idx / dim < skip {
+                    0.0
+                } else {
+                    unc.radius(shape, r)
+                }
+            })
+            .collect();
+        let upper = values.iter().zip(&radius).map(|(v, a)| v + a).collect();
+        let lower = values.iter().zip(&radius).map(|(v, a)| v - a).collect();
+        Ok(Self {
+            dim,
+            radius,
+            upper,
+            lower,
+        })
+    }
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.radius.len() / self.dim
+    }
+    /// True when empty.
+    pub fn is_empty(&self) -> bool {
+        self.radius.is_empty()
+    }
+    /// Largest radius of component `c` over the rollout.
+    pub fn max_radius(&self, c: usize) -> f64 {
+        self.radius
+            .iter()
+            .skip(c)
+            .step_by(self.dim)
+            .fold(0.0, |m, &v| m.max(v))
+    }
+    /// `min over samples and components of (limit_c − max(|upper|, |lower|))`: the margin of
+    /// the whole tube to symmetric limits `±limit_c` (negative when violated).
+    pub fn margin(&self, limit: &[f64]) -> f64 {
+        let mut m = f64::INFINITY;
+        for (i, (u, l)) in self.upper.iter().zip(&self.lower).enumerate() {
+            let c = i % self.dim;
+            m = m.min(limit[c] - u.abs().max(l.abs()));
+        }
+        m
+    }
+}
