@@ -150,7 +150,10 @@ impl<const N: usize> Dual<N> {
 impl<const N: usize> Scalar for Dual<N> {
     #[inline(always)]
     fn cst(v: f64) -> Self {
-        Self { re: v, eps: [0.0; N] }
+        Self {
+            re: v,
+            eps: [0.0; N],
+        }
     }
     #[inline(always)]
     fn re(self) -> f64 {
@@ -217,7 +220,10 @@ impl<const N: usize> Mul for Dual<N> {
         for j in 0..N {
             eps[j] = self.eps[j] * o.re + self.re * o.eps[j];
         }
-        Self { re: self.re * o.re, eps }
+        Self {
+            re: self.re * o.re,
+            eps,
+        }
     }
 }
 impl<const N: usize> Div for Dual<N> {

@@ -115,7 +115,10 @@ impl fmt::Display for Error {
                 "limit {index} = {value} cannot be met by any trajectory (must be positive)"
             ),
             Error::Diverged { sample } => {
-                write!(f, "simulation diverged (non-finite state) at sample {sample}")
+                write!(
+                    f,
+                    "simulation diverged (non-finite state) at sample {sample}"
+                )
             }
             Error::Io { what, kind } => write!(f, "could not write {what}: {kind}"),
         }

@@ -18,7 +18,9 @@
 
 pub mod dual;
 pub mod error;
+mod linalg;
 pub mod montecarlo;
+pub mod problem;
 pub mod reference;
 pub mod sensitivity;
 pub mod systems;
@@ -26,6 +28,7 @@ pub mod tube;
 
 pub use dual::{Dual, Scalar};
 pub use error::{Error, Result};
+pub use problem::{Evaluation, Problem};
 pub use reference::{Boundary, CurveFamily, Reference, SplineBasis, SplineReference};
 pub use sensitivity::{ClosedLoop, Dims, Grid, Integrator, RefPoint, Trajectory, rollout};
-pub use tube::{Envelope, TubeShape, Uncertainty};
+pub use tube::{Envelope, KernelNorm, TubeShape, Uncertainty};

@@ -33,7 +33,8 @@ pub struct MonteCarlo {
     pub saturate: bool,
     /// Tube shapes to test (the hyperbox is always evaluated for the paper's rule).
     pub shapes: Vec<TubeShape>,
-    /// Samples at the start where the tube radius is 0 (paper: 3 for the mass).
+    /// Samples at the start where the tube radius is 0 (paper: 3 for the mass); containment
+    /// is not checked there (limits are).
     pub tube_skip: usize,
     /// How many perturbed trajectories to keep in the report (for plots and logs).
     pub keep: usize,
@@ -208,6 +209,10 @@ where
                         let c = idx % nu;
                         max_abs_u = max_abs_u.max(up.abs());
                         limit_excess = limit_excess.max(up.abs() - limits[c]);
+                        if idx / nu < cfg.tube_skip {
+                            // no tube is defined there (radius forced to 0 by convention)
+                            continue;
+                        }
                         let dev = (up - un).abs();
                         for (k, e) in envs.iter().enumerate() {
                             let ex = dev - e.radius[idx];

@@ -191,7 +191,9 @@ impl SplineReference {
             return Err(Error::NonPositiveHorizon { tf });
         }
         if ny == 0 {
-            return Err(Error::Zero { what: "number of outputs" });
+            return Err(Error::Zero {
+                what: "number of outputs",
+            });
         }
         check_len("control points", ny * basis.len(), ctrl.len())?;
         check_finite("control points", &ctrl)?;
@@ -226,7 +228,9 @@ impl SplineReference {
     pub fn from_monomials(coefficients: &[Vec<f64>], tf: f64) -> Result<Self> {
         let ny = coefficients.len();
         if ny == 0 {
-            return Err(Error::Zero { what: "number of outputs" });
+            return Err(Error::Zero {
+                what: "number of outputs",
+            });
         }
         let m = coefficients[0].len();
         if m < 7 {
@@ -306,10 +310,9 @@ impl SplineReference {
                 rhs[(i, o)] = out[o];
             }
         }
-        let sol = a
-            .lu()
-            .solve(&rhs)
-            .ok_or(Error::NonFinite { what: "interpolation system" })?;
+        let sol = a.lu().solve(&rhs).ok_or(Error::NonFinite {
+            what: "interpolation system",
+        })?;
         let mut ctrl = vec![0.0; ny * n];
         for o in 0..ny {
             for j in 0..n {
@@ -367,7 +370,9 @@ impl CurveFamily {
         }
         let ny = start.y.len();
         if ny == 0 {
-            return Err(Error::Zero { what: "number of outputs" });
+            return Err(Error::Zero {
+                what: "number of outputs",
+            });
         }
         for b in [start, end] {
             check_len("boundary positions", ny, b.y.len())?;
@@ -514,9 +519,9 @@ pub fn min_norm_monomials(
             };
         }
     }
-    let pinv = a
-        .pseudo_inverse(1e-14)
-        .map_err(|_| Error::NonFinite { what: "boundary-condition pseudo-inverse" })?;
+    let pinv = a.pseudo_inverse(1e-14).map_err(|_| Error::NonFinite {
+        what: "boundary-condition pseudo-inverse",
+    })?;
     Ok((0..ny)
         .map(|o| {
             let b = DVector::from_vec(vec![

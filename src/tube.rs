@@ -107,6 +107,17 @@ pub struct Uncertainty<const NP: usize> {
     half_width: [f64; NP],
     /// Zonotope generators as columns `g_c ∈ R^{NP}`; `None` for the axis-aligned box.
     generators: Option<Vec<[f64; NP]>>,
+    /// Symmetric square root `W^½` of `W = G Gᵀ` (diagonal `Δp_max` for a box).
+    sqrt_w: [[f64; NP]; NP],
+}
+
+/// Matrix norm of the kernel `K_Π = Π W Πᵀ` (eq. 23) used as the planning objective (eq. 46).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum KernelNorm {
+    /// Frobenius norm `‖ΠWΠᵀ‖_F` (unsquared, as the authors' reported mass numbers).
+    Frobenius,
+    /// Spectral norm `‖ΠWΠᵀ‖₂` (largest eigenvalue), the arm's objective.
+    Spectral,
 }
 
 impl<const NP: usize> Uncertainty<NP> {
@@ -118,10 +129,15 @@ impl<const NP: usize> Uncertainty<NP> {
                 return Err(Error::NonPositiveUncertainty { index, value });
             }
         }
+        let mut sqrt_w = [[0.0; NP]; NP];
+        for i in 0..NP {
+            sqrt_w[i][i] = half_width[i];
+        }
         Ok(Self {
             nominal,
             half_width,
             generators: None,
+            sqrt_w,
         })
     }
     /// The box `p_n (1 ± r)`: a relative uncertainty `r > 0` on every (non-zero) parameter.
@@ -136,7 +152,9 @@ impl<const NP: usize> Uncertainty<NP> {
     pub fn zonotope(nominal: [f64; NP], generators: Vec<[f64; NP]>) -> Result<Self> {
         check_finite("nominal parameters", &nominal)?;
         if generators.is_empty() {
-            return Err(Error::Zero { what: "number of zonotope generators" });
+            return Err(Error::Zero {
+                what: "number of zonotope generators",
+            });
         }
         let mut half_width = [0.0; NP];
         for (index, g) in generators.iter().enumerate() {
@@ -148,10 +166,28 @@ impl<const NP: usize> Uncertainty<NP> {
                 *h += v.abs();
             }
         }
+        let mut w = [[0.0; NP]; NP];
+        for c in &generators {
+            for i in 0..NP {
+                for j in 0..NP {
+                    w[i][j] += c[i] * c[j];
+                }
+            }
+        }
+        let (l, v) = crate::linalg::symmetric_eigen(w);
+        let mut sqrt_w = [[0.0; NP]; NP];
+        for i in 0..NP {
+            for j in 0..NP {
+                sqrt_w[i][j] = (0..NP)
+                    .map(|k| v[i][k] * l[k].max(0.0).sqrt() * v[j][k])
+                    .sum();
+            }
+        }
         Ok(Self {
             nominal,
             half_width,
             generators: Some(generators),
+            sqrt_w,
         })
     }
     /// Nominal parameters `p_n`.
@@ -182,6 +218,47 @@ impl<const NP: usize> Uncertainty<NP> {
             }
         }
         w
+    }
+    /// `‖Π W Πᵀ‖` for the sensitivity rows `pi` (`n_x` rows of `NP`), computed in the small
+    /// `NP × NP` space: with `K = Πᵀ Π` and `B = W^½ K W^½`, `ΠWΠᵀ` and `B` share their
+    /// non-zero eigenvalues, so `‖ΠWΠᵀ‖_F = ‖B‖_F` and `‖ΠWΠᵀ‖₂ = λ_max(B)`.
+    pub fn kernel_norm(&self, norm: KernelNorm, pi: &[[f64; NP]]) -> f64 {
+        let mut k = [[0.0; NP]; NP];
+        for row in pi {
+            for i in 0..NP {
+                for j in i..NP {
+                    k[i][j] += row[i] * row[j];
+                }
+            }
+        }
+        for i in 0..NP {
+            for j in 0..i {
+                k[i][j] = k[j][i];
+            }
+        }
+        let s = &self.sqrt_w;
+        let mut ks = [[0.0; NP]; NP];
+        for i in 0..NP {
+            for j in 0..NP {
+                ks[i][j] = (0..NP).map(|l| k[i][l] * s[l][j]).sum();
+            }
+        }
+        let mut b = [[0.0; NP]; NP];
+        for i in 0..NP {
+            for j in 0..NP {
+                b[i][j] = (0..NP).map(|l| s[i][l] * ks[l][j]).sum();
+            }
+        }
+        match norm {
+            KernelNorm::Frobenius => b.iter().flatten().map(|v| v * v).sum::<f64>().sqrt(),
+            KernelNorm::Spectral => {
+                if b.iter().flatten().any(|v| !v.is_finite()) {
+                    return f64::NAN;
+                }
+                let (l, _) = crate::linalg::symmetric_eigen(b);
+                l.iter().fold(0.0f64, |m, &v| m.max(v))
+            }
+        }
     }
     /// Number of entries of the scaled vector `a` (`NP` for a box, the generator count for a
     /// zonotope).
@@ -293,7 +370,9 @@ pub fn volume_ratio(np: usize, k: f64) -> Result<f64> {
         return Err(Error::InvalidOrder { k });
     }
     if np == 0 {
-        return Err(Error::Zero { what: "number of parameters" });
+        return Err(Error::Zero {
+            what: "number of parameters",
+        });
     }
     if k.is_infinite() {
         return Ok(1.0);

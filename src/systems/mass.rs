@@ -12,9 +12,10 @@
 
 use crate::dual::Scalar;
 use crate::error::Result;
-use crate::reference::{Boundary, CurveFamily, SplineBasis};
+use crate::problem::Problem;
+use crate::reference::{Boundary, CurveFamily, SplineBasis, SplineReference};
 use crate::sensitivity::{ClosedLoop, Dims, Grid, Integrator, RefPoint};
-use crate::tube::Uncertainty;
+use crate::tube::{KernelNorm, Uncertainty};
 
 /// The point mass with nominal parameters and controller gains.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -74,51 +75,113 @@ impl ClosedLoop<2> for PointMass {
     }
 }
 
-/// The paper's mass problem (Sec. IV-A) assembled: system, uncertainty, time grid, reference
-/// family and actuator limits.
-#[derive(Debug, Clone)]
-pub struct MassProblem {
-    /// Plant and controller.
-    pub system: PointMass,
-    /// `p_n ± 25 %`.
-    pub uncertainty: Uncertainty<2>,
-    /// Time grid (Euler, 5 ms by default).
-    pub grid: Grid,
-    /// Reference curves from `z_0` to `z_f`.
-    pub family: CurveFamily,
-    /// `u_max = 16 N` per axis.
-    pub limits: [f64; 3],
-    /// Samples at the start where the tube radius is forced to 0 (3 in the paper).
-    pub tube_skip: usize,
-}
-
 /// Final position of the paper's mass problem.
 pub const MASS_GOAL: [f64; 3] = [1.0, 3.0, -1.0];
 /// Horizon of the paper's mass problem [s].
 pub const MASS_TF: f64 = 5.0;
 
-impl MassProblem {
-    /// The paper's problem with degree-8 Bézier references and the given integrator.
-    pub fn paper(integrator: Integrator) -> Result<Self> {
-        Self::with_control_points(integrator, 9)
-    }
-    /// The paper's problem with `n` control points per axis (clamped degree-8 B-spline; `n = 9`
-    /// is the paper's degree-8 polynomial).
-    pub fn with_control_points(integrator: Integrator, n: usize) -> Result<Self> {
-        let system = PointMass::default();
-        let family = CurveFamily::new(
-            SplineBasis::new(8, n)?,
-            MASS_TF,
-            &Boundary::rest(&[0.0; 3]),
-            &Boundary::rest(&MASS_GOAL),
-        )?;
-        Ok(Self {
-            system,
-            uncertainty: Uncertainty::relative(system.nominal(), 0.25)?,
-            grid: Grid::new(integrator, 0.005, MASS_TF)?,
-            family,
-            limits: [16.0; 3],
-            tube_skip: 3,
-        })
-    }
+/// The paper's mass problem (Sec. IV-A, DESIGN §6) with `n` control points per axis (clamped
+/// degree-8 B-spline; `n = 9` is the paper's degree-8 polynomial as a Bézier curve): `p_n ± 25
+/// %`, `t_s = 5 ms`, 16 N, `α = 0` on the first 3 samples, Frobenius objective.
+pub fn paper_problem(integrator: Integrator, n: usize) -> Result<Problem<PointMass, 2>> {
+    let system = PointMass::default();
+    let family = CurveFamily::new(
+        SplineBasis::new(8, n)?,
+        MASS_TF,
+        &Boundary::rest(&[0.0; 3]),
+        &Boundary::rest(&MASS_GOAL),
+    )?;
+    Ok(Problem {
+        system,
+        uncertainty: Uncertainty::relative(system.nominal(), 0.25)?,
+        grid: Grid::new(integrator, 0.005, MASS_TF)?,
+        family,
+        limits: vec![16.0; 3],
+        tube_skip: 3,
+        objective: KernelNorm::Frobenius,
+    })
+}
+
+/// The authors' published solutions of the mass problem (their repository
+/// `apupa/sensitivity_tubes`, recomputed with CasADi/Ipopt; `data/mass_paper_reference.json`):
+/// monomial coefficients in absolute time `t ∈ [0, 5]` s, **descending** powers `t⁸ … t⁰`,
+/// rows x, y, z. `RES_SQ`: Ipopt with the superquadric `k = 50` (cost 3.5481972e-08).
+pub const RES_SQ: [[f64; 9]; 3] = [
+    [
+        -0.00014171942856048,
+        0.002951090445419543,
+        -0.024575307236317845,
+        0.10503532743243599,
+        -0.244677240058793,
+        0.27585810488708173,
+        0.0,
+        0.0,
+        0.0,
+    ],
+    [
+        -0.0004529154661695949,
+        0.009232501439851768,
+        -0.07450799119876605,
+        0.3046489847157199,
+        -0.6736803953956456,
+        0.7347236908036163,
+        0.0,
+        0.0,
+        0.0,
+    ],
+    [
+        0.0001417194310700833,
+        -0.0029510904995194084,
+        0.024575307694723124,
+        -0.10503532933053959,
+        0.24467724386685635,
+        -0.2758581078055626,
+        0.0,
+        0.0,
+        0.0,
+    ],
+];
+
+/// The authors' hyperbox point (Ipopt did not converge; cost 4.9003804e-05); layout as
+/// [`RES_SQ`].
+pub const RES_BOX: [[f64; 9]; 3] = [
+    [
+        7.050548890808538e-07,
+        0.000305661637556174,
+        -0.005475178707796013,
+        0.037317116372163,
+        -0.12236687594339375,
+        0.17806198888640887,
+        0.0,
+        0.0,
+        0.0,
+    ],
+    [
+        -1.768916610591457e-05,
+        0.0012492667304722764,
+        -0.01810880162510039,
+        0.11211347243805772,
+        -0.34672932365320347,
+        0.492896947987933,
+        0.0,
+        0.0,
+        0.0,
+    ],
+    [
+        -7.050548894875599e-07,
+        -0.0003056616375480082,
+        0.005475178707731682,
+        -0.03731711637191455,
+        0.12236687594292205,
+        -0.17806198888605285,
+        0.0,
+        0.0,
+        0.0,
+    ],
+];
+
+/// A published solution as a reference curve.
+pub fn paper_solution(coefficients: &[[f64; 9]; 3]) -> Result<SplineReference> {
+    let c: Vec<Vec<f64>> = coefficients.iter().map(|r| r.to_vec()).collect();
+    SplineReference::from_monomials(&c, MASS_TF)
 }

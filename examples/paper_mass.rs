@@ -1,0 +1,191 @@
+//! Evaluate the authors' two published solutions of the 3D-mass problem (Sec. IV-A) and the
+//! min-norm initial guess: cost, margins to 16 N under each tube shape, maximum tube radius per
+//! axis and the Monte Carlo containment statistics.
+//!
+//! `cargo run --release --example paper_mass -- --seed 0`
+
+use clap::Parser;
+use sensitivity_tubes::montecarlo::{self, MonteCarlo};
+use sensitivity_tubes::systems::mass::{self, RES_BOX, RES_SQ};
+use sensitivity_tubes::{Integrator, TubeShape};
+use serde_json::json;
+
+#[derive(Parser)]
+#[command(about = "Reproduce the paper's 3D-mass numbers (Sec. IV-A)")]
+struct Args {
+    /// Seed of the Monte Carlo draws.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Monte Carlo draws (plus the 4 box vertices).
+    #[arg(long, default_value_t = 100)]
+    mc: usize,
+    /// Summary JSON path.
+    #[arg(long, default_value = "logs/paper_mass.summary.json")]
+    summary: String,
+}
+
+const SHAPES: [TubeShape; 3] = [
+    TubeShape::Hyperbox,
+    TubeShape::Superquadric { k: 50.0 },
+    TubeShape::Ellipsoid,
+];
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args = Args::parse();
+    let pb = mass::paper_problem(Integrator::Euler, 9)?;
+    let guess = pb.family.curve(&pb.family.min_norm_guess()?)?;
+    let cases = [
+        ("initial_guess", "min-norm initial guess", guess, None),
+        (
+            "res_sq",
+            "authors' superquadric k=50",
+            mass::paper_solution(&RES_SQ)?,
+            Some(3.5481972e-08),
+        ),
+        (
+            "res_box",
+            "authors' hyperbox (Ipopt stalled)",
+            mass::paper_solution(&RES_BOX)?,
+            Some(4.9003804e-05),
+        ),
+    ];
+    let cfg = MonteCarlo {
+        samples: args.mc,
+        seed: args.seed,
+        shapes: SHAPES.to_vec(),
+        tube_skip: pb.tube_skip,
+        ..MonteCarlo::default()
+    };
+    let mut summary = serde_json::Map::new();
+    println!(
+        "3D mass, Euler ts = 5 ms, 1001 samples, p_n = (10, 5) +-25 %, |u| <= 16 N; Monte Carlo: {} draws + 4 vertices, seed {}",
+        args.mc, args.seed
+    );
+    println!();
+    println!(
+        "{:<34} {:>13} {:>13} | {:>8} {:>8} {:>8} | {:>24}",
+        "reference",
+        "cost ours",
+        "cost paper",
+        "m_box",
+        "m_sq50",
+        "m_ell",
+        "max radius x/y/z (box)"
+    );
+    let mut mc_rows = Vec::new();
+    for (key, label, r, paper) in &cases {
+        let ev = pb.evaluate(r, &SHAPES)?;
+        let rep = montecarlo::validate(
+            &pb.system,
+            r,
+            &pb.grid,
+            &ev.trajectory,
+            &pb.uncertainty,
+            &pb.limits,
+            &cfg,
+        )?;
+        let m = |s| ev.margin_of(s).unwrap_or(f64::NAN);
+        let rb = ev.max_radius_of(TubeShape::Hyperbox).unwrap_or(&[]);
+        println!(
+            "{:<34} {:>13.7e} {:>13} | {:>8.4} {:>8.4} {:>8.4} | {:>7.4} {:>7.4} {:>7.4}",
+            label,
+            ev.cost,
+            paper.map_or("-".to_string(), |p| format!("{p:.7e}")),
+            m(SHAPES[0]),
+            m(SHAPES[1]),
+            m(SHAPES[2]),
+            rb[0],
+            rb[1],
+            rb[2]
+        );
+        let mut shapes = serde_json::Map::new();
+        for st in &rep.shapes {
+            shapes.insert(
+                st.shape.name().to_string(),
+                json!({
+                    "outside_strict": st.outside_strict,
+                    "outside_2pct": st.outside_2pct,
+                    "paper_invalid": st.paper_invalid,
+                    "worst_excess_pct": st.worst_excess_pct,
+                    "margin": st.margin,
+                    "max_radius": st.max_radius,
+                }),
+            );
+        }
+        let mut mc = json!({
+            "samples": rep.draws,
+            "vertices": rep.vertices,
+            "seed": args.seed,
+            "diverged": rep.diverged,
+            "max_abs_u": rep.max_abs_u,
+            "limit_violations": rep.limit_violations,
+            "worst_limit_excess": rep.worst_limit_excess,
+        });
+        mc.as_object_mut().map(|o| o.extend(shapes));
+        let mut radius = serde_json::Map::new();
+        for (s, r) in &ev.max_radius {
+            radius.insert(s.name().to_string(), json!(r));
+        }
+        summary.insert(
+            key.to_string(),
+            json!({
+                "label": label,
+                "cost": ev.cost,
+                "paper_cost": paper,
+                "margin": {
+                    "hyperbox": m(SHAPES[0]),
+                    "superquadric": m(SHAPES[1]),
+                    "ellipsoid": m(SHAPES[2]),
+                },
+                "max_radius": radius,
+                "max_abs_u_nominal": ev.max_abs_u,
+                "montecarlo": mc,
+            }),
+        );
+        mc_rows.push((label.to_string(), rep));
+    }
+    println!(
+        "paper (res_sq): margins 3.6250 / 3.6365 / 3.9969 N; max radius (box) 1.0226 2.8875 1.0226"
+    );
+    println!();
+    println!("Monte Carlo (draws leaving the input tube; excess in % of the channel's max radius)");
+    println!(
+        "{:<34} {:>9} {:>7} | {:>22} | {:>22} | {:>22}",
+        "reference",
+        "max|u| N",
+        "over16",
+        "box strict/2%/worst%",
+        "sq50 strict/2%/worst%",
+        "ell strict/2%/worst%"
+    );
+    for (label, rep) in &mc_rows {
+        let cell = |i: usize| {
+            let s = &rep.shapes[i];
+            format!(
+                "{:>5.1}% {:>5.1}% {:>7.2}",
+                100.0 * s.outside_strict,
+                100.0 * s.outside_2pct,
+                s.worst_excess_pct
+            )
+        };
+        println!(
+            "{:<34} {:>9.4} {:>7} | {:>22} | {:>22} | {:>22}",
+            label,
+            rep.max_abs_u,
+            rep.limit_violations,
+            cell(0),
+            cell(1),
+            cell(2)
+        );
+    }
+    if let Some(dir) = std::path::Path::new(&args.summary).parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    std::fs::write(
+        &args.summary,
+        serde_json::to_string_pretty(&serde_json::Value::Object(summary))?,
+    )?;
+    println!();
+    println!("summary: {}", args.summary);
+    Ok(())
+}

@@ -1,0 +1,110 @@
+//! A robust planning problem (paper eq. 46) and the evaluation of one reference against it.
+//!
+//! `min_a ‖Π(a, t_f) W Π(a, t_f)ᵀ‖_γ` subject to the boundary conditions (by construction of
+//! the [`CurveFamily`]) and the robust input constraint
+//! `−u_max + α_Θ(a) ≤ u(a) ≤ u_max − α_Θ(a)`, i.e. `|u_i| + α_i ≤ u_max,i` at every sample.
+
+use crate::error::{Error, Result, check_len};
+use crate::reference::{CurveFamily, Reference};
+use crate::sensitivity::{ClosedLoop, Grid, Trajectory, rollout};
+use crate::tube::{Envelope, KernelNorm, TubeShape, Uncertainty};
+
+/// System, uncertainty, time grid, reference family, limits and objective.
+#[derive(Debug, Clone)]
+pub struct Problem<Sys, const NP: usize> {
+    /// Plant and controller.
+    pub system: Sys,
+    /// The parameter set (box or zonotope).
+    pub uncertainty: Uncertainty<NP>,
+    /// Time grid and integrator.
+    pub grid: Grid,
+    /// References with pinned boundaries; the free control points are the decision vector.
+    pub family: CurveFamily,
+    /// Symmetric input limits `u_max,i`.
+    pub limits: Vec<f64>,
+    /// Samples at the start where the tube radius is forced to 0 (paper: 3 for the mass).
+    pub tube_skip: usize,
+    /// Objective `‖ΠWΠᵀ‖_γ` on `Π(t_f)`.
+    pub objective: KernelNorm,
+}
+
+/// How one reference fares on a [`Problem`].
+#[derive(Debug, Clone)]
+pub struct Evaluation<const NP: usize> {
+    /// The nominal rollout with its sensitivity.
+    pub trajectory: Trajectory<NP>,
+    /// Objective `‖Π(t_f) W Π(t_f)ᵀ‖_γ`.
+    pub cost: f64,
+    /// Input-tube margin `min_{t,i} (u_max,i − (|u_i| + α_i))` per shape (negative: violated).
+    pub margin: Vec<(TubeShape, f64)>,
+    /// Largest input-tube radius per input and shape.
+    pub max_radius: Vec<(TubeShape, Vec<f64>)>,
+    /// Largest `|u_i|` of the nominal rollout.
+    pub max_abs_u: f64,
+}
+
+impl<const NP: usize> Evaluation<NP> {
+    /// The margin under `shape`, if it was evaluated.
+    pub fn margin_of(&self, shape: TubeShape) -> Option<f64> {
+        self.margin.iter().find(|(s, _)| *s == shape).map(|m| m.1)
+    }
+    /// The per-input maximum radius under `shape`, if it was evaluated.
+    pub fn max_radius_of(&self, shape: TubeShape) -> Option<&[f64]> {
+        self.max_radius
+            .iter()
+            .find(|(s, _)| *s == shape)
+            .map(|m| m.1.as_slice())
+    }
+}
+
+impl<Sys: ClosedLoop<NP>, const NP: usize> Problem<Sys, NP> {
+    /// Checks sizes and limits.
+    pub fn validate(&self) -> Result<()> {
+        let d = self.system.dims();
+        check_len("reference outputs", d.ny, self.family.ny())?;
+        check_len("input limits", d.nu, self.limits.len())?;
+        for (index, &value) in self.limits.iter().enumerate() {
+            if value.is_nan() || value <= 0.0 {
+                return Err(Error::ImpossibleLimit { index, value });
+            }
+        }
+        Ok(())
+    }
+
+    /// Roll `reference` out with sensitivity and evaluate the objective and the input-tube
+    /// margins under each of `shapes`.
+    pub fn evaluate<R: Reference + ?Sized>(
+        &self,
+        reference: &R,
+        shapes: &[TubeShape],
+    ) -> Result<Evaluation<NP>> {
+        self.validate()?;
+        let trajectory = rollout(&self.system, reference, &self.grid)?;
+        let nu = self.system.dims().nu;
+        let cost = self
+            .uncertainty
+            .kernel_norm(self.objective, &trajectory.pi_final);
+        let mut margin = Vec::new();
+        let mut max_radius = Vec::new();
+        for &s in shapes {
+            let e = Envelope::new(
+                &self.uncertainty,
+                s,
+                &trajectory.u,
+                &trajectory.theta,
+                nu,
+                self.tube_skip,
+            )?;
+            margin.push((s, e.margin(&self.limits)));
+            max_radius.push((s, (0..nu).map(|c| e.max_radius(c)).collect()));
+        }
+        let max_abs_u = trajectory.u.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        Ok(Evaluation {
+            trajectory,
+            cost,
+            margin,
+            max_radius,
+            max_abs_u,
+        })
+    }
+}

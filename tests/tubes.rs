@@ -1,0 +1,213 @@
+//! Tube radii against brute force, the paper's identities and numerical maximisation.
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use sensitivity_tubes::tube::{
+    self, Envelope, KernelNorm, TubeShape, Uncertainty, order_for_coverage, volume_ratio,
+};
+
+fn random_rows<const NP: usize>(rng: &mut ChaCha8Rng, n: usize) -> Vec<[f64; NP]> {
+    (0..n)
+        .map(|_| std::array::from_fn(|_| rng.random_range(-3.0..3.0)))
+        .collect()
+}
+
+#[test]
+fn hyperbox_radius_is_the_max_over_all_vertices() {
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let unc =
+        Uncertainty::<5>::boxed([1.0, 2.0, 3.0, 4.0, 5.0], [0.1, 0.5, 0.2, 1.0, 0.3]).unwrap();
+    for _ in 0..50 {
+        let pi = random_rows::<5>(&mut rng, 4);
+        let n: Vec<f64> = (0..4).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let alpha = unc.radius_along(TubeShape::Hyperbox, &n, &pi).unwrap();
+        // brute force: max over the 2^5 vertices of nᵀ Π Δp
+        let best = unc
+            .vertices()
+            .iter()
+            .map(|v| {
+                let dp: Vec<f64> = v.iter().zip(unc.nominal()).map(|(a, b)| a - b).collect();
+                (0..4)
+                    .map(|i| n[i] * (0..5).map(|j| pi[i][j] * dp[j]).sum::<f64>())
+                    .sum::<f64>()
+            })
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert!(
+            (alpha - best).abs() <= 1e-12 * best.abs().max(1.0),
+            "{alpha} vs {best}"
+        );
+    }
+}
+
+#[test]
+fn zonotope_hyperbox_radius_is_the_max_over_generator_signs() {
+    let g = vec![
+        [1.0, 0.5, 0.0],
+        [0.0, 0.3, -0.2],
+        [0.4, 0.0, 0.4],
+        [0.1, -0.1, 0.1],
+    ];
+    let unc = Uncertainty::<3>::zonotope([1.0, 1.0, 1.0], g).unwrap();
+    let row = [0.7, -1.3, 2.1];
+    let alpha = unc.radius(TubeShape::Hyperbox, &row);
+    let best = unc
+        .vertices()
+        .iter()
+        .map(|v| (0..3).map(|j| row[j] * (v[j] - 1.0)).sum::<f64>())
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!((alpha - best).abs() < 1e-12);
+    // the box is the zonotope with G = diag(Δp)
+    let b = Uncertainty::<3>::boxed([1.0; 3], [0.2, 0.3, 0.4]).unwrap();
+    let z = Uncertainty::<3>::zonotope([1.0; 3], vec![[0.2, 0., 0.], [0., 0.3, 0.], [0., 0., 0.4]])
+        .unwrap();
+    for s in [
+        TubeShape::Hyperbox,
+        TubeShape::Ellipsoid,
+        TubeShape::Superquadric { k: 3.0 },
+    ] {
+        assert!((b.radius(s, &row) - z.radius(s, &row)).abs() < 1e-14);
+    }
+    let pi = [[0.3, -0.2, 0.5], [1.0, 0.1, -0.4]];
+    for norm in [KernelNorm::Frobenius, KernelNorm::Spectral] {
+        assert!((b.kernel_norm(norm, &pi) - z.kernel_norm(norm, &pi)).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn superquadric_identities() {
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    for _ in 0..200 {
+        let a: Vec<f64> = (0..6).map(|_| rng.random_range(-2.0..2.0)).collect();
+        let e = tube::ellipsoid_radius(&a);
+        let b = tube::hyperbox_radius(&a);
+        // k = 1 is the ellipsoid (eq. 9)
+        assert!((tube::superquadric_radius(&a, 1.0) - e).abs() < 1e-13 * e);
+        let mut prev = e;
+        for k in [1.5, 2.0, 3.0, 5.0, 10.0, 50.0, 1000.0] {
+            let q = tube::superquadric_radius(&a, k);
+            assert!(
+                e <= q * (1.0 + 1e-14) && q <= b * (1.0 + 1e-14),
+                "α_E ≤ α_Q ≤ α_B"
+            );
+            assert!(q >= prev * (1.0 - 1e-14), "α_Q grows with k");
+            prev = q;
+        }
+        // α_Q → α_B: the gap at k = 1000 is below 0.1 % for n_p = 6 (‖a‖_q ≤ n^{1−1/q}…)
+        let q = tube::superquadric_radius(&a, 1e6);
+        assert!((b - q) / b < 1e-5);
+    }
+}
+
+#[test]
+fn superquadric_matches_numerical_maximisation_over_the_2k_ball() {
+    // max aᵀσ over ‖σ‖_{2k} ≤ 1 by hill climbing on σ = v/‖v‖_{2k} (no use of Hölder).
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    for k in [1.0, 2.0, 5.0] {
+        for _ in 0..5 {
+            let a: [f64; 3] = std::array::from_fn(|_| rng.random_range(-2.0..2.0));
+            let f = |v: &[f64; 3]| {
+                let n = v
+                    .iter()
+                    .map(|x| x.abs().powf(2.0 * k))
+                    .sum::<f64>()
+                    .powf(0.5 / k);
+                (0..3).map(|i| a[i] * v[i]).sum::<f64>() / n
+            };
+            let mut v = [a[0].signum(), a[1].signum(), a[2].signum()];
+            let mut best = f(&v);
+            let mut step = 0.5;
+            while step > 1e-10 {
+                let mut improved = false;
+                for i in 0..3 {
+                    for s in [-1.0, 1.0] {
+                        let mut w = v;
+                        w[i] += s * step;
+                        let fw = f(&w);
+                        if fw > best {
+                            best = fw;
+                            v = w;
+                            improved = true;
+                        }
+                    }
+                }
+                if !improved {
+                    step *= 0.5;
+                }
+            }
+            let q = tube::superquadric_radius(&a, k);
+            assert!(
+                (q - best).abs() < 1e-8 * q,
+                "k={k}: {q} vs numerical {best}"
+            );
+        }
+    }
+}
+
+#[test]
+fn extreme_orders_and_zero_sensitivity_are_finite() {
+    let a = [1e-200, 3e-200, -2e-200];
+    let q = tube::superquadric_radius(&a, 1000.0);
+    assert!(q.is_finite() && q > 0.0);
+    assert!((q - 6e-200).abs() / 6e-200 < 1e-3);
+    let a = [1e200, 3e200, -2e200];
+    let q = tube::superquadric_radius(&a, 1000.0);
+    assert!(q.is_finite() && (q - 6e200).abs() / 6e200 < 1e-3);
+    assert_eq!(tube::superquadric_radius(&[0.0; 4], 1000.0), 0.0);
+    assert_eq!(tube::superquadric_radius(&[0.0; 4], 50.0), 0.0);
+    assert_eq!(tube::ellipsoid_radius(&[0.0; 4]), 0.0);
+    assert_eq!(tube::hyperbox_radius(&[0.0; 4]), 0.0);
+}
+
+#[test]
+fn volume_ratio_matches_the_paper() {
+    assert!((volume_ratio(6, 1.0).unwrap() - 0.0807).abs() < 5e-5);
+    assert!((volume_ratio(6, 10.0).unwrap() - 0.948).abs() < 5e-4);
+    assert!((volume_ratio(6, 50.0).unwrap() - 0.998).abs() < 5e-4);
+    assert!((volume_ratio(2, 1.0).unwrap() - std::f64::consts::FRAC_PI_4).abs() < 1e-12);
+    // n_p = 3, k = 1: sphere in cube, π/6
+    assert!((volume_ratio(3, 1.0).unwrap() - std::f64::consts::PI / 6.0).abs() < 1e-12);
+    for r in [0.5, 0.9, 0.948, 0.99] {
+        let k = order_for_coverage(6, r).unwrap();
+        assert!((volume_ratio(6, k).unwrap() - r).abs() < 1e-9);
+        assert!(volume_ratio(6, k * (1.0 - 1e-6)).unwrap() < r);
+    }
+    assert_eq!(order_for_coverage(2, 0.5).unwrap(), 1.0);
+}
+
+#[test]
+fn envelope_bounds_and_margin() {
+    let unc = Uncertainty::<2>::boxed([1.0, 1.0], [0.5, 0.25]).unwrap();
+    let u = [1.0, -2.0, 3.0, 0.5];
+    let rows = [[1.0, 2.0], [0.0, 0.0], [-2.0, 1.0], [0.1, 0.1]];
+    let e = Envelope::new(&unc, TubeShape::Hyperbox, &u, &rows, 2, 0).unwrap();
+    for (a, b) in e.radius.iter().zip([1.0, 0.0, 1.25, 0.075]) {
+        assert!((a - b).abs() < 1e-15);
+    }
+    assert_eq!(e.upper[2], 4.25);
+    assert_eq!(e.lower[1], -2.0);
+    assert_eq!(e.max_radius(0), 1.25);
+    assert!((e.margin(&[5.0, 5.0]) - 0.75).abs() < 1e-15);
+    let skipped = Envelope::new(&unc, TubeShape::Hyperbox, &u, &rows, 2, 1).unwrap();
+    assert_eq!(skipped.radius[0], 0.0);
+    assert_eq!(skipped.radius[2], 1.25);
+}
+
+#[test]
+fn kernel_norms_match_a_direct_computation() {
+    let unc = Uncertainty::<2>::boxed([10.0, 5.0], [2.5, 1.25]).unwrap();
+    let pi = [[0.3, -0.2], [1.0, 0.1], [-0.5, 0.7]];
+    // K = Π W Πᵀ explicitly (3×3)
+    let w = [6.25, 1.5625];
+    let k: Vec<Vec<f64>> = (0..3)
+        .map(|a| {
+            (0..3)
+                .map(|b| (0..2).map(|j| pi[a][j] * w[j] * pi[b][j]).sum())
+                .collect()
+        })
+        .collect();
+    let fro = k.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
+    assert!((unc.kernel_norm(KernelNorm::Frobenius, &pi) - fro).abs() < 1e-13 * fro);
+    let m = nalgebra::DMatrix::from_fn(3, 3, |i, j| k[i][j]);
+    let l = m.symmetric_eigen().eigenvalues.max();
+    assert!((unc.kernel_norm(KernelNorm::Spectral, &pi) - l).abs() < 1e-13 * l);
+}
