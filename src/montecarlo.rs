@@ -142,7 +142,7 @@ where
     let dims = sys.dims();
     check_len("input limits", dims.nu, limits.len())?;
     for (index, &value) in limits.iter().enumerate() {
-        if !(value > 0.0) {
+        if value.is_nan() || value <= 0.0 {
             return Err(Error::ImpossibleLimit { index, value });
         }
     }

@@ -447,7 +447,7 @@ impl Envelope {
     ) -> Result<Self> {
         shape.validate()?;
         check_len("sensitivity rows", values.len(), rows.len())?;
-        if dim == 0 || values.len() % dim != 0 {
+        if dim == 0 || !values.len().is_multiple_of(dim) {
             return Err(Error::DimensionMismatch {
                 what: "signal length (multiple of its dimension)",
                 expected: dim,

@@ -7,13 +7,16 @@ use sensitivity_tubes::sensitivity::{Outcome, Workspace, simulate, simulate_pert
 use sensitivity_tubes::systems::mass;
 use sensitivity_tubes::{ClosedLoop, Grid, Integrator, Reference, rollout};
 
+/// Finite-difference columns of x_i, ξ_i, u_i and the terminal state for one parameter.
+type Columns = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
+
 /// Central differences of x_i, ξ_i, u_i and the terminal state w.r.t. each parameter.
 fn finite_differences<const NP: usize, Sys: ClosedLoop<NP>, R: Reference>(
     sys: &Sys,
     r: &R,
     grid: &Grid,
     rel_step: f64,
-) -> Vec<(Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>)> {
+) -> Vec<Columns> {
     let d = sys.dims();
     let pn = sys.nominal();
     (0..NP)
