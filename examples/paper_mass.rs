@@ -121,7 +121,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "limit_violations": rep.limit_violations,
             "worst_limit_excess": rep.worst_limit_excess,
         });
-        mc.as_object_mut().map(|o| o.extend(shapes));
+        if let Some(o) = mc.as_object_mut() {
+            o.extend(shapes);
+        }
         let mut radius = serde_json::Map::new();
         for (s, r) in &ev.max_radius {
             radius.insert(s.name().to_string(), json!(r));
