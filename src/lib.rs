@@ -20,6 +20,7 @@ pub mod dual;
 pub mod error;
 mod linalg;
 pub mod montecarlo;
+pub mod planner;
 pub mod problem;
 pub mod reference;
 pub mod sensitivity;

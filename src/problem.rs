@@ -26,6 +26,9 @@ pub struct Problem<Sys, const NP: usize> {
     pub tube_skip: usize,
     /// Objective `‖ΠWΠᵀ‖_γ` on `Π(t_f)`.
     pub objective: KernelNorm,
+    /// Optional symmetric state limits `|x_i| + α_i ≤ x_max,i` (`f64::INFINITY` for a free
+    /// component); `None` for no state constraint.
+    pub state_limits: Option<Vec<f64>>,
 }
 
 /// How one reference fares on a [`Problem`].
@@ -67,6 +70,20 @@ impl<Sys: ClosedLoop<NP>, const NP: usize> Problem<Sys, NP> {
             if value.is_nan() || value <= 0.0 {
                 return Err(Error::ImpossibleLimit { index, value });
             }
+        }
+        if let Some(xl) = &self.state_limits {
+            check_len("state limits", d.nx, xl.len())?;
+            for (index, &value) in xl.iter().enumerate() {
+                if value.is_nan() || value <= 0.0 {
+                    return Err(Error::ImpossibleLimit { index, value });
+                }
+            }
+        }
+        if self.grid.samples <= self.tube_skip {
+            return Err(Error::OutOfRange {
+                what: "tube_skip (must be below the number of samples)",
+                value: self.tube_skip as f64,
+            });
         }
         Ok(())
     }

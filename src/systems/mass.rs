@@ -99,6 +99,7 @@ pub fn paper_problem(integrator: Integrator, n: usize) -> Result<Problem<PointMa
         limits: vec![16.0; 3],
         tube_skip: 3,
         objective: KernelNorm::Frobenius,
+        state_limits: None,
     })
 }
 

@@ -1,0 +1,191 @@
+//! Plan the paper's 3D-mass problem (Sec. IV-A) with exact hyperbox input tubes, then validate
+//! the plan by Monte Carlo.
+//!
+//! `cargo run --release --example mass -- --help`
+
+mod common;
+
+use clap::Parser;
+use common::{IntegratorArg, Progress, TubeArg};
+use sensitivity_tubes::TubeShape;
+use sensitivity_tubes::montecarlo::{self, MonteCarlo};
+use sensitivity_tubes::planner::{Planner, PlannerConfig};
+use sensitivity_tubes::systems::mass;
+use serde_json::json;
+use std::time::Duration;
+
+#[derive(Parser)]
+#[command(about = "Robust planning of the paper's 3D mass (Sec. IV-A)")]
+struct Args {
+    /// Candidates per iteration K.
+    #[arg(long, default_value_t = 64)]
+    samples: usize,
+    /// Iteration budget.
+    #[arg(long, default_value_t = 600)]
+    iterations: usize,
+    /// Wall-time budget in seconds (0: none).
+    #[arg(long, default_value_t = 0.0)]
+    time_budget: f64,
+    /// Seed of the planner and the Monte Carlo.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Tube used in the constraint.
+    #[arg(long, value_enum, default_value_t = TubeArg::Box)]
+    tube: TubeArg,
+    /// Superquadric order.
+    #[arg(long, default_value_t = 50.0)]
+    k: f64,
+    /// Integrator (euler = the paper's discretisation).
+    #[arg(long, value_enum, default_value_t = IntegratorArg::Euler)]
+    integrator: IntegratorArg,
+    /// Control points per axis (9 = the paper's degree-8 polynomial; more: clamped B-spline).
+    #[arg(long, default_value_t = 9)]
+    control_points: usize,
+    /// Monte Carlo draws (plus the 4 vertices).
+    #[arg(long, default_value_t = 100)]
+    mc: usize,
+    /// Worker threads (0: all cores).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Initial exploration scale [m].
+    #[arg(long, default_value_t = 0.3)]
+    sigma0: f64,
+    /// Summary JSON path.
+    #[arg(long, default_value = "logs/mass.summary.json")]
+    summary: String,
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args = Args::parse();
+    if args.threads > 0 {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(args.threads)
+            .build_global()?;
+    }
+    let threads = rayon::current_num_threads();
+    let shape = args.tube.shape(args.k)?;
+    let pb = mass::paper_problem(args.integrator.into(), args.control_points)?;
+    let cfg = PlannerConfig {
+        samples: args.samples,
+        max_iterations: args.iterations,
+        time_budget: (args.time_budget > 0.0).then(|| Duration::from_secs_f64(args.time_budget)),
+        sigma0: args.sigma0,
+        shape,
+        seed: args.seed,
+        ..PlannerConfig::default()
+    };
+    let mut planner = Planner::new(&pb, cfg)?;
+    let mut progress = Progress::new(args.iterations);
+    let plan = planner.optimise(&mut progress)?;
+    progress.finish();
+
+    let shapes = [
+        TubeShape::Hyperbox,
+        TubeShape::Superquadric { k: args.k },
+        TubeShape::Ellipsoid,
+    ];
+    let ev = pb.evaluate(&plan.reference, &shapes)?;
+    let rep = montecarlo::validate(
+        &pb.system,
+        &plan.reference,
+        &pb.grid,
+        &ev.trajectory,
+        &pb.uncertainty,
+        &pb.limits,
+        &MonteCarlo {
+            samples: args.mc,
+            seed: args.seed,
+            shapes: shapes.to_vec(),
+            tube_skip: pb.tube_skip,
+            ..MonteCarlo::default()
+        },
+    )?;
+    let hb_margin = ev.margin_of(TubeShape::Hyperbox).unwrap_or(f64::NAN);
+    println!(
+        "3D mass: {} control points/axis, {:?}, ts = 5 ms, {} samples, +-25 %, |u| <= 16 N, constraint tube: {}",
+        args.control_points,
+        args.integrator,
+        pb.grid.samples,
+        match shape {
+            TubeShape::Superquadric { k } => format!("superquadric k={k}"),
+            s => s.name().to_string(),
+        }
+    );
+    println!();
+    println!(
+        "{:<44} {:>14} {:>12} {:>6} {:>9} {:>9}",
+        "method", "||PiWPi'||_F", "box margin N", "iters", "rollouts", "wall s"
+    );
+    println!(
+        "{:<44} {:>14.7e} {:>12.4} {:>6} {:>9} {:>9.3}",
+        format!(
+            "this crate (sampling, {threads} threads){}",
+            if plan.feasible { "" } else { " INFEASIBLE" }
+        ),
+        plan.score.objective,
+        hb_margin,
+        plan.iterations,
+        plan.rollouts,
+        plan.wall.as_secs_f64()
+    );
+    println!(
+        "{:<44} {:>14.7e} {:>12.4} {:>6}",
+        "paper: Ipopt, superquadric k=50", 3.5481972e-08, 3.625, 31
+    );
+    println!(
+        "{:<44} {:>14.7e} {:>12.4} {:>6}",
+        "paper: Ipopt, hyperbox (no convergence)", 4.9003804e-05, 5.1789, 10000
+    );
+    println!(
+        "{:<44} {:>14.7e} {:>12}",
+        "certified optimum (convex solver, hyperbox)", 3.4265917e-09, "0"
+    );
+    println!(
+        "gap to the certified optimum: {:+.4} %   stop: {:?}",
+        100.0 * (plan.score.objective / 3.4265917e-09 - 1.0),
+        plan.stop
+    );
+    if !plan.feasible {
+        println!(
+            "no reference met the exact constraint: least relative violation {:.4e}",
+            plan.score.violation
+        );
+    }
+    println!();
+    common::print_montecarlo("Monte Carlo (no saturation)", &rep, "N");
+
+    let coefficients = plan.reference.to_monomials();
+    let summary = json!({
+        "plan": {
+            "cost": plan.score.objective,
+            "feasible": plan.feasible,
+            "violation": plan.score.violation,
+            "hyperbox_margin": hb_margin,
+            "margin": {
+                "hyperbox": hb_margin,
+                "superquadric": ev.margin_of(shapes[1]),
+                "ellipsoid": ev.margin_of(shapes[2]),
+            },
+            "iterations": plan.iterations,
+            "rollouts": plan.rollouts,
+            "wall_s": plan.wall.as_secs_f64(),
+            "threads": threads,
+            "tube": shape.name(),
+            "k": args.k,
+            "integrator": format!("{:?}", args.integrator),
+            "control_points": args.control_points,
+            "seed": args.seed,
+            "stop": format!("{:?}", plan.stop),
+            "coefficients": coefficients,
+            "coefficients_convention": "per axis x, y, z: monomials in absolute time t in [0, 5] s, highest power first (null for B-splines with interior knots)",
+            "control_points_xyz": plan.reference.control_points(),
+            "knots": plan.reference.basis().knots(),
+        },
+        "paper": {"ipopt_superquadric_k50": 3.5481972e-08, "ipopt_hyperbox": 4.9003804e-05, "certified_optimum_hyperbox": 3.4265917e-09},
+        "montecarlo": common::montecarlo_json(&rep, args.seed, false),
+    });
+    common::write_summary(&args.summary, &summary)?;
+    println!();
+    println!("summary: {}", args.summary);
+    Ok(())
+}

@@ -1,0 +1,721 @@
+//! Gradient-free, sampling-based planner (MPPI family with covariance adaptation, DESIGN §5)
+//! for the robust planning problem (eq. 46) with the **exact hyperbox** tube radii (eq. 8).
+//!
+//! Decision vector `θ` = the free control points of the reference ([`CurveFamily`]). Each
+//! iteration draws `K` candidates `θ_k = θ̄ + σ B D z_k`, `z_k ~ N(0, I)` (plus the unperturbed
+//! mean and the best-so-far), rolls all out in parallel with their sensitivity, and scores
+//!
+//! `J_k = ln ‖Π_k(t_f) W Π_k(t_f)ᵀ‖_γ + μ · v_k`,
+//! `v_k = Σ_i max_t (|u_i| + α_i − u_max,i)₊ / u_max,i` (and the same for state limits),
+//!
+//! an exact penalty (for `μ` above the constraint's multiplier the penalised optimum is the
+//! constrained one). The update is **invariant to the cost's scale** (costs span 1e-4 … 1e-9
+//! here): weights are a softmax of the candidates' *ranks*, `w_r ∝ exp(−r/(λK))`, with the
+//! temperature `λ` set so the effective sample size `1/Σw²` is a fixed fraction of `K`. The
+//! mean moves to the weighted mean and the exploration covariance `σ² C` adapts as in CMA-ES
+//! (rank-μ and rank-one updates, cumulative step-size adaptation), so the sampler learns the
+//! problem's scaling instead of needing it tuned. Non-finite rollouts get `J = ∞` and weight
+//! 0. The returned plan is the best candidate that satisfies the exact constraint with zero
+//! violation; if none was ever found, the result says infeasible and carries the least
+//! violation.
+//!
+//! Every random draw comes from a generator seeded by `(seed, iteration, candidate)` and
+//! reductions run in candidate order, so the plan is bit-identical for any thread count.
+
+use crate::dual::Dual;
+use crate::error::{Error, Result};
+use crate::montecarlo::mix;
+use crate::problem::Problem;
+use crate::reference::SplineReference;
+use crate::sensitivity::{ClosedLoop, Outcome, Workspace, seed_parameters, simulate};
+use crate::tube::TubeShape;
+use nalgebra::{DMatrix, DVector};
+use rand::SeedableRng;
+use rand_distr::{Distribution, StandardNormal};
+use rayon::prelude::*;
+use std::time::{Duration, Instant};
+
+/// Planner settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannerConfig {
+    /// Candidates per iteration `K`.
+    pub samples: usize,
+    /// Iteration budget.
+    pub max_iterations: usize,
+    /// Wall-time budget (`None`: unlimited).
+    pub time_budget: Option<Duration>,
+    /// Initial exploration scale `σ₀`, in the units of the free coordinates.
+    pub sigma0: f64,
+    /// Exact-penalty weight `μ` on the relative tube violation (≥ 0).
+    pub penalty: f64,
+    /// Tube shape used in the constraint (hyperbox by default).
+    pub shape: TubeShape,
+    /// Target effective sample size as a fraction of `K` (sets the temperature).
+    pub ess_fraction: f64,
+    /// Stop when `σ · sqrt(λ_max(C))` falls below this (convergence in θ).
+    pub x_tol: f64,
+    /// Stop after this many iterations without a relative improvement of the best cost
+    /// above `1e-12` (0: never).
+    pub stall_iterations: usize,
+    /// Seed of all random draws.
+    pub seed: u64,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        Self {
+            samples: 64,
+            max_iterations: 400,
+            time_budget: None,
+            sigma0: 0.3,
+            penalty: 1e3,
+            shape: TubeShape::Hyperbox,
+            ess_fraction: 0.25,
+            x_tol: 1e-10,
+            stall_iterations: 60,
+            seed: 0,
+        }
+    }
+}
+
+impl PlannerConfig {
+    /// Checks the configuration.
+    pub fn validate(&self) -> Result<()> {
+        if self.samples == 0 {
+            return Err(Error::Zero {
+                what: "candidates per iteration K",
+            });
+        }
+        if self.max_iterations == 0 && self.time_budget.is_none_or(|t| t.is_zero()) {
+            return Err(Error::Zero {
+                what: "iteration and time budget",
+            });
+        }
+        if !(self.sigma0.is_finite() && self.sigma0 > 0.0) {
+            return Err(Error::OutOfRange {
+                what: "exploration scale sigma0 (must be positive and finite)",
+                value: self.sigma0,
+            });
+        }
+        if !(self.penalty.is_finite() && self.penalty >= 0.0) {
+            return Err(Error::OutOfRange {
+                what: "penalty weight (must be >= 0 and finite)",
+                value: self.penalty,
+            });
+        }
+        if !(self.ess_fraction > 0.0 && self.ess_fraction <= 1.0) {
+            return Err(Error::OutOfRange {
+                what: "ESS fraction (must be in (0, 1])",
+                value: self.ess_fraction,
+            });
+        }
+        if self.x_tol.is_nan() || self.x_tol < 0.0 {
+            return Err(Error::OutOfRange {
+                what: "x_tol (must be >= 0)",
+                value: self.x_tol,
+            });
+        }
+        self.shape.validate()
+    }
+}
+
+/// The score of one candidate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Score {
+    /// `‖Π(t_f) W Π(t_f)ᵀ‖_γ` (`∞` if the rollout diverged).
+    pub objective: f64,
+    /// `Σ_i max_t (|u_i| + α_i − u_max,i)₊ / u_max,i` (+ state terms), 0 when feasible.
+    pub violation: f64,
+    /// Penalised cost `ln(objective) + μ · violation` (`∞` if non-finite).
+    pub cost: f64,
+}
+
+impl Score {
+    /// True when the exact constraint holds.
+    pub fn feasible(&self) -> bool {
+        self.violation == 0.0 && self.objective.is_finite()
+    }
+    const DIVERGED: Score = Score {
+        objective: f64::INFINITY,
+        violation: f64::INFINITY,
+        cost: f64::INFINITY,
+    };
+}
+
+/// Per-thread scratch of [`evaluate`]: the reference being scored and the rollout workspace.
+pub struct Scratch<const NP: usize> {
+    reference: SplineReference,
+    ws: Workspace<Dual<NP>>,
+    worst: Vec<f64>,
+}
+
+impl<const NP: usize> Scratch<NP> {
+    /// Scratch for `problem`.
+    pub fn new<Sys: ClosedLoop<NP>>(problem: &Problem<Sys, NP>) -> Result<Self> {
+        let reference = problem.family.curve(&vec![0.0; problem.family.n_free()])?;
+        let d = problem.system.dims();
+        Ok(Self {
+            reference,
+            ws: Workspace::new(d),
+            worst: vec![0.0; d.nu + d.nx],
+        })
+    }
+}
+
+/// Score one candidate (free coordinates `free`): one rollout with sensitivity, the tube
+/// radius of every input (and limited state) at every sample, the penalty and the objective.
+/// Allocation-free given the scratch.
+pub fn evaluate<Sys: ClosedLoop<NP>, const NP: usize>(
+    problem: &Problem<Sys, NP>,
+    shape: TubeShape,
+    penalty: f64,
+    free: &[f64],
+    scratch: &mut Scratch<NP>,
+) -> Score {
+    if free.iter().any(|v| !v.is_finite()) {
+        return Score::DIVERGED;
+    }
+    let Scratch {
+        reference,
+        ws,
+        worst,
+    } = scratch;
+    problem.family.fill(free, reference.control_points_mut());
+    let p = seed_parameters(problem.uncertainty.nominal());
+    let d = problem.system.dims();
+    worst.fill(0.0);
+    let unc = &problem.uncertainty;
+    let limits = &problem.limits;
+    let xl = problem.state_limits.as_deref();
+    let skip = problem.tube_skip;
+    let out = simulate(
+        &problem.system,
+        &*reference,
+        &p,
+        &problem.grid,
+        None,
+        ws,
+        |s| {
+            let tube = s.i >= skip;
+            for (i, u) in s.u.iter().enumerate() {
+                let a = if tube { unc.radius(shape, &u.eps) } else { 0.0 };
+                let e = (u.re.abs() + a - limits[i]) / limits[i];
+                if e > worst[i] {
+                    worst[i] = e;
+                }
+            }
+            if let Some(xl) = xl {
+                for (i, x) in s.x.iter().enumerate() {
+                    if xl[i].is_finite() {
+                        let a = if tube { unc.radius(shape, &x.eps) } else { 0.0 };
+                        let e = (x.re.abs() + a - xl[i]) / xl[i];
+                        if e > worst[d.nu + i] {
+                            worst[d.nu + i] = e;
+                        }
+                    }
+                }
+            }
+            true
+        },
+    );
+    if out != Outcome::Completed {
+        return Score::DIVERGED;
+    }
+    let mut pi = [[0.0; NP]; 64];
+    let nx = d.nx.min(64);
+    for (row, v) in pi.iter_mut().zip(&ws.state()[..nx]) {
+        *row = v.eps;
+    }
+    let objective = unc.kernel_norm(problem.objective, &pi[..nx]);
+    let violation: f64 = worst.iter().sum();
+    let cost = objective.ln() + penalty * violation;
+    if !(objective.is_finite() && cost.is_finite() || objective == 0.0) {
+        return Score::DIVERGED;
+    }
+    Score {
+        objective,
+        violation,
+        cost,
+    }
+}
+
+/// Score many candidates in parallel (`candidates` is `K × n_free`, row-major); the scores are
+/// written in candidate order and do not depend on the number of threads.
+pub fn evaluate_batch<Sys: ClosedLoop<NP>, const NP: usize>(
+    problem: &Problem<Sys, NP>,
+    shape: TubeShape,
+    penalty: f64,
+    candidates: &[f64],
+    scores: &mut [Score],
+) -> Result<()> {
+    let n = problem.family.n_free();
+    if n == 0 || candidates.len() != n * scores.len() {
+        return Err(Error::DimensionMismatch {
+            what: "candidate matrix",
+            expected: n * scores.len(),
+            got: candidates.len(),
+        });
+    }
+    let template = Scratch::new(problem)?;
+    scores
+        .par_iter_mut()
+        .zip(candidates.par_chunks(n))
+        .for_each_init(
+            || Scratch {
+                reference: template.reference.clone(),
+                ws: template.ws.clone(),
+                worst: template.worst.clone(),
+            },
+            |s, (score, c)| *score = evaluate(problem, shape, penalty, c, s),
+        );
+    Ok(())
+}
+
+/// What the planner reports after each iteration (handed to the [`Observer`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IterationStats {
+    /// Iteration index (0-based).
+    pub iteration: usize,
+    /// Rollouts so far.
+    pub rollouts: usize,
+    /// Best objective among feasible candidates so far (`∞` if none).
+    pub best_objective: f64,
+    /// Best penalised cost so far.
+    pub best_cost: f64,
+    /// Mean penalised cost of this iteration's finite candidates.
+    pub mean_cost: f64,
+    /// Largest violation among this iteration's candidates.
+    pub max_violation: f64,
+    /// Fraction of this iteration's candidates that are feasible.
+    pub feasible_fraction: f64,
+    /// Effective sample size `1/Σw²`.
+    pub ess: f64,
+    /// Temperature `λ` of the rank softmax.
+    pub temperature: f64,
+    /// Exploration scale `σ · sqrt(λ_max(C))`.
+    pub sigma: f64,
+    /// Wall time since the start [s].
+    pub elapsed_s: f64,
+}
+
+/// One iteration as the observer sees it: statistics, the candidates (`K × n_free`), their
+/// scores and weights.
+pub struct IterationView<'a> {
+    /// Statistics.
+    pub stats: IterationStats,
+    /// Candidates, row-major.
+    pub candidates: &'a [f64],
+    /// Scores in candidate order.
+    pub scores: &'a [Score],
+    /// Update weights in candidate order.
+    pub weights: &'a [f64],
+}
+
+/// Receives every iteration (logging, progress bars, recording); never called from the
+/// rollout hot loop.
+pub trait Observer {
+    /// Called after each iteration.
+    fn observe(&mut self, view: &IterationView<'_>);
+}
+
+/// An observer that does nothing.
+pub struct NoObserver;
+impl Observer for NoObserver {
+    fn observe(&mut self, _view: &IterationView<'_>) {}
+}
+impl<F: FnMut(&IterationView<'_>)> Observer for F {
+    fn observe(&mut self, view: &IterationView<'_>) {
+        self(view)
+    }
+}
+
+/// Why the planner stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StopReason {
+    /// Iteration budget spent.
+    Iterations,
+    /// Time budget spent.
+    Time,
+    /// Exploration collapsed below `x_tol`.
+    Converged,
+    /// No improvement for `stall_iterations`.
+    Stalled,
+}
+
+/// The planner's answer.
+#[derive(Debug, Clone)]
+pub struct PlanResult {
+    /// Free coordinates of the plan.
+    pub free: Vec<f64>,
+    /// The plan as a reference curve.
+    pub reference: SplineReference,
+    /// Its score.
+    pub score: Score,
+    /// True when the plan satisfies the exact constraint (zero violation).
+    pub feasible: bool,
+    /// Iterations run.
+    pub iterations: usize,
+    /// Rollouts spent.
+    pub rollouts: usize,
+    /// Wall time.
+    pub wall: Duration,
+    /// Why it stopped.
+    pub stop: StopReason,
+    /// Per-iteration statistics.
+    pub history: Vec<IterationStats>,
+}
+
+/// The sampling planner (MuJoCo-MPC-style interface: reset, optimise, best trajectory).
+pub struct Planner<'p, Sys, const NP: usize> {
+    problem: &'p Problem<Sys, NP>,
+    cfg: PlannerConfig,
+    n: usize,
+    mean: DVector<f64>,
+    sigma: f64,
+    cov: DMatrix<f64>,
+    b: DMatrix<f64>,
+    d: DVector<f64>,
+    p_sigma: DVector<f64>,
+    p_c: DVector<f64>,
+    rank_weights: Vec<f64>,
+    temperature: f64,
+    best: Option<(Vec<f64>, Score)>,
+    least_violation: Option<(Vec<f64>, Score)>,
+    iteration: usize,
+    rollouts: usize,
+}
+
+fn better(a: &Score, b: &Score) -> bool {
+    match (a.feasible(), b.feasible()) {
+        (true, false) => true,
+        (false, true) => false,
+        (true, true) => a.objective < b.objective,
+        (false, false) => a.cost < b.cost,
+    }
+}
+
+impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
+    /// A planner for `problem` started at its min-norm initial guess.
+    pub fn new(problem: &'p Problem<Sys, NP>, cfg: PlannerConfig) -> Result<Self> {
+        cfg.validate()?;
+        problem.validate()?;
+        let n = problem.family.n_free();
+        if n == 0 {
+            return Err(Error::Zero {
+                what: "free coordinates of the reference",
+            });
+        }
+        let k = cfg.samples;
+        let (rank_weights, temperature) = rank_softmax(k, cfg.ess_fraction);
+        let mut me = Self {
+            problem,
+            n,
+            mean: DVector::zeros(n),
+            sigma: cfg.sigma0,
+            cov: DMatrix::identity(n, n),
+            b: DMatrix::identity(n, n),
+            d: DVector::from_element(n, 1.0),
+            p_sigma: DVector::zeros(n),
+            p_c: DVector::zeros(n),
+            rank_weights,
+            temperature,
+            best: None,
+            least_violation: None,
+            iteration: 0,
+            rollouts: 0,
+            cfg,
+        };
+        me.reset(&problem.family.min_norm_guess()?)?;
+        Ok(me)
+    }
+
+    /// Restart from the free coordinates `initial` with the initial exploration.
+    pub fn reset(&mut self, initial: &[f64]) -> Result<()> {
+        crate::error::check_len("initial free coordinates", self.n, initial.len())?;
+        crate::error::check_finite("initial free coordinates", initial)?;
+        let n = self.n;
+        self.mean = DVector::from_column_slice(initial);
+        self.sigma = self.cfg.sigma0;
+        self.cov = DMatrix::identity(n, n);
+        self.b = DMatrix::identity(n, n);
+        self.d = DVector::from_element(n, 1.0);
+        self.p_sigma = DVector::zeros(n);
+        self.p_c = DVector::zeros(n);
+        self.best = None;
+        self.least_violation = None;
+        self.iteration = 0;
+        self.rollouts = 0;
+        Ok(())
+    }
+
+    /// The best candidate so far (feasible first, then least penalised cost).
+    pub fn best(&self) -> Option<(&[f64], Score)> {
+        self.best.as_ref().map(|(f, s)| (f.as_slice(), *s))
+    }
+
+    /// Current mean of the sampling distribution.
+    pub fn mean(&self) -> &[f64] {
+        self.mean.as_slice()
+    }
+
+    /// One iteration: sample, evaluate in parallel, update. Returns the statistics and calls
+    /// `observer`.
+    pub fn step(&mut self, start: Instant, observer: &mut dyn Observer) -> Result<IterationStats> {
+        let n = self.n;
+        let k = self.cfg.samples;
+        let it = self.iteration;
+        // candidates: 0 = unperturbed mean, 1 = best so far (if any), rest perturbed
+        let mut cand = vec![0.0; k * n];
+        let bd = &self.b * DMatrix::from_diagonal(&self.d);
+        let extra = if self.best.is_some() { 2 } else { 1 };
+        for c in 0..k {
+            let row = &mut cand[c * n..(c + 1) * n];
+            if c == 0 || k < 3 && c < extra {
+                row.copy_from_slice(self.mean.as_slice());
+                continue;
+            }
+            if c == 1 && extra == 2 {
+                row.copy_from_slice(&self.best.as_ref().map(|b| b.0.clone()).unwrap_or_default());
+                continue;
+            }
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(mix(
+                mix(self.cfg.seed, it as u64),
+                c as u64,
+            ));
+            let z = DVector::from_fn(n, |_, _| StandardNormal.sample(&mut rng));
+            let y = &bd * z;
+            for j in 0..n {
+                row[j] = self.mean[j] + self.sigma * y[j];
+            }
+        }
+        let mut scores = vec![Score::DIVERGED; k];
+        evaluate_batch(
+            self.problem,
+            self.cfg.shape,
+            self.cfg.penalty,
+            &cand,
+            &mut scores,
+        )?;
+        self.rollouts += k;
+
+        // bookkeeping: best feasible and least violation
+        for (c, s) in scores.iter().enumerate() {
+            let row = &cand[c * n..(c + 1) * n];
+            if s.cost.is_finite() || s.feasible() {
+                if self.best.as_ref().is_none_or(|b| better(s, &b.1)) {
+                    self.best = Some((row.to_vec(), *s));
+                }
+                if self
+                    .least_violation
+                    .as_ref()
+                    .is_none_or(|b| s.violation < b.1.violation)
+                {
+                    self.least_violation = Some((row.to_vec(), *s));
+                }
+            }
+        }
+
+        // rank-softmax weights over finite candidates
+        let mut order: Vec<usize> = (0..k).filter(|&c| scores[c].cost.is_finite()).collect();
+        order.sort_by(|&a, &b| scores[a].cost.total_cmp(&scores[b].cost).then(a.cmp(&b)));
+        let mut weights = vec![0.0; k];
+        let m = order.len();
+        if m > 0 {
+            let wsum: f64 = self.rank_weights[..m].iter().sum();
+            for (r, &c) in order.iter().enumerate() {
+                weights[c] = self.rank_weights[r] / wsum;
+            }
+        }
+        let ess = if m > 0 {
+            1.0 / weights.iter().map(|w| w * w).sum::<f64>()
+        } else {
+            0.0
+        };
+
+        if m > 0 {
+            self.update(&cand, &weights, ess);
+        } else {
+            // every candidate diverged: shrink the exploration around the mean
+            self.sigma *= 0.5;
+        }
+        self.iteration += 1;
+
+        let finite: Vec<&Score> = scores.iter().filter(|s| s.cost.is_finite()).collect();
+        let stats = IterationStats {
+            iteration: it,
+            rollouts: self.rollouts,
+            best_objective: self
+                .best
+                .as_ref()
+                .filter(|b| b.1.feasible())
+                .map_or(f64::INFINITY, |b| b.1.objective),
+            best_cost: self.best.as_ref().map_or(f64::INFINITY, |b| b.1.cost),
+            mean_cost: if finite.is_empty() {
+                f64::INFINITY
+            } else {
+                finite.iter().map(|s| s.cost).sum::<f64>() / finite.len() as f64
+            },
+            max_violation: scores.iter().map(|s| s.violation).fold(0.0, f64::max),
+            feasible_fraction: scores.iter().filter(|s| s.feasible()).count() as f64 / k as f64,
+            ess,
+            temperature: self.temperature,
+            sigma: self.sigma * self.d.max(),
+            elapsed_s: start.elapsed().as_secs_f64(),
+        };
+        observer.observe(&IterationView {
+            stats,
+            candidates: &cand,
+            scores: &scores,
+            weights: &weights,
+        });
+        Ok(stats)
+    }
+
+    /// CMA-style update of mean, covariance and step size from the weighted candidates.
+    fn update(&mut self, cand: &[f64], weights: &[f64], mu_eff: f64) {
+        let n = self.n;
+        let nf = n as f64;
+        let old = self.mean.clone();
+        // C^{-1/2} = B D^{-1} Bᵀ
+        let inv_sqrt =
+            &self.b * DMatrix::from_diagonal(&self.d.map(|v| 1.0 / v)) * self.b.transpose();
+        let clip = nf.sqrt() + 2.0 * nf / (nf + 2.0);
+        let mut ys: Vec<(f64, DVector<f64>)> = Vec::new();
+        for (c, &w) in weights.iter().enumerate() {
+            if w > 0.0 {
+                let mut y =
+                    (DVector::from_column_slice(&cand[c * n..(c + 1) * n]) - &old) / self.sigma;
+                // injected candidates (mean, best-so-far) may lie far out: clip their
+                // Mahalanobis length (Hansen 2011, injecting solutions)
+                let mlen = (&inv_sqrt * &y).norm();
+                if mlen > clip {
+                    y *= clip / mlen;
+                }
+                ys.push((w, y));
+            }
+        }
+        let yw = ys
+            .iter()
+            .fold(DVector::zeros(n), |acc, (w, y)| acc + y * *w);
+        self.mean = &old + &yw * self.sigma;
+
+        let c_sigma = (mu_eff + 2.0) / (nf + mu_eff + 5.0);
+        let d_sigma = 1.0 + 2.0 * (((mu_eff - 1.0) / (nf + 1.0)).sqrt() - 1.0).max(0.0) + c_sigma;
+        let c_c = (4.0 + mu_eff / nf) / (nf + 4.0 + 2.0 * mu_eff / nf);
+        let c_1 = 2.0 / ((nf + 1.3).powi(2) + mu_eff);
+        let c_mu =
+            (1.0 - c_1).min(2.0 * (mu_eff - 2.0 + 1.0 / mu_eff) / ((nf + 2.0).powi(2) + mu_eff));
+        let chi_n = nf.sqrt() * (1.0 - 1.0 / (4.0 * nf) + 1.0 / (21.0 * nf * nf));
+
+        self.p_sigma = &self.p_sigma * (1.0 - c_sigma)
+            + (&inv_sqrt * &yw) * (c_sigma * (2.0 - c_sigma) * mu_eff).sqrt();
+        let g = (self.iteration + 1) as f64;
+        let ps_norm = self.p_sigma.norm();
+        let h_sigma = if ps_norm / (1.0 - (1.0 - c_sigma).powf(2.0 * g)).sqrt()
+            < (1.4 + 2.0 / (nf + 1.0)) * chi_n
+        {
+            1.0
+        } else {
+            0.0
+        };
+        self.p_c = &self.p_c * (1.0 - c_c) + &yw * (h_sigma * (c_c * (2.0 - c_c) * mu_eff).sqrt());
+        let mut rank_mu = DMatrix::zeros(n, n);
+        for (w, y) in &ys {
+            rank_mu += y * y.transpose() * *w;
+        }
+        let delta = (1.0 - h_sigma) * c_c * (2.0 - c_c);
+        self.cov = &self.cov * (1.0 - c_1 - c_mu)
+            + (&self.p_c * self.p_c.transpose() + &self.cov * delta) * c_1
+            + rank_mu * c_mu;
+        self.sigma *= ((c_sigma / d_sigma) * (ps_norm / chi_n - 1.0))
+            .min(1.0)
+            .exp();
+
+        // eigen decomposition (symmetrised), with a floor against numerical collapse
+        let sym = (&self.cov + self.cov.transpose()) * 0.5;
+        let eig = sym.symmetric_eigen();
+        let lmax = eig.eigenvalues.max().max(1e-300);
+        self.d = eig.eigenvalues.map(|l| l.max(lmax * 1e-14).sqrt());
+        self.b = eig.eigenvectors;
+        self.cov = &self.b * DMatrix::from_diagonal(&self.d.map(|v| v * v)) * self.b.transpose();
+    }
+
+    /// Run until a budget or a convergence test stops it; the observer sees every iteration.
+    pub fn optimise(&mut self, observer: &mut dyn Observer) -> Result<PlanResult> {
+        let start = Instant::now();
+        let mut history = Vec::new();
+        let mut last_best = f64::INFINITY;
+        let mut stall = 0usize;
+        let stop = loop {
+            if self.cfg.max_iterations > 0 && self.iteration >= self.cfg.max_iterations {
+                break StopReason::Iterations;
+            }
+            if self.cfg.time_budget.is_some_and(|t| start.elapsed() >= t) {
+                break StopReason::Time;
+            }
+            let st = self.step(start, observer)?;
+            history.push(st);
+            let b = st.best_cost;
+            if b < last_best && (last_best.is_infinite() || last_best - b > 1e-12 * last_best.abs())
+            {
+                last_best = b;
+                stall = 0;
+            } else {
+                stall += 1;
+            }
+            if self.cfg.stall_iterations > 0 && stall >= self.cfg.stall_iterations {
+                break StopReason::Stalled;
+            }
+            if st.sigma < self.cfg.x_tol {
+                break StopReason::Converged;
+            }
+        };
+        let (free, score) = match (&self.best, &self.least_violation) {
+            (Some(b), _) if b.1.feasible() => b.clone(),
+            (_, Some(l)) => l.clone(),
+            (Some(b), None) => b.clone(),
+            (None, None) => (self.mean.as_slice().to_vec(), Score::DIVERGED),
+        };
+        let reference = self.problem.family.curve(&free)?;
+        Ok(PlanResult {
+            feasible: score.feasible(),
+            free,
+            reference,
+            score,
+            iterations: self.iteration,
+            rollouts: self.rollouts,
+            wall: start.elapsed(),
+            stop,
+            history,
+        })
+    }
+}
+
+/// Rank weights `w_r ∝ exp(−r/(λK))`, `r = 0 … K−1`, with `λ` chosen by bisection so that the
+/// effective sample size `1/Σw²` equals `ess_fraction · K`. Returns the unnormalised weights
+/// and `λ`.
+fn rank_softmax(k: usize, ess_fraction: f64) -> (Vec<f64>, f64) {
+    let target = (ess_fraction * k as f64).max(1.0);
+    let weights = |lambda: f64| -> Vec<f64> {
+        (0..k)
+            .map(|r| (-(r as f64) / (lambda * k as f64)).exp())
+            .collect()
+    };
+    let ess = |w: &[f64]| {
+        let s: f64 = w.iter().sum();
+        s * s / w.iter().map(|v| v * v).sum::<f64>()
+    };
+    if k == 1 || target >= k as f64 {
+        return (vec![1.0; k], f64::INFINITY);
+    }
+    let (mut lo, mut hi) = (1e-6f64, 1e6f64);
+    for _ in 0..200 {
+        let mid = (lo * hi).sqrt();
+        if ess(&weights(mid)) < target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    (weights(hi), hi)
+}
