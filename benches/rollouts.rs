@@ -1,0 +1,70 @@
+//! Rollouts with sensitivity per second on the paper's mass problem (Euler, 1001 samples):
+//! one rollout single-threaded (stored trajectory, and the planner's scoring path), a batch
+//! of 1024 candidates on all threads, and one planner iteration with K = 1024.
+//!
+//! `cargo bench --bench rollouts`
+
+use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
+use sensitivity_tubes::planner::{self, NoObserver, Planner, PlannerConfig, Score, Scratch};
+use sensitivity_tubes::systems::mass;
+use sensitivity_tubes::{Integrator, TubeShape, rollout};
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+fn mass_rollouts(c: &mut Criterion) {
+    let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    let guess = pb.family.min_norm_guess().unwrap();
+    let reference = pb.family.curve(&guess).unwrap();
+    let mut g = c.benchmark_group("mass_euler_1001");
+    g.measurement_time(Duration::from_secs(4));
+    g.throughput(Throughput::Elements(1));
+    g.bench_function("rollout_stored_1thread", |b| {
+        b.iter(|| rollout(&pb.system, black_box(&reference), &pb.grid).unwrap())
+    });
+    let mut scratch = Scratch::new(&pb).unwrap();
+    g.bench_function("score_1thread", |b| {
+        b.iter(|| planner::evaluate(&pb, TubeShape::Hyperbox, 1e3, black_box(&guess), &mut scratch))
+    });
+    let k = 1024;
+    let mut cands = Vec::with_capacity(k * guess.len());
+    for i in 0..k {
+        cands.extend(guess.iter().map(|v| v + 1e-3 * (i % 17) as f64));
+    }
+    let mut scores = vec![
+        Score {
+            objective: 0.0,
+            violation: 0.0,
+            cost: 0.0
+        };
+        k
+    ];
+    g.throughput(Throughput::Elements(k as u64));
+    g.sample_size(10);
+    g.bench_function("score_batch1024_all_threads", |b| {
+        b.iter(|| {
+            planner::evaluate_batch(&pb, TubeShape::Hyperbox, 1e3, black_box(&cands), &mut scores)
+                .unwrap()
+        })
+    });
+    g.bench_function("planner_iteration_k1024", |b| {
+        b.iter_batched(
+            || {
+                Planner::new(
+                    &pb,
+                    PlannerConfig {
+                        samples: k,
+                        max_iterations: 1,
+                        ..PlannerConfig::default()
+                    },
+                )
+                .unwrap()
+            },
+            |mut p| p.step(Instant::now(), &mut NoObserver).unwrap(),
+            BatchSize::LargeInput,
+        )
+    });
+    g.finish();
+}
+
+criterion_group!(benches, mass_rollouts);
+criterion_main!(benches);

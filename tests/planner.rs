@@ -1,0 +1,198 @@
+//! The planner on the mass problem and on hostile problems.
+
+mod common;
+
+use sensitivity_tubes::planner::{
+    self, IterationView, NoObserver, Planner, PlannerConfig, Score,
+};
+use sensitivity_tubes::sensitivity::{ClosedLoop, Dims, RefPoint};
+use sensitivity_tubes::systems::mass::{self, PointMass};
+use sensitivity_tubes::{Error, Integrator, KernelNorm, Problem, Scalar, TubeShape};
+
+fn small_cfg() -> PlannerConfig {
+    PlannerConfig {
+        samples: 32,
+        max_iterations: 60,
+        stall_iterations: 0,
+        seed: 5,
+        ..PlannerConfig::default()
+    }
+}
+
+#[test]
+fn lowers_the_mass_cost_a_hundredfold_and_ends_feasible() {
+    let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    let guess = pb.family.curve(&pb.family.min_norm_guess().unwrap()).unwrap();
+    let g = pb.evaluate(&guess, &[TubeShape::Hyperbox]).unwrap();
+    let mut p = Planner::new(&pb, small_cfg()).unwrap();
+    let mut seen = 0;
+    let mut obs = |v: &IterationView<'_>| {
+        assert_eq!(v.candidates.len(), 32 * 9);
+        let wsum: f64 = v.weights.iter().sum();
+        assert!((wsum - 1.0).abs() < 1e-12);
+        seen += 1;
+    };
+    let plan = p.optimise(&mut obs).unwrap();
+    assert_eq!(seen, 60);
+    assert!(plan.feasible);
+    // independent re-evaluation of the returned plan with the exact hyperbox
+    let ev = pb.evaluate(&plan.reference, &[TubeShape::Hyperbox]).unwrap();
+    assert!(ev.margin_of(TubeShape::Hyperbox).unwrap() >= 0.0);
+    assert!((ev.cost - plan.score.objective).abs() <= 1e-12 * ev.cost);
+    assert!(ev.cost <= g.cost / 100.0, "{} vs guess {}", ev.cost, g.cost);
+    assert_eq!(plan.rollouts, 60 * 32);
+}
+
+#[test]
+fn same_seed_gives_a_bit_identical_plan_for_one_and_two_threads() {
+    let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    let run = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                let cfg = PlannerConfig {
+                    max_iterations: 15,
+                    ..small_cfg()
+                };
+                Planner::new(&pb, cfg).unwrap().optimise(&mut NoObserver).unwrap()
+            })
+    };
+    let (a, b) = (run(1), run(2));
+    assert_eq!(a.free, b.free);
+    assert_eq!(a.score, b.score);
+    assert_eq!(a.history, b.history.iter().map(|h| {
+        let mut h = *h;
+        h.elapsed_s = a.history[h.iteration].elapsed_s;
+        h
+    }).collect::<Vec<_>>());
+}
+
+/// The point mass with a plant that blows up (NaN) whenever the reference's mid-course speed
+/// is high: many candidates diverge.
+struct Fragile(PointMass);
+impl ClosedLoop<2> for Fragile {
+    fn dims(&self) -> Dims {
+        self.0.dims()
+    }
+    fn nominal(&self) -> [f64; 2] {
+        self.0.nominal()
+    }
+    fn initial_state(&self, x0: &mut [f64], xi0: &mut [f64]) {
+        self.0.initial_state(x0, xi0)
+    }
+    fn plant<S: Scalar>(&self, x: &[S], u: &[S], p: &[S; 2], dx: &mut [S]) {
+        self.0.plant(x, u, p, dx);
+        // a square root of a quantity that turns negative past 1.5 m/s in y
+        let guard = (S::cst(2.25) - x[4] * x[4]).sqrt();
+        dx[4] += guard * 0.0;
+    }
+    fn control<S: Scalar>(&self, t: f64, xi: &[S], x: &[S], r: &RefPoint<'_>, u: &mut [S]) {
+        self.0.control(t, xi, x, r, u)
+    }
+}
+
+#[test]
+fn diverging_candidates_never_poison_the_plan() {
+    let base = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    let pb = Problem {
+        system: Fragile(base.system),
+        uncertainty: base.uncertainty.clone(),
+        grid: base.grid,
+        family: base.family.clone(),
+        limits: base.limits.clone(),
+        tube_skip: base.tube_skip,
+        objective: KernelNorm::Frobenius,
+        state_limits: None,
+    };
+    let cfg = PlannerConfig {
+        sigma0: 1.5,
+        ..small_cfg()
+    };
+    let mut diverged = 0usize;
+    let mut obs = |v: &IterationView<'_>| {
+        for (s, w) in v.scores.iter().zip(v.weights) {
+            if !s.cost.is_finite() {
+                diverged += 1;
+                assert_eq!(*w, 0.0, "a diverged rollout got weight");
+            }
+        }
+    };
+    let plan = Planner::new(&pb, cfg).unwrap().optimise(&mut obs).unwrap();
+    assert!(diverged > 0, "the test must exercise divergence");
+    assert!(plan.feasible);
+    assert!(plan.score.objective.is_finite());
+    assert!(plan.free.iter().all(|v| v.is_finite()));
+    let ev = pb.evaluate(&plan.reference, &[TubeShape::Hyperbox]).unwrap();
+    assert!(ev.margin_of(TubeShape::Hyperbox).unwrap() >= 0.0);
+}
+
+#[test]
+fn an_impossible_limit_ends_infeasible_with_the_least_violation() {
+    let mut pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    // reaching 3 m in 5 s needs more than 0.5 N of peak force on y for any reference
+    pb.limits = vec![16.0, 0.5, 16.0];
+    let plan = Planner::new(&pb, small_cfg()).unwrap().optimise(&mut NoObserver).unwrap();
+    assert!(!plan.feasible);
+    assert!(plan.score.violation > 0.0);
+    let ev = pb.evaluate(&plan.reference, &[TubeShape::Hyperbox]).unwrap();
+    let m = ev.margin_of(TubeShape::Hyperbox).unwrap();
+    assert!(m < 0.0);
+    // the reported violation is the one of the returned plan (y only violates)
+    assert!((plan.score.violation - (-m / 0.5)).abs() < 1e-9 * plan.score.violation.max(1.0));
+}
+
+#[test]
+fn bad_configuration_is_a_typed_error() {
+    let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    let bad = |cfg: PlannerConfig| Planner::new(&pb, cfg).err().unwrap();
+    assert!(matches!(bad(PlannerConfig { samples: 0, ..small_cfg() }), Error::Zero { .. }));
+    assert!(matches!(
+        bad(PlannerConfig { sigma0: f64::NAN, ..small_cfg() }),
+        Error::OutOfRange { .. }
+    ));
+    assert!(matches!(bad(PlannerConfig { sigma0: 0.0, ..small_cfg() }), Error::OutOfRange { .. }));
+    assert!(matches!(bad(PlannerConfig { sigma0: -1.0, ..small_cfg() }), Error::OutOfRange { .. }));
+    assert!(matches!(bad(PlannerConfig { penalty: -1.0, ..small_cfg() }), Error::OutOfRange { .. }));
+    assert!(matches!(
+        bad(PlannerConfig { max_iterations: 0, time_budget: None, ..small_cfg() }),
+        Error::Zero { .. }
+    ));
+    assert!(matches!(
+        bad(PlannerConfig { shape: TubeShape::Superquadric { k: 0.2 }, ..small_cfg() }),
+        Error::InvalidOrder { .. }
+    ));
+    let mut wrong = pb.clone();
+    wrong.limits = vec![16.0, 0.0, 16.0];
+    assert!(matches!(
+        Planner::new(&wrong, small_cfg()).err().unwrap(),
+        Error::ImpossibleLimit { index: 1, .. }
+    ));
+}
+
+#[test]
+fn batch_evaluation_matches_single_evaluation() {
+    let pb = mass::paper_problem(Integrator::Rk4, 9).unwrap();
+    let g = pb.family.min_norm_guess().unwrap();
+    let mut cands = Vec::new();
+    for k in 0..10 {
+        cands.extend(g.iter().map(|v| v + 0.05 * k as f64));
+    }
+    let mut scores = vec![
+        Score {
+            objective: 0.0,
+            violation: 0.0,
+            cost: 0.0
+        };
+        10
+    ];
+    planner::evaluate_batch(&pb, TubeShape::Hyperbox, 1e3, &cands, &mut scores).unwrap();
+    for k in 0..10 {
+        let r = pb.family.curve(&cands[k * 9..(k + 1) * 9]).unwrap();
+        let ev = pb.evaluate(&r, &[TubeShape::Hyperbox]).unwrap();
+        assert!((scores[k].objective - ev.cost).abs() <= 1e-13 * ev.cost);
+        let m = ev.margin_of(TubeShape::Hyperbox).unwrap();
+        assert_eq!(scores[k].violation == 0.0, m >= 0.0);
+    }
+}
