@@ -1,5 +1,9 @@
 //! Closed-loop systems: plants with their tracking controllers, generic over the scalar.
 
+pub mod chain;
 pub mod mass;
+pub mod ur;
 
+pub use chain::{Link, SerialChain};
 pub use mass::PointMass;
+pub use ur::{UrArm, UrProblem};

@@ -1,0 +1,642 @@
+//! Rigid-body dynamics of a serial chain of revolute joints, generic over the [`Scalar`].
+//!
+//! The model is plain data (Pinocchio style): a [`SerialChain`] is a list of [`Link`]s, and the
+//! algorithms are free functions over `(model, data)` named after the algorithm, with a
+//! [`ChainData`] workspace of fixed-size arrays (no allocation). Written once for any scalar,
+//! the same code runs on `f64` (simulation) and on [`Dual`](crate::Dual) numbers (sensitivity
+//! with respect to the link masses, or to the state).
+//!
+//! # Conventions
+//!
+//! * Standard (distal) Denavit–Hartenberg rows, theta offsets 0:
+//!   `A_i(q_i) = Rz(q_i)·Tz(d_i)·Tx(a_i)·Rx(α_i)`; joint `i` turns about `z_{i−1}`, link `i` is
+//!   fixed to DH frame `i`. The flange (`tool0`) is the last DH frame.
+//! * Per link: mass `m_i`, centre of mass `c_i` in DH frame `i`, inertia tensor `I_{c,i}` about
+//!   the centre of mass in DH-frame-`i` axes.
+//! * Gravity `g₀` in the base frame (DH frame 0), `(0, 0, −9.81)` by default.
+//! * Masses are passed to every dynamics algorithm separately from the model, as scalars, so
+//!   they can be dual variables. Varying `m_i` keeps `c_i` and `I_{c,i}` fixed (Pinocchio's
+//!   "fixed_com_inertia" mode), so the dynamics are affine in the masses.
+//!
+//! # Algorithms
+//!
+//! With `R_i = Rz(q_i)Rx(α_i)` the rotation of `A_i`, the joint axis in frame `i` is
+//! `z_i = R_iᵀe_z = (0, sin α_i, cos α_i)` and the vector from `o_{i−1}` to `o_i` in frame `i` is
+//! `p_i = (a_i, d_i sin α_i, d_i cos α_i)`.
+//!
+//! * [`rnea`]: recursive Newton–Euler, `τ = M(q)q̈ + C(q,q̇)q̇ + g(q)`. Forward pass (frame
+//!   `i`, `ω₀ = ω̇₀ = 0`, `a₀ = −g₀`):
+//!   `ω_i = R_iᵀω_{i−1} + z_i q̇_i`,
+//!   `ω̇_i = R_iᵀω̇_{i−1} + z_i q̈_i + (R_iᵀω_{i−1}) × z_i q̇_i`,
+//!   `a_i = R_iᵀa_{i−1} + ω̇_i × p_i + ω_i × (ω_i × p_i)`,
+//!   `F_i = m_i (a_i + ω̇_i × c_i + ω_i × (ω_i × c_i))`, `N_i = I_{c,i}ω̇_i + ω_i × I_{c,i}ω_i`.
+//!   Backward pass (moments about `o_{i−1}`):
+//!   `f_i = R_{i+1}f_{i+1} + F_i`,
+//!   `n_i = R_{i+1}n_{i+1} + p_i × R_{i+1}f_{i+1} + (p_i + c_i) × F_i + N_i`, `τ_i = z_i·n_i`.
+//! * [`crba`]: composite rigid bodies. The composite inertia of links `i…n` about `o_{i−1}` in
+//!   frame-`i` axes is `(m, h = m c, I)` (mass, first moment, rotational inertia about the
+//!   reference point); a child's is rotated by `R_{i+1}` and shifted by `r = p_i`:
+//!   `h' = h + m r`, `I' = I − r hᵀ − h rᵀ − m r rᵀ + (2 h·r + m|r|²) 1`. Then
+//!   `M_ii = z_i·I z_i` and the force `(n, f) = (I z_i, z_i × h)` is carried towards the base,
+//!   `f ← R_j f`, `n ← R_j n + p_{j−1} × f`, giving `M_{i,j−1} = z_{j−1}·n`.
+//! * [`gravity`] `= rnea(q, 0, 0)`, [`nonlinear_effects`] `= rnea(q, q̇, 0) = C(q,q̇)q̇ + g(q)`,
+//!   [`coriolis_times_qdot`] `= C(q,q̇)q̇` (unique, unlike the matrix `C`).
+//! * [`forward_dynamics`]: `q̈ = M⁻¹(τ − C(q,q̇)q̇ − g(q))` by an `LDLᵀ` factorisation of the
+//!   symmetric positive definite `M`.
+//! * [`forward_kinematics`]: `T_{0,i} = A_1(q_1)⋯A_i(q_i)` for every link frame.
+
+use crate::dual::Scalar;
+use crate::error::{Error, Result, check_finite, check_len};
+
+/// Standard gravity in the base frame, `(0, 0, −9.81)` m/s².
+pub const GRAVITY: [f64; 3] = [0.0, 0.0, -9.81];
+
+/// One link of a serial chain: its DH row and its inertial parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Link {
+    /// DH link length `a_i` [m] (along `x_i`).
+    pub a: f64,
+    /// DH link offset `d_i` [m] (along `z_{i−1}`).
+    pub d: f64,
+    /// DH link twist `α_i` [rad] (about `x_i`).
+    pub alpha: f64,
+    /// Nominal mass `m_i` [kg] (the algorithms take the masses separately).
+    pub mass: f64,
+    /// Centre of mass `c_i` in DH frame `i` [m].
+    pub com: [f64; 3],
+    /// Inertia tensor about the centre of mass in DH-frame-`i` axes,
+    /// `[Ixx, Ixy, Ixz, Iyy, Iyz, Izz]` [kg m²].
+    pub inertia: [f64; 6],
+}
+
+impl Link {
+    /// The inertia about the centre of mass as a symmetric 3×3 matrix.
+    pub fn inertia_matrix(&self) -> [[f64; 3]; 3] {
+        let [xx, xy, xz, yy, yz, zz] = self.inertia;
+        [[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]
+    }
+}
+
+/// A serial chain of revolute joints (the model: plain data).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SerialChain {
+    /// Links from the base to the flange; link `i` is moved by joint `i`.
+    pub links: Vec<Link>,
+    /// Gravity in the base frame [m/s²].
+    pub gravity: [f64; 3],
+}
+
+impl SerialChain {
+    /// A chain with the standard gravity [`GRAVITY`].
+    pub fn new(links: Vec<Link>) -> Self {
+        Self {
+            links,
+            gravity: GRAVITY,
+        }
+    }
+    /// Number of joints.
+    pub fn dof(&self) -> usize {
+        self.links.len()
+    }
+    /// The nominal masses as an array of `N` entries.
+    ///
+    /// Errors: [`Error::DimensionMismatch`] when the chain does not have `N` links.
+    pub fn masses<const N: usize>(&self) -> Result<[f64; N]> {
+        check_len("links of the serial chain", N, self.links.len())?;
+        Ok(std::array::from_fn(|i| self.links[i].mass))
+    }
+    /// Checks that the chain has `n` links with finite parameters and positive masses, as the
+    /// algorithms over [`ChainData<S, n>`](ChainData) require.
+    pub fn validate(&self, n: usize) -> Result<()> {
+        check_len("links of the serial chain", n, self.links.len())?;
+        for l in &self.links {
+            check_finite("DH parameters", &[l.a, l.d, l.alpha])?;
+            check_finite("centre of mass", &l.com)?;
+            check_finite("inertia tensor", &l.inertia)?;
+            if !(l.mass.is_finite() && l.mass > 0.0) {
+                return Err(Error::OutOfRange {
+                    what: "link mass (must be positive and finite)",
+                    value: l.mass,
+                });
+            }
+        }
+        check_finite("gravity", &self.gravity)
+    }
+}
+
+/// A rigid transform: `x_parent = rotation · x_child + translation`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Frame<S> {
+    /// Rotation matrix, row-major.
+    pub rotation: [[S; 3]; 3],
+    /// Translation (origin of the child frame in the parent frame).
+    pub translation: [S; 3],
+}
+
+/// Workspace and results of the algorithms for a chain of `N` joints on scalar `S`.
+///
+/// Fixed-size arrays only, so it lives on the stack and the algorithms never allocate. A data
+/// object works with any model of `N` links (the algorithms panic on a model with fewer links;
+/// check once with [`SerialChain::validate`]).
+#[derive(Debug, Clone, Copy)]
+pub struct ChainData<S, const N: usize> {
+    /// `(sin q_i, cos q_i)` of the last evaluation.
+    sincos: [(S, S); N],
+    /// Net force `F_i` on each link (frame `i`), from the last RNEA forward pass.
+    force: [[S; 3]; N],
+    /// Net moment `N_i` about each centre of mass (frame `i`).
+    moment: [[S; 3]; N],
+    /// Joint torques of the last [`rnea`] call.
+    pub tau: [S; N],
+    /// Joint-space inertia matrix of the last [`crba`] (or [`forward_dynamics`]) call.
+    pub mass_matrix: [[S; N]; N],
+    /// Joint accelerations of the last [`forward_dynamics`] call.
+    pub ddq: [S; N],
+}
+
+impl<S: Scalar, const N: usize> ChainData<S, N> {
+    /// A zeroed workspace.
+    pub fn new() -> Self {
+        let z = S::zero();
+        Self {
+            sincos: [(z, z); N],
+            force: [[z; 3]; N],
+            moment: [[z; 3]; N],
+            tau: [z; N],
+            mass_matrix: [[z; N]; N],
+            ddq: [z; N],
+        }
+    }
+}
+
+impl<S: Scalar, const N: usize> Default for ChainData<S, N> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Small fixed-size helpers.
+
+#[inline(always)]
+fn cross<S: Scalar>(a: [S; 3], b: [S; 3]) -> [S; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+/// `c × v` with a constant `c`.
+#[inline(always)]
+fn cross_cv<S: Scalar>(c: [f64; 3], v: [S; 3]) -> [S; 3] {
+    [
+        v[2] * c[1] - v[1] * c[2],
+        v[0] * c[2] - v[2] * c[0],
+        v[1] * c[0] - v[0] * c[1],
+    ]
+}
+
+#[inline(always)]
+fn add<S: Scalar>(a: [S; 3], b: [S; 3]) -> [S; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+#[inline(always)]
+fn scale<S: Scalar>(a: [S; 3], s: S) -> [S; 3] {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+
+/// `I v` with a constant symmetric matrix `I`.
+#[inline(always)]
+fn mat_cv<S: Scalar>(m: &[[f64; 3]; 3], v: [S; 3]) -> [S; 3] {
+    std::array::from_fn(|r| v[0] * m[r][0] + v[1] * m[r][1] + v[2] * m[r][2])
+}
+
+#[inline(always)]
+fn mat_v<S: Scalar>(m: &[[S; 3]; 3], v: [S; 3]) -> [S; 3] {
+    std::array::from_fn(|r| m[r][0] * v[0] + m[r][1] * v[1] + m[r][2] * v[2])
+}
+
+/// Constant geometry of one joint: `(sin α, cos α)`, `p_i`, `z_i`.
+#[derive(Clone, Copy)]
+struct Geometry {
+    sa: f64,
+    ca: f64,
+    p: [f64; 3],
+}
+
+impl Geometry {
+    #[inline(always)]
+    fn of(l: &Link) -> Self {
+        let (sa, ca) = l.alpha.sin_cos();
+        Self {
+            sa,
+            ca,
+            p: [l.a, l.d * sa, l.d * ca],
+        }
+    }
+    /// `z_i · v` with `z_i = (0, sin α, cos α)`.
+    #[inline(always)]
+    fn axis_dot<S: Scalar>(&self, v: [S; 3]) -> S {
+        v[1] * self.sa + v[2] * self.ca
+    }
+    /// `z_i s`.
+    #[inline(always)]
+    fn axis_times<S: Scalar>(&self, s: S) -> [S; 3] {
+        [S::zero(), s * self.sa, s * self.ca]
+    }
+    /// `R_iᵀ v` (parent axes to child axes), `R_i = Rz(q)Rx(α)`.
+    #[inline(always)]
+    fn rot_t<S: Scalar>(&self, (s, c): (S, S), v: [S; 3]) -> [S; 3] {
+        let w0 = c * v[0] + s * v[1];
+        let w1 = c * v[1] - s * v[0];
+        [
+            w0,
+            w1 * self.ca + v[2] * self.sa,
+            v[2] * self.ca - w1 * self.sa,
+        ]
+    }
+    /// `R_i v` (child axes to parent axes).
+    #[inline(always)]
+    fn rot<S: Scalar>(&self, (s, c): (S, S), v: [S; 3]) -> [S; 3] {
+        let w1 = v[1] * self.ca - v[2] * self.sa;
+        let w2 = v[1] * self.sa + v[2] * self.ca;
+        [c * v[0] - s * w1, s * v[0] + c * w1, w2]
+    }
+    /// `R_i I R_iᵀ` for a symmetric `I`.
+    #[inline(always)]
+    fn rotate_inertia<S: Scalar>(&self, sc: (S, S), m: &[[S; 3]; 3]) -> [[S; 3]; 3] {
+        // A = R I (column by column), then R Aᵀ = R I Rᵀ (I symmetric).
+        let cols: [[S; 3]; 3] = std::array::from_fn(|j| self.rot(sc, [m[0][j], m[1][j], m[2][j]]));
+        // cols[j] is column j of A, i.e. row j of Aᵀ; column k of Aᵀ is (cols[0][k], …).
+        let out: [[S; 3]; 3] =
+            std::array::from_fn(|k| self.rot(sc, [cols[0][k], cols[1][k], cols[2][k]]));
+        // out[k] is column k of R I Rᵀ, which is symmetric.
+        out
+    }
+}
+
+#[inline(always)]
+fn sincos_all<S: Scalar, const N: usize>(q: &[S; N]) -> [(S, S); N] {
+    std::array::from_fn(|i| q[i].sin_cos())
+}
+
+// ---------------------------------------------------------------------------------------------
+// Recursive Newton–Euler.
+
+/// RNEA with precomputed `(sin q, cos q)`; `gravity_on` selects `a₀ = −g₀` or `0`.
+#[inline]
+fn rnea_sc<S: Scalar, const N: usize>(
+    model: &SerialChain,
+    data: &mut ChainData<S, N>,
+    qd: &[S; N],
+    qdd: &[S; N],
+    masses: &[S; N],
+    gravity_on: bool,
+) -> [S; N] {
+    let links = &model.links[..N];
+    let z = S::zero();
+    let mut w = [z; 3];
+    let mut wd = [z; 3];
+    let mut acc = if gravity_on {
+        model.gravity.map(|g| S::cst(-g))
+    } else {
+        [z; 3]
+    };
+    let mut geo = [Geometry {
+        sa: 0.0,
+        ca: 1.0,
+        p: [0.0; 3],
+    }; N];
+    for i in 0..N {
+        let l = &links[i];
+        let g = Geometry::of(l);
+        geo[i] = g;
+        let sc = data.sincos[i];
+        let wp = g.rot_t(sc, w);
+        let zqd = g.axis_times(qd[i]);
+        w = add(wp, zqd);
+        wd = add(add(g.rot_t(sc, wd), g.axis_times(qdd[i])), cross(wp, zqd));
+        let ap = g.rot_t(sc, acc);
+        acc = add(
+            add(ap, cross_cv(g.p, wd).map(|v| -v)),
+            cross(w, cross_cv(g.p, w).map(|v| -v)),
+        );
+        // ω̇ × c + ω × (ω × c), written with constant c on the left: −c × ω̇ etc.
+        let wc = cross_cv(l.com, w).map(|v| -v); // ω × c
+        let ac = add(add(acc, cross_cv(l.com, wd).map(|v| -v)), cross(w, wc));
+        data.force[i] = scale(ac, masses[i]);
+        let ic = l.inertia_matrix();
+        data.moment[i] = add(mat_cv(&ic, wd), cross(w, mat_cv(&ic, w)));
+    }
+    let mut f = [z; 3];
+    let mut n = [z; 3];
+    let mut tau = [z; N];
+    for i in (0..N).rev() {
+        let g = geo[i];
+        let (fp, np) = if i + 1 < N {
+            let gc = geo[i + 1];
+            let sc = data.sincos[i + 1];
+            (gc.rot(sc, f), gc.rot(sc, n))
+        } else {
+            ([z; 3], [z; 3])
+        };
+        let l = &links[i];
+        let r = [g.p[0] + l.com[0], g.p[1] + l.com[1], g.p[2] + l.com[2]];
+        n = add(
+            add(np, cross_cv(g.p, fp)),
+            add(cross_cv(r, data.force[i]), data.moment[i]),
+        );
+        f = add(fp, data.force[i]);
+        tau[i] = g.axis_dot(n);
+    }
+    data.tau = tau;
+    tau
+}
+
+/// Inverse dynamics by the recursive Newton–Euler algorithm:
+/// `τ = M(q, m) q̈ + C(q, q̇, m) q̇ + g(q, m)` for link masses `m` (centre of mass and inertia
+/// about it fixed). Also stored in `data.tau`.
+///
+/// # Panics
+/// If the model has fewer than `N` links (see [`SerialChain::validate`]).
+pub fn rnea<S: Scalar, const N: usize>(
+    model: &SerialChain,
+    data: &mut ChainData<S, N>,
+    q: &[S; N],
+    qd: &[S; N],
+    qdd: &[S; N],
+    masses: &[S; N],
+) -> [S; N] {
+    data.sincos = sincos_all(q);
+    rnea_sc(model, data, qd, qdd, masses, true)
+}
+
+/// Generalised gravity `g(q, m) = rnea(q, 0, 0, m)`.
+///
+/// # Panics
+/// If the model has fewer than `N` links.
+pub fn gravity<S: Scalar, const N: usize>(
+    model: &SerialChain,
+    data: &mut ChainData<S, N>,
+    q: &[S; N],
+    masses: &[S; N],
+) -> [S; N] {
+    let zero = [S::zero(); N];
+    rnea(model, data, q, &zero, &zero, masses)
+}
+
+/// Non-linear effects `C(q, q̇, m) q̇ + g(q, m) = rnea(q, q̇, 0, m)`.
+///
+/// # Panics
+/// If the model has fewer than `N` links.
+pub fn nonlinear_effects<S: Scalar, const N: usize>(
+    model: &SerialChain,
+    data: &mut ChainData<S, N>,
+    q: &[S; N],
+    qd: &[S; N],
+    masses: &[S; N],
+) -> [S; N] {
+    let zero = [S::zero(); N];
+    rnea(model, data, q, qd, &zero, masses)
+}
+
+/// Coriolis and centrifugal torques `C(q, q̇, m) q̇`: RNEA with `q̈ = 0` and no gravity (equal
+/// to `nonlinear_effects − gravity`).
+///
+/// # Panics
+/// If the model has fewer than `N` links.
+pub fn coriolis_times_qdot<S: Scalar, const N: usize>(
+    model: &SerialChain,
+    data: &mut ChainData<S, N>,
+    q: &[S; N],
+    qd: &[S; N],
+    masses: &[S; N],
+) -> [S; N] {
+    let zero = [S::zero(); N];
+    data.sincos = sincos_all(q);
+    rnea_sc(model, data, qd, &zero, masses, false)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Composite rigid bodies.
+
+#[inline]
+fn crba_sc<S: Scalar, const N: usize>(
+    model: &SerialChain,
+    data: &mut ChainData<S, N>,
+    masses: &[S; N],
+) {
+    let links = &model.links[..N];
+    let z = S::zero();
+    let geo: [Geometry; N] = std::array::from_fn(|i| Geometry::of(&links[i]));
+    // Composite (m, h, I) about o_{i−1}, frame-i axes, built from the flange down.
+    let mut cm = z;
+    let mut ch = [z; 3];
+    let mut ci = [[z; 3]; 3];
+    let mut comp_h = [[z; 3]; N];
+    let mut comp_i = [[[z; 3]; 3]; N];
+    for i in (0..N).rev() {
+        let g = geo[i];
+        let l = &links[i];
+        let m = masses[i];
+        // Child composite rotated into frame i; reference moved from o_i to o_{i−1} (r = p_i),
+        // then link i itself (reference o_{i−1}: CoM at r_b = p_i + c_i).
+        let (mut h, mut inertia) = if i + 1 < N {
+            let gc = geo[i + 1];
+            let sc = data.sincos[i + 1];
+            (gc.rot(sc, ch), gc.rotate_inertia(sc, &ci))
+        } else {
+            ([z; 3], [[z; 3]; 3])
+        };
+        let r = g.p;
+        if i + 1 < N {
+            let hr = h[0] * r[0] + h[1] * r[1] + h[2] * r[2];
+            let rr = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+            let diag = hr * 2.0 + cm * rr;
+            for a in 0..3 {
+                for b in 0..3 {
+                    let mut v = inertia[a][b] - h[b] * r[a] - h[a] * r[b] - cm * (r[a] * r[b]);
+                    if a == b {
+                        v += diag;
+                    }
+                    inertia[a][b] = v;
+                }
+            }
+            for a in 0..3 {
+                h[a] += cm * r[a];
+            }
+        }
+        let rb = [r[0] + l.com[0], r[1] + l.com[1], r[2] + l.com[2]];
+        let rbb = rb[0] * rb[0] + rb[1] * rb[1] + rb[2] * rb[2];
+        let ic = l.inertia_matrix();
+        for a in 0..3 {
+            for b in 0..3 {
+                let geom = if a == b { rbb } else { 0.0 } - rb[a] * rb[b];
+                inertia[a][b] += m * geom + ic[a][b];
+            }
+            h[a] += m * rb[a];
+        }
+        cm += m;
+        ch = h;
+        ci = inertia;
+        comp_h[i] = h;
+        comp_i[i] = inertia;
+    }
+    // Columns of M: the force of a unit rate of joint i carried towards the base.
+    for i in 0..N {
+        let g = geo[i];
+        let zi = [0.0, g.sa, g.ca];
+        let mut n = [
+            comp_i[i][0][1] * g.sa + comp_i[i][0][2] * g.ca,
+            comp_i[i][1][1] * g.sa + comp_i[i][1][2] * g.ca,
+            comp_i[i][2][1] * g.sa + comp_i[i][2][2] * g.ca,
+        ];
+        let mut f = cross_cv(zi, comp_h[i]);
+        data.mass_matrix[i][i] = g.axis_dot(n);
+        for j in (1..=i).rev() {
+            let gj = geo[j];
+            let sc = data.sincos[j];
+            f = gj.rot(sc, f);
+            n = add(gj.rot(sc, n), cross_cv(geo[j - 1].p, f));
+            let mij = geo[j - 1].axis_dot(n);
+            data.mass_matrix[i][j - 1] = mij;
+            data.mass_matrix[j - 1][i] = mij;
+        }
+    }
+}
+
+/// Joint-space inertia matrix `M(q, m)` by the composite-rigid-body algorithm (full symmetric
+/// matrix, row-major). Also stored in `data.mass_matrix`.
+///
+/// # Panics
+/// If the model has fewer than `N` links.
+pub fn crba<S: Scalar, const N: usize>(
+    model: &SerialChain,
+    data: &mut ChainData<S, N>,
+    q: &[S; N],
+    masses: &[S; N],
+) -> [[S; N]; N] {
+    data.sincos = sincos_all(q);
+    crba_sc(model, data, masses);
+    data.mass_matrix
+}
+
+/// Solve `A x = b` in place for a symmetric positive definite `A` by `LDLᵀ` (no square roots).
+///
+/// `a` is overwritten by the factors (`L` strictly below the diagonal, `D` on it) and `b` by
+/// the solution. Returns `false`, with `b` set to NaN, when a pivot is not positive (the
+/// matrix is not positive definite) — so a bad model shows up as a diverged rollout.
+pub fn ldlt_solve<S: Scalar, const N: usize>(a: &mut [[S; N]; N], b: &mut [S; N]) -> bool {
+    for j in 0..N {
+        // tmp_k = L_jk D_k
+        let mut d = a[j][j];
+        for k in 0..j {
+            let t = a[j][k] * a[k][k];
+            d -= t * a[j][k];
+        }
+        if !(d.re() > 0.0 && d.is_finite()) {
+            *b = [S::cst(f64::NAN); N];
+            return false;
+        }
+        a[j][j] = d;
+        let inv = d.recip();
+        for i in j + 1..N {
+            let mut v = a[i][j];
+            for k in 0..j {
+                v -= a[i][k] * a[j][k] * a[k][k];
+            }
+            a[i][j] = v * inv;
+        }
+    }
+    // L y = b
+    for i in 0..N {
+        for k in 0..i {
+            let t = a[i][k] * b[k];
+            b[i] -= t;
+        }
+    }
+    // D z = y
+    for i in 0..N {
+        b[i] /= a[i][i];
+    }
+    // Lᵀ x = z
+    for i in (0..N).rev() {
+        for k in i + 1..N {
+            let t = a[k][i] * b[k];
+            b[i] -= t;
+        }
+    }
+    true
+}
+
+/// Forward dynamics `q̈ = M(q, m)⁻¹ (τ − C(q, q̇, m) q̇ − g(q, m))`: one RNEA for the bias, one
+/// CRBA for `M`, one `LDLᵀ` solve. Also stored in `data.ddq` (and `M` in `data.mass_matrix`).
+/// Returns NaN when `M` is not positive definite (non-physical masses).
+///
+/// # Panics
+/// If the model has fewer than `N` links.
+pub fn forward_dynamics<S: Scalar, const N: usize>(
+    model: &SerialChain,
+    data: &mut ChainData<S, N>,
+    q: &[S; N],
+    qd: &[S; N],
+    tau: &[S; N],
+    masses: &[S; N],
+) -> [S; N] {
+    data.sincos = sincos_all(q);
+    let zero = [S::zero(); N];
+    let bias = rnea_sc(model, data, qd, &zero, masses, true);
+    crba_sc(model, data, masses);
+    let mut b: [S; N] = std::array::from_fn(|i| tau[i] - bias[i]);
+    let mut m = data.mass_matrix;
+    ldlt_solve(&mut m, &mut b);
+    data.ddq = b;
+    b
+}
+
+/// Forward kinematics: the pose `T_{0,i} = A_1(q_1)⋯A_i(q_i)` of every DH frame `i = 1…N` in
+/// the base frame; the last one is the flange (`tool0`).
+///
+/// # Panics
+/// If the model has fewer than `N` links.
+pub fn forward_kinematics<S: Scalar, const N: usize>(
+    model: &SerialChain,
+    q: &[S; N],
+) -> [Frame<S>; N] {
+    let links = &model.links[..N];
+    let (z, o) = (S::zero(), S::one());
+    let mut rot = [[o, z, z], [z, o, z], [z, z, o]];
+    let mut pos = [z; 3];
+    let mut out = [Frame {
+        rotation: rot,
+        translation: pos,
+    }; N];
+    for i in 0..N {
+        let l = &links[i];
+        let (s, c) = q[i].sin_cos();
+        let (sa, ca) = l.alpha.sin_cos();
+        // A_i = [[c, −s cα, s sα, a c], [s, c cα, −c sα, a s], [0, sα, cα, d]].
+        let a_rot = [
+            [c, -(s * ca), s * sa],
+            [s, c * ca, -(c * sa)],
+            [z, S::cst(sa), S::cst(ca)],
+        ];
+        let a_pos = [c * l.a, s * l.a, S::cst(l.d)];
+        pos = add(pos, mat_v(&rot, a_pos));
+        let mut r = [[z; 3]; 3];
+        for a in 0..3 {
+            for b in 0..3 {
+                r[a][b] =
+                    rot[a][0] * a_rot[0][b] + rot[a][1] * a_rot[1][b] + rot[a][2] * a_rot[2][b];
+            }
+        }
+        rot = r;
+        out[i] = Frame {
+            rotation: rot,
+            translation: pos,
+        };
+    }
+    out
+}

@@ -1,0 +1,304 @@
+//! Universal Robots arms (paper Sec. IV-B, eq. 49–50) with a computed-torque controller.
+//!
+//! Two shipped models (standard DH, base = DH frame 0, `tool0` = DH frame 6, gravity
+//! `(0, 0, −9.81)`; see [`chain`](super::chain) for the conventions):
+//!
+//! * [`ur10e`]: the real UR10e — Universal Robots' "DH parameters for calculations of
+//!   kinematics and dynamics" page (DH rows, masses, centres of mass) and the full inertia
+//!   tensors of `UniversalRobots/Universal_Robots_ROS2_Description`, `config/ur10e/
+//!   physical_parameters.yaml` (Sep 2024), expressed about the centre of mass in DH-frame-`i`
+//!   axes. Checked against Pinocchio 4.1 (`tests/data/ur10e_pinocchio_reference.json`).
+//! * [`ur5e_paper`]: the model the paper's authors actually simulate — the UR5e DH rows,
+//!   masses and centres of mass with point-mass links (every inertia tensor zero except link
+//!   6, `Izz = 2·10⁻⁴ kg m²`, which keeps `M` non-singular).
+//!
+//! The closed loop [`UrArm`] (state `x = (q, q̇) ∈ R¹²`, input `τ ∈ R⁶`, uncertain `p` = the
+//! six link masses):
+//!
+//! * plant: `q̈ = M(q, p)⁻¹ (τ − C(q, q̇, p) q̇ − g(q, p))`;
+//! * controller (eq. 50 as in the authors' code, with `C·q̇` where the paper prints `C·q̃̇`):
+//!   `τ = M(q, p_n)(q̈_d + K_p (q_d − q) + K_d (q̇_d − q̇)) + C(q, q̇, p_n) q̇ + g(q, p_n)`,
+//!   evaluated as one inverse-dynamics call `rnea(q, q̇, q̈_d + K_p q̃ + K_d q̃̇, p_n)`;
+//!   `K_p = 100`, `K_d = 10`.
+//!
+//! Problem (DESIGN §6): `q0 = [0, −3π/5, 3π/5, −π/2, −π/2, 0]`, `q_f` = `q0` with joint 1 at
+//! `π/2`, `t_f = 1 s`, at rest at both ends, masses ±20 %, superquadric order 10, forward Euler
+//! with `t_s = 5 ms` (201 samples).
+
+use std::f64::consts::{FRAC_PI_2, PI};
+
+use crate::dual::Scalar;
+use crate::error::{Error, Result};
+use crate::reference::{Boundary, CurveFamily, SplineBasis};
+use crate::sensitivity::{ClosedLoop, Dims, Grid, Integrator, RefPoint};
+use crate::tube::Uncertainty;
+
+use super::chain::{ChainData, Link, SerialChain, forward_dynamics, rnea};
+
+/// The UR10e as published by Universal Robots (see the module docs for the sources).
+///
+/// | joint | a | d | α | mass | CoM (frame i) |
+/// |---|---|---|---|---|---|
+/// | 1 | 0 | 0.1807 | π/2 | 7.369 | (0.021, 0, 0.027) |
+/// | 2 | −0.6127 | 0 | 0 | 13.051 | (0.38, 0, 0.158) |
+/// | 3 | −0.57155 | 0 | 0 | 3.989 | (0.24, 0, 0.068) |
+/// | 4 | 0 | 0.17415 | π/2 | 2.1 | (0, 0.007, 0.018) |
+/// | 5 | 0 | 0.11985 | −π/2 | 1.98 | (0, 0.007, 0.018) |
+/// | 6 | 0 | 0.11655 | 0 | 0.615 | (0, 0, −0.026) |
+///
+/// with the full inertia tensors about the centres of mass. `g(q = 0) = [0, −121.29, −39.30,
+/// 0, 0, 0]` Nm.
+pub fn ur10e() -> SerialChain {
+    let l = |a, d, alpha, mass, com, inertia| Link {
+        a,
+        d,
+        alpha,
+        mass,
+        com,
+        inertia,
+    };
+    SerialChain::new(vec![
+        l(
+            0.0,
+            0.1807,
+            FRAC_PI_2,
+            7.369,
+            [0.021, 0.0, 0.027],
+            [0.03408, 0.00002, -0.00425, 0.03529, 0.00008, 0.02156],
+        ),
+        l(
+            -0.6127,
+            0.0,
+            0.0,
+            13.051,
+            [0.38, 0.0, 0.158],
+            [0.02814, 0.00005, -0.01561, 0.77068, 0.00002, 0.76943],
+        ),
+        l(
+            -0.57155,
+            0.0,
+            0.0,
+            3.989,
+            [0.24, 0.0, 0.068],
+            [0.01014, 0.00008, 0.00916, 0.30928, 0.0, 0.30646],
+        ),
+        l(
+            0.0,
+            0.17415,
+            FRAC_PI_2,
+            2.1,
+            [0.0, 0.007, 0.018],
+            [0.00296, -0.00001, 0.0, 0.00222, -0.00024, 0.00258],
+        ),
+        l(
+            0.0,
+            0.11985,
+            -FRAC_PI_2,
+            1.98,
+            [0.0, 0.007, 0.018],
+            [0.00296, -0.00001, 0.0, 0.00222, -0.00024, 0.00258],
+        ),
+        l(
+            0.0,
+            0.11655,
+            0.0,
+            0.615,
+            [0.0, 0.0, -0.026],
+            [0.00040, 0.0, 0.0, 0.00041, 0.0, 0.00034],
+        ),
+    ])
+}
+
+/// The UR5e model of the authors' code: UR5e DH rows, masses and centres of mass with
+/// point-mass links (all inertia tensors zero except link 6, `Izz = 2·10⁻⁴ kg m²`).
+///
+/// | joint | a | d | α | mass | CoM (frame i) |
+/// |---|---|---|---|---|---|
+/// | 1 | 0 | 0.1625 | π/2 | 3.761 | (0, −0.02561, 0.00193) |
+/// | 2 | −0.425 | 0 | 0 | 8.058 | (0.2125, 0, 0.11336) |
+/// | 3 | −0.3922 | 0 | 0 | 2.846 | (0.15, 0, 0.0265) |
+/// | 4 | 0 | 0.1333 | π/2 | 1.37 | (0, −0.0018, 0.01634) |
+/// | 5 | 0 | 0.0997 | −π/2 | 1.3 | (0, 0.0018, 0.01634) |
+/// | 6 | 0 | 0.0996 | 0 | 0.365 | (0, 0, −0.001159) |
+pub fn ur5e_paper() -> SerialChain {
+    let l = |a, d, alpha, mass, com| Link {
+        a,
+        d,
+        alpha,
+        mass,
+        com,
+        inertia: [0.0; 6],
+    };
+    let mut links = vec![
+        l(0.0, 0.1625, FRAC_PI_2, 3.761, [0.0, -0.02561, 0.00193]),
+        l(-0.425, 0.0, 0.0, 8.058, [0.2125, 0.0, 0.11336]),
+        l(-0.3922, 0.0, 0.0, 2.846, [0.15, 0.0, 0.0265]),
+        l(0.0, 0.1333, FRAC_PI_2, 1.37, [0.0, -0.0018, 0.01634]),
+        l(0.0, 0.0997, -FRAC_PI_2, 1.3, [0.0, 0.0018, 0.01634]),
+        l(0.0, 0.0996, 0.0, 0.365, [0.0, 0.0, -0.001159]),
+    ];
+    links[5].inertia[5] = 0.0002;
+    SerialChain::new(links)
+}
+
+/// Rated joint torques of the UR10e [Nm] (`joint_limits.yaml`).
+pub const UR10E_EFFORT: [f64; 6] = [330.0, 330.0, 150.0, 54.0, 54.0, 54.0];
+/// Rated joint torques of the UR5e [Nm] (`config/ur5e/joint_limits.yaml`).
+pub const UR5E_EFFORT: [f64; 6] = [150.0, 150.0, 150.0, 28.0, 28.0, 28.0];
+/// Start configuration of the paper's arm problem, `[0, −3π/5, 3π/5, −π/2, −π/2, 0]` [rad].
+pub const UR_Q0: [f64; 6] = [0.0, -0.6 * PI, 0.6 * PI, -FRAC_PI_2, -FRAC_PI_2, 0.0];
+/// Goal configuration: [`UR_Q0`] with joint 1 at `π/2` [rad].
+pub const UR_QF: [f64; 6] = [FRAC_PI_2, -0.6 * PI, 0.6 * PI, -FRAC_PI_2, -FRAC_PI_2, 0.0];
+/// Horizon of the paper's arm problem [s].
+pub const UR_TF: f64 = 1.0;
+/// Relative uncertainty of the link masses in the paper's arm problem (±20 %).
+pub const UR_MASS_UNCERTAINTY: f64 = 0.20;
+/// Superquadric order of the paper's arm problem.
+pub const UR_SUPERQUADRIC_ORDER: f64 = 10.0;
+
+/// A six-joint arm with its computed-torque controller (closed loop of paper eq. 49–50).
+#[derive(Debug, Clone, PartialEq)]
+pub struct UrArm {
+    model: SerialChain,
+    nominal: [f64; 6],
+    /// Proportional gain `K_p` (same on every joint).
+    pub kp: f64,
+    /// Derivative gain `K_d`.
+    pub kd: f64,
+    /// Initial configuration `q(0)` (the arm starts at rest).
+    pub q0: [f64; 6],
+}
+
+impl UrArm {
+    /// The closed loop of `model` (six links; its masses are the nominal `p_n`) with gains
+    /// `K_p = 100`, `K_d = 10`, starting at rest at `q0`.
+    ///
+    /// Errors: the model does not have six valid links (see [`SerialChain::validate`]), or `q0`
+    /// is not finite.
+    pub fn new(model: SerialChain, q0: [f64; 6]) -> Result<Self> {
+        model.validate(6)?;
+        if !q0.iter().all(|v| v.is_finite()) {
+            return Err(Error::NonFinite {
+                what: "initial configuration",
+            });
+        }
+        let nominal = model.masses::<6>()?;
+        Ok(Self {
+            model,
+            nominal,
+            kp: 100.0,
+            kd: 10.0,
+            q0,
+        })
+    }
+    /// The rigid-body model (nominal masses in its links).
+    pub fn model(&self) -> &SerialChain {
+        &self.model
+    }
+}
+
+#[inline(always)]
+fn split6<S: Scalar>(x: &[S]) -> ([S; 6], [S; 6]) {
+    (
+        std::array::from_fn(|i| x[i]),
+        std::array::from_fn(|i| x[6 + i]),
+    )
+}
+
+impl ClosedLoop<6> for UrArm {
+    fn dims(&self) -> Dims {
+        Dims {
+            nx: 12,
+            nxi: 0,
+            nu: 6,
+            ny: 6,
+        }
+    }
+    fn nominal(&self) -> [f64; 6] {
+        self.nominal
+    }
+    fn initial_state(&self, x0: &mut [f64], _xi0: &mut [f64]) {
+        x0[..6].copy_from_slice(&self.q0);
+        x0[6..12].fill(0.0);
+    }
+    #[inline]
+    fn plant<S: Scalar>(&self, x: &[S], u: &[S], p: &[S; 6], dx: &mut [S]) {
+        let (q, qd) = split6(x);
+        let tau: [S; 6] = std::array::from_fn(|i| u[i]);
+        let mut data = ChainData::<S, 6>::new();
+        let qdd = forward_dynamics(&self.model, &mut data, &q, &qd, &tau, p);
+        dx[..6].copy_from_slice(&qd);
+        dx[6..12].copy_from_slice(&qdd);
+    }
+    #[inline]
+    fn control<S: Scalar>(&self, _t: f64, _xi: &[S], x: &[S], r: &RefPoint<'_>, u: &mut [S]) {
+        let (q, qd) = split6(x);
+        let v: [S; 6] = std::array::from_fn(|i| {
+            (q[i] - r.y[i]) * (-self.kp) + (qd[i] - r.dy[i]) * (-self.kd) + r.ddy[i]
+        });
+        let pn = self.nominal.map(S::cst);
+        let mut data = ChainData::<S, 6>::new();
+        let tau = rnea(&self.model, &mut data, &q, &qd, &v, &pn);
+        u[..6].copy_from_slice(&tau);
+    }
+}
+
+/// The paper's arm problem (Sec. IV-B) assembled: system, uncertainty, time grid, reference
+/// family and actuator limits.
+#[derive(Debug, Clone)]
+pub struct UrProblem {
+    /// Plant and controller.
+    pub system: UrArm,
+    /// Link masses `p_n ± 20 %`.
+    pub uncertainty: Uncertainty<6>,
+    /// Time grid (`t_s = 5 ms` over `t_f = 1 s`, 201 samples).
+    pub grid: Grid,
+    /// Degree-8 Bézier references from rest at `q0` to rest at `q_f`.
+    pub family: CurveFamily,
+    /// Joint torque limits `τ_max` [Nm]: the arm's rated torques by default; the paper's
+    /// limit comes from [`paper_torque_limit`] at the initial guess.
+    pub limits: [f64; 6],
+    /// Samples at the start where the tube radius is forced to 0 (none for the arm).
+    pub tube_skip: usize,
+}
+
+impl UrProblem {
+    /// The arm problem for `model` with the given torque limits and integrator.
+    pub fn new(model: SerialChain, limits: [f64; 6], integrator: Integrator) -> Result<Self> {
+        for (index, &value) in limits.iter().enumerate() {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(Error::ImpossibleLimit { index, value });
+            }
+        }
+        let system = UrArm::new(model, UR_Q0)?;
+        let family = CurveFamily::new(
+            SplineBasis::new(8, 9)?,
+            UR_TF,
+            &Boundary::rest(&UR_Q0),
+            &Boundary::rest(&UR_QF),
+        )?;
+        Ok(Self {
+            uncertainty: Uncertainty::relative(system.nominal(), UR_MASS_UNCERTAINTY)?,
+            system,
+            grid: Grid::new(integrator, 0.005, UR_TF)?,
+            family,
+            limits,
+            tube_skip: 0,
+        })
+    }
+    /// The problem on the real UR10e ([`ur10e`]) with its rated torques.
+    pub fn ur10e(integrator: Integrator) -> Result<Self> {
+        Self::new(ur10e(), UR10E_EFFORT, integrator)
+    }
+    /// The problem on the authors' point-mass UR5e ([`ur5e_paper`]) with its rated torques.
+    pub fn ur5e_paper(integrator: Integrator) -> Result<Self> {
+        Self::new(ur5e_paper(), UR5E_EFFORT, integrator)
+    }
+}
+
+/// The paper's torque-limit rule: `0.92 · ⌊max_{t,j} (|u_j(t)| + α_Q,j(t))⌋` from the peak of
+/// the superquadric torque tube (`k = 10`) at the initial guess (UR5e model: 25.15 → 23.0 Nm;
+/// UR10e: 52.79 → 47.84 Nm).
+pub fn paper_torque_limit(peak: f64) -> f64 {
+    0.92 * peak.floor()
+}
