@@ -218,19 +218,47 @@ fn mat_v<S: Scalar>(m: &[[S; 3]; 3], v: [S; 3]) -> [S; 3] {
     std::array::from_fn(|r| m[r][0] * v[0] + m[r][1] * v[1] + m[r][2] * v[2])
 }
 
-/// Constant geometry of one joint: `(sin α, cos α)`, `p_i`, `z_i`.
+/// The twist `α_i` of a DH row, classified so the common `0` and `±π/2` skip the products
+/// with `0` and `±1` (exact: `cos(π/2)` is snapped to 0).
+#[derive(Clone, Copy, PartialEq)]
+enum Twist {
+    /// `sin α = 0`, `cos α = 1`.
+    Zero,
+    /// `sin α = ±1` (`true` for `+1`), `cos α = 0`.
+    Quarter(bool),
+    /// Any other angle.
+    General,
+}
+
+/// Constant geometry of one joint: `(sin α, cos α)` and `p_i`.
 #[derive(Clone, Copy)]
 struct Geometry {
+    twist: Twist,
     sa: f64,
     ca: f64,
     p: [f64; 3],
 }
 
+#[inline(always)]
+fn sgn<S: Scalar>(v: S, positive: bool) -> S {
+    if positive { v } else { -v }
+}
+
 impl Geometry {
     #[inline(always)]
     fn of(l: &Link) -> Self {
-        let (sa, ca) = l.alpha.sin_cos();
+        let (mut sa, mut ca) = l.alpha.sin_cos();
+        let twist = if l.alpha == 0.0 {
+            Twist::Zero
+        } else if ca.abs() < 1e-15 {
+            sa = sa.signum();
+            ca = 0.0;
+            Twist::Quarter(sa > 0.0)
+        } else {
+            Twist::General
+        };
         Self {
+            twist,
             sa,
             ca,
             p: [l.a, l.d * sa, l.d * ca],
@@ -239,42 +267,89 @@ impl Geometry {
     /// `z_i · v` with `z_i = (0, sin α, cos α)`.
     #[inline(always)]
     fn axis_dot<S: Scalar>(&self, v: [S; 3]) -> S {
-        v[1] * self.sa + v[2] * self.ca
+        match self.twist {
+            Twist::Zero => v[2],
+            Twist::Quarter(pos) => sgn(v[1], pos),
+            Twist::General => v[1] * self.sa + v[2] * self.ca,
+        }
     }
     /// `z_i s`.
     #[inline(always)]
     fn axis_times<S: Scalar>(&self, s: S) -> [S; 3] {
-        [S::zero(), s * self.sa, s * self.ca]
+        let z = S::zero();
+        match self.twist {
+            Twist::Zero => [z, z, s],
+            Twist::Quarter(pos) => [z, sgn(s, pos), z],
+            Twist::General => [z, s * self.sa, s * self.ca],
+        }
     }
     /// `R_iᵀ v` (parent axes to child axes), `R_i = Rz(q)Rx(α)`.
     #[inline(always)]
     fn rot_t<S: Scalar>(&self, (s, c): (S, S), v: [S; 3]) -> [S; 3] {
         let w0 = c * v[0] + s * v[1];
         let w1 = c * v[1] - s * v[0];
-        [
-            w0,
-            w1 * self.ca + v[2] * self.sa,
-            v[2] * self.ca - w1 * self.sa,
-        ]
+        match self.twist {
+            Twist::Zero => [w0, w1, v[2]],
+            Twist::Quarter(pos) => [w0, sgn(v[2], pos), sgn(w1, !pos)],
+            Twist::General => [
+                w0,
+                w1 * self.ca + v[2] * self.sa,
+                v[2] * self.ca - w1 * self.sa,
+            ],
+        }
     }
     /// `R_i v` (child axes to parent axes).
     #[inline(always)]
     fn rot<S: Scalar>(&self, (s, c): (S, S), v: [S; 3]) -> [S; 3] {
-        let w1 = v[1] * self.ca - v[2] * self.sa;
-        let w2 = v[1] * self.sa + v[2] * self.ca;
+        let (w1, w2) = match self.twist {
+            Twist::Zero => (v[1], v[2]),
+            Twist::Quarter(pos) => (sgn(v[2], !pos), sgn(v[1], pos)),
+            Twist::General => (
+                v[1] * self.ca - v[2] * self.sa,
+                v[1] * self.sa + v[2] * self.ca,
+            ),
+        };
         [c * v[0] - s * w1, s * v[0] + c * w1, w2]
     }
-    /// `R_i I R_iᵀ` for a symmetric `I`.
+    /// `R_i X R_iᵀ` for a symmetric `X = [xx, xy, xz, yy, yz, zz]`: first `Rx(α)` (constant),
+    /// then `Rz(q)` with `Z₀₀ = c²Y₀₀ − 2csY₀₁ + s²Y₁₁`, `Z₁₁ = s²Y₀₀ + 2csY₀₁ + c²Y₁₁`,
+    /// `Z₀₁ = cs(Y₀₀ − Y₁₁) + (c² − s²)Y₀₁`, `Z₀₂ = cY₀₂ − sY₁₂`, `Z₁₂ = sY₀₂ + cY₁₂`.
     #[inline(always)]
-    fn rotate_inertia<S: Scalar>(&self, sc: (S, S), m: &[[S; 3]; 3]) -> [[S; 3]; 3] {
-        // A = R I (column by column), then R Aᵀ = R I Rᵀ (I symmetric).
-        let cols: [[S; 3]; 3] = std::array::from_fn(|j| self.rot(sc, [m[0][j], m[1][j], m[2][j]]));
-        // cols[j] is column j of A, i.e. row j of Aᵀ; column k of Aᵀ is (cols[0][k], …).
-        let out: [[S; 3]; 3] =
-            std::array::from_fn(|k| self.rot(sc, [cols[0][k], cols[1][k], cols[2][k]]));
-        // out[k] is column k of R I Rᵀ, which is symmetric.
-        out
+    fn rotate_inertia<S: Scalar>(&self, (s, c): (S, S), x: &[S; 6]) -> [S; 6] {
+        let [xx, xy, xz, yy, yz, zz] = *x;
+        let y = match self.twist {
+            Twist::Zero => *x,
+            Twist::Quarter(pos) => [xx, sgn(xz, !pos), sgn(xy, pos), zz, -yz, yy],
+            Twist::General => {
+                let (sa, ca) = (self.sa, self.ca);
+                [
+                    xx,
+                    xy * ca - xz * sa,
+                    xy * sa + xz * ca,
+                    yy * (ca * ca) - yz * (2.0 * sa * ca) + zz * (sa * sa),
+                    (yy - zz) * (sa * ca) + yz * (ca * ca - sa * sa),
+                    yy * (sa * sa) + yz * (2.0 * sa * ca) + zz * (ca * ca),
+                ]
+            }
+        };
+        let [y00, y01, y02, y11, y12, y22] = y;
+        let (cc, ss, cs) = (c * c, s * s, c * s);
+        let cs01 = cs * y01 * 2.0;
+        [
+            cc * y00 - cs01 + ss * y11,
+            cs * (y00 - y11) + (cc - ss) * y01,
+            c * y02 - s * y12,
+            ss * y00 + cs01 + cc * y11,
+            s * y02 + c * y12,
+            y22,
+        ]
     }
+}
+
+#[inline(always)]
+fn geometry<const N: usize>(model: &SerialChain) -> [Geometry; N] {
+    let links = &model.links[..N];
+    std::array::from_fn(|i| Geometry::of(&links[i]))
 }
 
 #[inline(always)]
@@ -289,6 +364,7 @@ fn sincos_all<S: Scalar, const N: usize>(q: &[S; N]) -> [(S, S); N] {
 #[inline]
 fn rnea_sc<S: Scalar, const N: usize>(
     model: &SerialChain,
+    geo: &[Geometry; N],
     data: &mut ChainData<S, N>,
     qd: &[S; N],
     qdd: &[S; N],
@@ -304,15 +380,9 @@ fn rnea_sc<S: Scalar, const N: usize>(
     } else {
         [z; 3]
     };
-    let mut geo = [Geometry {
-        sa: 0.0,
-        ca: 1.0,
-        p: [0.0; 3],
-    }; N];
     for i in 0..N {
         let l = &links[i];
-        let g = Geometry::of(l);
-        geo[i] = g;
+        let g = geo[i];
         let sc = data.sincos[i];
         let wp = g.rot_t(sc, w);
         let zqd = g.axis_times(qd[i]);
@@ -370,7 +440,7 @@ pub fn rnea<S: Scalar, const N: usize>(
     masses: &[S; N],
 ) -> [S; N] {
     data.sincos = sincos_all(q);
-    rnea_sc(model, data, qd, qdd, masses, true)
+    rnea_sc(model, &geometry(model), data, qd, qdd, masses, true)
 }
 
 /// Generalised gravity `g(q, m) = rnea(q, 0, 0, m)`.
@@ -416,7 +486,7 @@ pub fn coriolis_times_qdot<S: Scalar, const N: usize>(
 ) -> [S; N] {
     let zero = [S::zero(); N];
     data.sincos = sincos_all(q);
-    rnea_sc(model, data, qd, &zero, masses, false)
+    rnea_sc(model, &geometry(model), data, qd, &zero, masses, false)
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -425,75 +495,74 @@ pub fn coriolis_times_qdot<S: Scalar, const N: usize>(
 #[inline]
 fn crba_sc<S: Scalar, const N: usize>(
     model: &SerialChain,
+    geo: &[Geometry; N],
     data: &mut ChainData<S, N>,
     masses: &[S; N],
 ) {
     let links = &model.links[..N];
     let z = S::zero();
-    let geo: [Geometry; N] = std::array::from_fn(|i| Geometry::of(&links[i]));
-    // Composite (m, h, I) about o_{i−1}, frame-i axes, built from the flange down.
+    // Composite (m, h, I) about o_{i−1}, frame-i axes, built from the flange down; I is stored
+    // as [xx, xy, xz, yy, yz, zz].
+    const SYM: [(usize, usize); 6] = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
     let mut cm = z;
-    let mut ch = [z; 3];
-    let mut ci = [[z; 3]; 3];
     let mut comp_h = [[z; 3]; N];
-    let mut comp_i = [[[z; 3]; 3]; N];
+    let mut comp_i = [[z; 6]; N];
     for i in (0..N).rev() {
         let g = geo[i];
         let l = &links[i];
         let m = masses[i];
-        // Child composite rotated into frame i; reference moved from o_i to o_{i−1} (r = p_i),
-        // then link i itself (reference o_{i−1}: CoM at r_b = p_i + c_i).
+        let r = g.p;
+        // Child composite rotated into frame i and moved from o_i to o_{i−1} (r = p_i).
         let (mut h, mut inertia) = if i + 1 < N {
             let gc = geo[i + 1];
             let sc = data.sincos[i + 1];
-            (gc.rot(sc, ch), gc.rotate_inertia(sc, &ci))
-        } else {
-            ([z; 3], [[z; 3]; 3])
-        };
-        let r = g.p;
-        if i + 1 < N {
+            let h = gc.rot(sc, comp_h[i + 1]);
+            let mut inertia = gc.rotate_inertia(sc, &comp_i[i + 1]);
             let hr = h[0] * r[0] + h[1] * r[1] + h[2] * r[2];
             let rr = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
             let diag = hr * 2.0 + cm * rr;
-            for a in 0..3 {
-                for b in 0..3 {
-                    let mut v = inertia[a][b] - h[b] * r[a] - h[a] * r[b] - cm * (r[a] * r[b]);
-                    if a == b {
-                        v += diag;
-                    }
-                    inertia[a][b] = v;
+            for (k, &(a, b)) in SYM.iter().enumerate() {
+                let mut v = inertia[k] - h[b] * r[a] - h[a] * r[b] - cm * (r[a] * r[b]);
+                if a == b {
+                    v += diag;
                 }
+                inertia[k] = v;
             }
-            for a in 0..3 {
-                h[a] += cm * r[a];
-            }
-        }
+            (
+                [h[0] + cm * r[0], h[1] + cm * r[1], h[2] + cm * r[2]],
+                inertia,
+            )
+        } else {
+            ([z; 3], [z; 6])
+        };
+        // Link i itself about o_{i−1}: CoM at r_b = p_i + c_i.
         let rb = [r[0] + l.com[0], r[1] + l.com[1], r[2] + l.com[2]];
         let rbb = rb[0] * rb[0] + rb[1] * rb[1] + rb[2] * rb[2];
-        let ic = l.inertia_matrix();
+        for (k, &(a, b)) in SYM.iter().enumerate() {
+            let geom = if a == b { rbb } else { 0.0 } - rb[a] * rb[b];
+            inertia[k] += m * geom + l.inertia[k];
+        }
         for a in 0..3 {
-            for b in 0..3 {
-                let geom = if a == b { rbb } else { 0.0 } - rb[a] * rb[b];
-                inertia[a][b] += m * geom + ic[a][b];
-            }
             h[a] += m * rb[a];
         }
         cm += m;
-        ch = h;
-        ci = inertia;
         comp_h[i] = h;
         comp_i[i] = inertia;
     }
     // Columns of M: the force of a unit rate of joint i carried towards the base.
     for i in 0..N {
         let g = geo[i];
-        let zi = [0.0, g.sa, g.ca];
-        let mut n = [
-            comp_i[i][0][1] * g.sa + comp_i[i][0][2] * g.ca,
-            comp_i[i][1][1] * g.sa + comp_i[i][1][2] * g.ca,
-            comp_i[i][2][1] * g.sa + comp_i[i][2][2] * g.ca,
-        ];
-        let mut f = cross_cv(zi, comp_h[i]);
+        let [_, xy, xz, yy, yz, zz] = comp_i[i];
+        let mut n = match g.twist {
+            Twist::Zero => [xz, yz, zz],
+            Twist::Quarter(pos) => [sgn(xy, pos), sgn(yy, pos), sgn(yz, pos)],
+            Twist::General => [
+                xy * g.sa + xz * g.ca,
+                yy * g.sa + yz * g.ca,
+                yz * g.sa + zz * g.ca,
+            ],
+        };
+        let mut f = cross_cv([0.0, g.sa, g.ca], comp_h[i]);
         data.mass_matrix[i][i] = g.axis_dot(n);
         for j in (1..=i).rev() {
             let gj = geo[j];
@@ -519,7 +588,7 @@ pub fn crba<S: Scalar, const N: usize>(
     masses: &[S; N],
 ) -> [[S; N]; N] {
     data.sincos = sincos_all(q);
-    crba_sc(model, data, masses);
+    crba_sc(model, &geometry(model), data, masses);
     data.mass_matrix
 }
 
@@ -587,8 +656,9 @@ pub fn forward_dynamics<S: Scalar, const N: usize>(
 ) -> [S; N] {
     data.sincos = sincos_all(q);
     let zero = [S::zero(); N];
-    let bias = rnea_sc(model, data, qd, &zero, masses, true);
-    crba_sc(model, data, masses);
+    let geo = geometry(model);
+    let bias = rnea_sc(model, &geo, data, qd, &zero, masses, true);
+    crba_sc(model, &geo, data, masses);
     let mut b: [S; N] = std::array::from_fn(|i| tau[i] - bias[i]);
     let mut m = data.mass_matrix;
     ldlt_solve(&mut m, &mut b);
