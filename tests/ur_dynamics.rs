@@ -199,7 +199,7 @@ fn uniform(state: &mut u64) -> f64 {
 #[test]
 fn mass_matrix_is_symmetric_positive_definite_and_consistent() {
     let mut rng = 0x9E37_79B9_7F4A_7C15u64;
-    for model in [ur10e(), ur5e_paper()] {
+    for model in [ur10e(), ur5e_paper(), twisted()] {
         let masses = model.masses::<6>().expect("six links");
         let mut data = ChainData::<f64, 6>::new();
         for _ in 0..200 {
@@ -233,6 +233,39 @@ fn mass_matrix_is_symmetric_positive_definite_and_consistent() {
             }
         }
     }
+}
+
+/// The UR10e with generic twists, so every product with `sin α`, `cos α` is exercised.
+fn twisted() -> SerialChain {
+    let mut model = ur10e();
+    for (l, alpha) in model.links.iter_mut().zip([0.3, -0.7, 1.1, 2.0, -2.5, 0.2]) {
+        l.alpha = alpha;
+    }
+    model
+}
+
+#[test]
+fn special_twists_agree_with_the_general_formulas() {
+    // Twists 0 and ±π/2 take shortcuts; nudged by 1e-9 they take the general path.
+    let exact = ur10e();
+    let mut nudged = ur10e();
+    for l in nudged.links.iter_mut() {
+        l.alpha += 1e-9;
+    }
+    let masses = exact.masses::<6>().expect("six links");
+    let mut data = ChainData::<f64, 6>::new();
+    let q = [0.3, -1.2, 1.5, -0.8, 0.9, -1.1];
+    let qd = [-0.7, 0.9, -1.1, 1.3, -1.5, 1.7];
+    let qdd = [1.0, -1.0, 0.5, -0.5, 2.0, -2.0];
+    let m0 = crba(&exact, &mut data, &q, &masses);
+    let m1 = crba(&nudged, &mut data, &q, &masses);
+    assert!(rel_err(&flat6(&m1), &flat6(&m0)) < 1e-7);
+    let t0 = rnea(&exact, &mut data, &q, &qd, &qdd, &masses);
+    let t1 = rnea(&nudged, &mut data, &q, &qd, &qdd, &masses);
+    assert!(rel_err(&t1, &t0) < 1e-7);
+    let f0 = forward_kinematics(&exact, &q)[5];
+    let f1 = forward_kinematics(&nudged, &q)[5];
+    assert!(rel_err(&f1.translation, &f0.translation) < 1e-7);
 }
 
 #[test]
