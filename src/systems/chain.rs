@@ -58,18 +58,18 @@ pub const GRAVITY: [f64; 3] = [0.0, 0.0, -9.81];
 /// One link of a serial chain: its DH row and its inertial parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Link {
-    /// DH link length `a_i` [m] (along `x_i`).
+    /// DH link length `a_i` (m) (along `x_i`).
     pub a: f64,
-    /// DH link offset `d_i` [m] (along `z_{i−1}`).
+    /// DH link offset `d_i` (m) (along `z_{i−1}`).
     pub d: f64,
-    /// DH link twist `α_i` [rad] (about `x_i`).
+    /// DH link twist `α_i` (rad) (about `x_i`).
     pub alpha: f64,
-    /// Nominal mass `m_i` [kg] (the algorithms take the masses separately).
+    /// Nominal mass `m_i` (kg) (the algorithms take the masses separately).
     pub mass: f64,
-    /// Centre of mass `c_i` in DH frame `i` [m].
+    /// Centre of mass `c_i` in DH frame `i` (m).
     pub com: [f64; 3],
     /// Inertia tensor about the centre of mass in DH-frame-`i` axes,
-    /// `[Ixx, Ixy, Ixz, Iyy, Iyz, Izz]` [kg m²].
+    /// `[Ixx, Ixy, Ixz, Iyy, Iyz, Izz]` (kg m²).
     pub inertia: [f64; 6],
 }
 
@@ -86,7 +86,7 @@ impl Link {
 pub struct SerialChain {
     /// Links from the base to the flange; link `i` is moved by joint `i`.
     pub links: Vec<Link>,
-    /// Gravity in the base frame [m/s²].
+    /// Gravity in the base frame (m/s²).
     pub gravity: [f64; 3],
 }
 

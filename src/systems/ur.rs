@@ -141,15 +141,15 @@ pub fn ur5e_paper() -> SerialChain {
     SerialChain::new(links)
 }
 
-/// Rated joint torques of the UR10e [Nm] (`joint_limits.yaml`).
+/// Rated joint torques of the UR10e in Nm (`config/ur10e/joint_limits.yaml`).
 pub const UR10E_EFFORT: [f64; 6] = [330.0, 330.0, 150.0, 54.0, 54.0, 54.0];
-/// Rated joint torques of the UR5e [Nm] (`config/ur5e/joint_limits.yaml`).
+/// Rated joint torques of the UR5e in Nm (`config/ur5e/joint_limits.yaml`).
 pub const UR5E_EFFORT: [f64; 6] = [150.0, 150.0, 150.0, 28.0, 28.0, 28.0];
-/// Start configuration of the paper's arm problem, `[0, −3π/5, 3π/5, −π/2, −π/2, 0]` [rad].
+/// Start configuration of the paper's arm problem, `[0, −3π/5, 3π/5, −π/2, −π/2, 0]` (rad).
 pub const UR_Q0: [f64; 6] = [0.0, -0.6 * PI, 0.6 * PI, -FRAC_PI_2, -FRAC_PI_2, 0.0];
-/// Goal configuration: [`UR_Q0`] with joint 1 at `π/2` [rad].
+/// Goal configuration: [`UR_Q0`] with joint 1 at `π/2` (rad).
 pub const UR_QF: [f64; 6] = [FRAC_PI_2, -0.6 * PI, 0.6 * PI, -FRAC_PI_2, -FRAC_PI_2, 0.0];
-/// Horizon of the paper's arm problem [s].
+/// Horizon of the paper's arm problem (s).
 pub const UR_TF: f64 = 1.0;
 /// Relative uncertainty of the link masses in the paper's arm problem (±20 %).
 pub const UR_MASS_UNCERTAINTY: f64 = 0.20;
@@ -255,7 +255,7 @@ pub struct UrProblem {
     pub grid: Grid,
     /// Degree-8 Bézier references from rest at `q0` to rest at `q_f`.
     pub family: CurveFamily,
-    /// Joint torque limits `τ_max` [Nm]: the arm's rated torques by default; the paper's
+    /// Joint torque limits `τ_max` (Nm): the arm's rated torques by default; the paper's
     /// limit comes from [`paper_torque_limit`] at the initial guess.
     pub limits: [f64; 6],
     /// Samples at the start where the tube radius is forced to 0 (none for the arm).
