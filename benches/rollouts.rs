@@ -23,7 +23,15 @@ fn mass_rollouts(c: &mut Criterion) {
     });
     let mut scratch = Scratch::new(&pb).unwrap();
     g.bench_function("score_1thread", |b| {
-        b.iter(|| planner::evaluate(&pb, TubeShape::Hyperbox, 1e3, black_box(&guess), &mut scratch))
+        b.iter(|| {
+            planner::evaluate(
+                &pb,
+                TubeShape::Hyperbox,
+                1e3,
+                black_box(&guess),
+                &mut scratch,
+            )
+        })
     });
     let k = 1024;
     let mut cands = Vec::with_capacity(k * guess.len());
@@ -42,8 +50,14 @@ fn mass_rollouts(c: &mut Criterion) {
     g.sample_size(10);
     g.bench_function("score_batch1024_all_threads", |b| {
         b.iter(|| {
-            planner::evaluate_batch(&pb, TubeShape::Hyperbox, 1e3, black_box(&cands), &mut scores)
-                .unwrap()
+            planner::evaluate_batch(
+                &pb,
+                TubeShape::Hyperbox,
+                1e3,
+                black_box(&cands),
+                &mut scores,
+            )
+            .unwrap()
         })
     });
     g.bench_function("planner_iteration_k1024", |b| {

@@ -29,7 +29,7 @@ pub mod tube;
 
 pub use dual::{Dual, Scalar};
 pub use error::{Error, Result};
-pub use problem::{Evaluation, Problem};
+pub use problem::{Evaluation, Objective, Problem};
 pub use reference::{Boundary, CurveFamily, Reference, SplineBasis, SplineReference};
 pub use sensitivity::{ClosedLoop, Dims, Grid, Integrator, RefPoint, Trajectory, rollout};
 pub use tube::{Envelope, KernelNorm, TubeShape, Uncertainty};

@@ -25,14 +25,15 @@
 use crate::dual::Dual;
 use crate::error::{Error, Result};
 use crate::montecarlo::mix;
-use crate::problem::Problem;
-use crate::reference::SplineReference;
+use crate::problem::{Objective, Problem};
+use crate::reference::{BasisTable, SplineReference};
 use crate::sensitivity::{ClosedLoop, Outcome, Workspace, seed_parameters, simulate};
 use crate::tube::TubeShape;
 use nalgebra::{DMatrix, DVector};
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// Planner settings.
@@ -122,7 +123,7 @@ impl PlannerConfig {
 /// The score of one candidate.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Score {
-    /// `‖Π(t_f) W Π(t_f)ᵀ‖_γ` (`∞` if the rollout diverged).
+    /// The objective (`‖Π(t_f) W Π(t_f)ᵀ‖_γ` or the tube peak; `∞` if the rollout diverged).
     pub objective: f64,
     /// `Σ_i max_t (|u_i| + α_i − u_max,i)₊ / u_max,i` (+ state terms), 0 when feasible.
     pub violation: f64,
@@ -152,7 +153,13 @@ pub struct Scratch<const NP: usize> {
 impl<const NP: usize> Scratch<NP> {
     /// Scratch for `problem`.
     pub fn new<Sys: ClosedLoop<NP>>(problem: &Problem<Sys, NP>) -> Result<Self> {
-        let reference = problem.family.curve(&vec![0.0; problem.family.n_free()])?;
+        // the basis at every sample and RK4 half step, shared by all candidates
+        let g = &problem.grid;
+        let table = BasisTable::new(problem.family.basis(), g.tf, 0.5 * g.ts)?;
+        let reference = problem
+            .family
+            .curve(&vec![0.0; problem.family.n_free()])?
+            .with_table(Arc::new(table));
         let d = problem.system.dims();
         Ok(Self {
             reference,
@@ -188,6 +195,7 @@ pub fn evaluate<Sys: ClosedLoop<NP>, const NP: usize>(
     let limits = &problem.limits;
     let xl = problem.state_limits.as_deref();
     let skip = problem.tube_skip;
+    let mut peak = 0.0f64;
     let out = simulate(
         &problem.system,
         &*reference,
@@ -199,7 +207,9 @@ pub fn evaluate<Sys: ClosedLoop<NP>, const NP: usize>(
             let tube = s.i >= skip;
             for (i, u) in s.u.iter().enumerate() {
                 let a = if tube { unc.radius(shape, &u.eps) } else { 0.0 };
-                let e = (u.re.abs() + a - limits[i]) / limits[i];
+                let b = u.re.abs() + a;
+                peak = peak.max(b);
+                let e = (b - limits[i]) / limits[i];
                 if e > worst[i] {
                     worst[i] = e;
                 }
@@ -226,7 +236,10 @@ pub fn evaluate<Sys: ClosedLoop<NP>, const NP: usize>(
     for (row, v) in pi.iter_mut().zip(&ws.state()[..nx]) {
         *row = v.eps;
     }
-    let objective = unc.kernel_norm(problem.objective, &pi[..nx]);
+    let objective = match problem.objective {
+        Objective::Kernel(norm) => unc.kernel_norm(norm, &pi[..nx]),
+        Objective::TubePeak => peak,
+    };
     let violation: f64 = worst.iter().sum();
     let cost = objective.ln() + penalty * violation;
     if !(objective.is_finite() && cost.is_finite() || objective == 0.0) {

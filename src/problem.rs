@@ -9,6 +9,16 @@ use crate::reference::{CurveFamily, Reference};
 use crate::sensitivity::{ClosedLoop, Grid, Trajectory, rollout};
 use crate::tube::{Envelope, KernelNorm, TubeShape, Uncertainty};
 
+/// The planning objective.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Objective {
+    /// `‖Π(t_f) W Π(t_f)ᵀ‖_γ` (eq. 46): terminal sensitivity, Frobenius or spectral.
+    Kernel(KernelNorm),
+    /// The worst-case input bound `max_{t,i} (|u_i| + α_i)` under the constraint's tube shape:
+    /// minimising it gives the smallest uniform actuator limit the motion can meet robustly.
+    TubePeak,
+}
+
 /// System, uncertainty, time grid, reference family, limits and objective.
 #[derive(Debug, Clone)]
 pub struct Problem<Sys, const NP: usize> {
@@ -24,8 +34,8 @@ pub struct Problem<Sys, const NP: usize> {
     pub limits: Vec<f64>,
     /// Samples at the start where the tube radius is forced to 0 (paper: 3 for the mass).
     pub tube_skip: usize,
-    /// Objective `‖ΠWΠᵀ‖_γ` on `Π(t_f)`.
-    pub objective: KernelNorm,
+    /// What to minimise.
+    pub objective: Objective,
     /// Optional symmetric state limits `|x_i| + α_i ≤ x_max,i` (`f64::INFINITY` for a free
     /// component); `None` for no state constraint.
     pub state_limits: Option<Vec<f64>>,
@@ -36,7 +46,8 @@ pub struct Problem<Sys, const NP: usize> {
 pub struct Evaluation<const NP: usize> {
     /// The nominal rollout with its sensitivity.
     pub trajectory: Trajectory<NP>,
-    /// Objective `‖Π(t_f) W Π(t_f)ᵀ‖_γ`.
+    /// The objective: `‖Π(t_f) W Π(t_f)ᵀ‖_γ`, or for [`Objective::TubePeak`] the peak
+    /// `max (|u| + α)` under the first of the evaluated shapes.
     pub cost: f64,
     /// Input-tube margin `min_{t,i} (u_max,i − (|u_i| + α_i))` per shape (negative: violated).
     pub margin: Vec<(TubeShape, f64)>,
@@ -98,9 +109,24 @@ impl<Sys: ClosedLoop<NP>, const NP: usize> Problem<Sys, NP> {
         self.validate()?;
         let trajectory = rollout(&self.system, reference, &self.grid)?;
         let nu = self.system.dims().nu;
-        let cost = self
-            .uncertainty
-            .kernel_norm(self.objective, &trajectory.pi_final);
+        let peak = |shape| -> Result<f64> {
+            let e = Envelope::new(
+                &self.uncertainty,
+                shape,
+                &trajectory.u,
+                &trajectory.theta,
+                nu,
+                self.tube_skip,
+            )?;
+            Ok(e.upper
+                .iter()
+                .zip(&e.lower)
+                .fold(0.0f64, |m, (a, b)| m.max(a.abs()).max(b.abs())))
+        };
+        let cost = match self.objective {
+            Objective::Kernel(norm) => self.uncertainty.kernel_norm(norm, &trajectory.pi_final),
+            Objective::TubePeak => peak(shapes.first().copied().unwrap_or(TubeShape::Hyperbox))?,
+        };
         let mut margin = Vec::new();
         let mut max_radius = Vec::new();
         for &s in shapes {

@@ -174,6 +174,52 @@ impl SplineBasis {
     }
 }
 
+/// The non-zero basis functions (and derivatives) tabulated on a uniform time grid
+/// `t_j = j · step`, shared by every candidate of a planner (the basis does not depend on the
+/// control points).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BasisTable {
+    step: f64,
+    width: usize,
+    first: Vec<usize>,
+    vals: Vec<[f64; 3]>,
+}
+
+impl BasisTable {
+    /// Tabulate `basis` over `[0, t_f]` at times `j · step`, `j = 0 … round(t_f/step)`.
+    pub fn new(basis: &SplineBasis, tf: f64, step: f64) -> Result<Self> {
+        if !(step.is_finite() && step > 0.0) {
+            return Err(Error::NonPositiveStep { ts: step });
+        }
+        let n = (tf / step).round() as usize + 1;
+        let width = basis.degree() + 1;
+        let mut first = Vec::with_capacity(n);
+        let mut vals = vec![[0.0; 3]; n * width];
+        for j in 0..n {
+            let f = basis.eval_nonzero(j as f64 * step / tf, &mut vals[j * width..(j + 1) * width]);
+            first.push(f);
+        }
+        Ok(Self {
+            step,
+            width,
+            first,
+            vals,
+        })
+    }
+    #[inline]
+    fn lookup(&self, t: f64) -> Option<(usize, &[[f64; 3]])> {
+        if t < 0.0 {
+            return None;
+        }
+        let j = (t / self.step + 0.5) as usize;
+        if (j as f64 * self.step - t).abs() > 1e-9 * self.step {
+            return None;
+        }
+        let f = *self.first.get(j)?;
+        Some((f, &self.vals[j * self.width..(j + 1) * self.width]))
+    }
+}
+
 /// A clamped B-spline reference, one curve per output, over `[0, t_f]`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SplineReference {
@@ -182,6 +228,7 @@ pub struct SplineReference {
     ny: usize,
     /// Control points, output-major: `ctrl[o * n + j]`.
     ctrl: Vec<f64>,
+    table: Option<std::sync::Arc<BasisTable>>,
 }
 
 impl SplineReference {
@@ -202,7 +249,14 @@ impl SplineReference {
             tf,
             ny,
             ctrl,
+            table: None,
         })
+    }
+    /// Use a precomputed basis table for evaluations at its grid times (others are computed
+    /// directly); the values agree with direct evaluation up to round-off in `τ`.
+    pub fn with_table(mut self, table: std::sync::Arc<BasisTable>) -> Self {
+        self.table = Some(table);
+        self
     }
     /// The basis.
     pub fn basis(&self) -> &SplineBasis {
@@ -327,16 +381,36 @@ impl Reference for SplineReference {
     fn ny(&self) -> usize {
         self.ny
     }
+    #[inline]
     fn eval(&self, t: f64, y: &mut [f64], dy: &mut [f64], ddy: &mut [f64]) {
-        let mut vals = [[0.0; 3]; 16];
-        let first = self.basis.eval_nonzero(t / self.tf, &mut vals);
+        if let Some((first, vals)) = self.table.as_ref().and_then(|tb| tb.lookup(t)) {
+            self.combine(first, vals, y, dy, ddy);
+        } else {
+            let mut buf = [[0.0; 3]; 16];
+            let first = self.basis.eval_nonzero(t / self.tf, &mut buf);
+            self.combine(first, &buf, y, dy, ddy);
+        }
+    }
+}
+
+impl SplineReference {
+    /// `y = Σ_j N_j(τ) c_j` and its time derivatives from the non-zero basis values.
+    #[inline(always)]
+    fn combine(
+        &self,
+        first: usize,
+        vals: &[[f64; 3]],
+        y: &mut [f64],
+        dy: &mut [f64],
+        ddy: &mut [f64],
+    ) {
         let (s1, s2) = (1.0 / self.tf, 1.0 / (self.tf * self.tf));
         let n = self.basis.n;
         let p = self.basis.degree;
         for o in 0..self.ny {
             let c = &self.ctrl[o * n + first..o * n + first + p + 1];
             let (mut a, mut b, mut e) = (0.0, 0.0, 0.0);
-            for (cj, v) in c.iter().zip(&vals) {
+            for (cj, v) in c.iter().zip(vals) {
                 a += cj * v[0];
                 b += cj * v[1];
                 e += cj * v[2];

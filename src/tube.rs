@@ -112,6 +112,7 @@ pub struct Uncertainty<const NP: usize> {
 }
 
 /// Matrix norm of the kernel `K_Π = Π W Πᵀ` (eq. 23) used as the planning objective (eq. 46).
+/// See [`crate::problem::Objective`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum KernelNorm {
     /// Frobenius norm `‖ΠWΠᵀ‖_F` (unsquared, as the authors' reported mass numbers).

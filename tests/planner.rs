@@ -2,12 +2,10 @@
 
 mod common;
 
-use sensitivity_tubes::planner::{
-    self, IterationView, NoObserver, Planner, PlannerConfig, Score,
-};
+use sensitivity_tubes::planner::{self, IterationView, NoObserver, Planner, PlannerConfig, Score};
 use sensitivity_tubes::sensitivity::{ClosedLoop, Dims, RefPoint};
 use sensitivity_tubes::systems::mass::{self, PointMass};
-use sensitivity_tubes::{Error, Integrator, KernelNorm, Problem, Scalar, TubeShape};
+use sensitivity_tubes::{Error, Integrator, KernelNorm, Objective, Problem, Scalar, TubeShape};
 
 fn small_cfg() -> PlannerConfig {
     PlannerConfig {
@@ -22,7 +20,10 @@ fn small_cfg() -> PlannerConfig {
 #[test]
 fn lowers_the_mass_cost_a_hundredfold_and_ends_feasible() {
     let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
-    let guess = pb.family.curve(&pb.family.min_norm_guess().unwrap()).unwrap();
+    let guess = pb
+        .family
+        .curve(&pb.family.min_norm_guess().unwrap())
+        .unwrap();
     let g = pb.evaluate(&guess, &[TubeShape::Hyperbox]).unwrap();
     let mut p = Planner::new(&pb, small_cfg()).unwrap();
     let mut seen = 0;
@@ -36,7 +37,9 @@ fn lowers_the_mass_cost_a_hundredfold_and_ends_feasible() {
     assert_eq!(seen, 60);
     assert!(plan.feasible);
     // independent re-evaluation of the returned plan with the exact hyperbox
-    let ev = pb.evaluate(&plan.reference, &[TubeShape::Hyperbox]).unwrap();
+    let ev = pb
+        .evaluate(&plan.reference, &[TubeShape::Hyperbox])
+        .unwrap();
     assert!(ev.margin_of(TubeShape::Hyperbox).unwrap() >= 0.0);
     assert!((ev.cost - plan.score.objective).abs() <= 1e-12 * ev.cost);
     assert!(ev.cost <= g.cost / 100.0, "{} vs guess {}", ev.cost, g.cost);
@@ -56,17 +59,26 @@ fn same_seed_gives_a_bit_identical_plan_for_one_and_two_threads() {
                     max_iterations: 15,
                     ..small_cfg()
                 };
-                Planner::new(&pb, cfg).unwrap().optimise(&mut NoObserver).unwrap()
+                Planner::new(&pb, cfg)
+                    .unwrap()
+                    .optimise(&mut NoObserver)
+                    .unwrap()
             })
     };
     let (a, b) = (run(1), run(2));
     assert_eq!(a.free, b.free);
     assert_eq!(a.score, b.score);
-    assert_eq!(a.history, b.history.iter().map(|h| {
-        let mut h = *h;
-        h.elapsed_s = a.history[h.iteration].elapsed_s;
-        h
-    }).collect::<Vec<_>>());
+    assert_eq!(
+        a.history,
+        b.history
+            .iter()
+            .map(|h| {
+                let mut h = *h;
+                h.elapsed_s = a.history[h.iteration].elapsed_s;
+                h
+            })
+            .collect::<Vec<_>>()
+    );
 }
 
 /// The point mass with a plant that blows up (NaN) whenever the reference's mid-course speed
@@ -103,7 +115,7 @@ fn diverging_candidates_never_poison_the_plan() {
         family: base.family.clone(),
         limits: base.limits.clone(),
         tube_skip: base.tube_skip,
-        objective: KernelNorm::Frobenius,
+        objective: Objective::Kernel(KernelNorm::Frobenius),
         state_limits: None,
     };
     let cfg = PlannerConfig {
@@ -124,7 +136,9 @@ fn diverging_candidates_never_poison_the_plan() {
     assert!(plan.feasible);
     assert!(plan.score.objective.is_finite());
     assert!(plan.free.iter().all(|v| v.is_finite()));
-    let ev = pb.evaluate(&plan.reference, &[TubeShape::Hyperbox]).unwrap();
+    let ev = pb
+        .evaluate(&plan.reference, &[TubeShape::Hyperbox])
+        .unwrap();
     assert!(ev.margin_of(TubeShape::Hyperbox).unwrap() >= 0.0);
 }
 
@@ -133,10 +147,15 @@ fn an_impossible_limit_ends_infeasible_with_the_least_violation() {
     let mut pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
     // reaching 3 m in 5 s needs more than 0.5 N of peak force on y for any reference
     pb.limits = vec![16.0, 0.5, 16.0];
-    let plan = Planner::new(&pb, small_cfg()).unwrap().optimise(&mut NoObserver).unwrap();
+    let plan = Planner::new(&pb, small_cfg())
+        .unwrap()
+        .optimise(&mut NoObserver)
+        .unwrap();
     assert!(!plan.feasible);
     assert!(plan.score.violation > 0.0);
-    let ev = pb.evaluate(&plan.reference, &[TubeShape::Hyperbox]).unwrap();
+    let ev = pb
+        .evaluate(&plan.reference, &[TubeShape::Hyperbox])
+        .unwrap();
     let m = ev.margin_of(TubeShape::Hyperbox).unwrap();
     assert!(m < 0.0);
     // the reported violation is the one of the returned plan (y only violates)
@@ -147,20 +166,54 @@ fn an_impossible_limit_ends_infeasible_with_the_least_violation() {
 fn bad_configuration_is_a_typed_error() {
     let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
     let bad = |cfg: PlannerConfig| Planner::new(&pb, cfg).err().unwrap();
-    assert!(matches!(bad(PlannerConfig { samples: 0, ..small_cfg() }), Error::Zero { .. }));
     assert!(matches!(
-        bad(PlannerConfig { sigma0: f64::NAN, ..small_cfg() }),
-        Error::OutOfRange { .. }
-    ));
-    assert!(matches!(bad(PlannerConfig { sigma0: 0.0, ..small_cfg() }), Error::OutOfRange { .. }));
-    assert!(matches!(bad(PlannerConfig { sigma0: -1.0, ..small_cfg() }), Error::OutOfRange { .. }));
-    assert!(matches!(bad(PlannerConfig { penalty: -1.0, ..small_cfg() }), Error::OutOfRange { .. }));
-    assert!(matches!(
-        bad(PlannerConfig { max_iterations: 0, time_budget: None, ..small_cfg() }),
+        bad(PlannerConfig {
+            samples: 0,
+            ..small_cfg()
+        }),
         Error::Zero { .. }
     ));
     assert!(matches!(
-        bad(PlannerConfig { shape: TubeShape::Superquadric { k: 0.2 }, ..small_cfg() }),
+        bad(PlannerConfig {
+            sigma0: f64::NAN,
+            ..small_cfg()
+        }),
+        Error::OutOfRange { .. }
+    ));
+    assert!(matches!(
+        bad(PlannerConfig {
+            sigma0: 0.0,
+            ..small_cfg()
+        }),
+        Error::OutOfRange { .. }
+    ));
+    assert!(matches!(
+        bad(PlannerConfig {
+            sigma0: -1.0,
+            ..small_cfg()
+        }),
+        Error::OutOfRange { .. }
+    ));
+    assert!(matches!(
+        bad(PlannerConfig {
+            penalty: -1.0,
+            ..small_cfg()
+        }),
+        Error::OutOfRange { .. }
+    ));
+    assert!(matches!(
+        bad(PlannerConfig {
+            max_iterations: 0,
+            time_budget: None,
+            ..small_cfg()
+        }),
+        Error::Zero { .. }
+    ));
+    assert!(matches!(
+        bad(PlannerConfig {
+            shape: TubeShape::Superquadric { k: 0.2 },
+            ..small_cfg()
+        }),
         Error::InvalidOrder { .. }
     ));
     let mut wrong = pb.clone();
@@ -191,7 +244,8 @@ fn batch_evaluation_matches_single_evaluation() {
     for k in 0..10 {
         let r = pb.family.curve(&cands[k * 9..(k + 1) * 9]).unwrap();
         let ev = pb.evaluate(&r, &[TubeShape::Hyperbox]).unwrap();
-        assert!((scores[k].objective - ev.cost).abs() <= 1e-13 * ev.cost);
+        // tabulated basis vs direct evaluation: equal up to round-off in τ
+        assert!((scores[k].objective - ev.cost).abs() <= 1e-10 * ev.cost);
         let m = ev.margin_of(TubeShape::Hyperbox).unwrap();
         assert_eq!(scores[k].violation == 0.0, m >= 0.0);
     }

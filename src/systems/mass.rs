@@ -12,7 +12,7 @@
 
 use crate::dual::Scalar;
 use crate::error::Result;
-use crate::problem::Problem;
+use crate::problem::{Objective, Problem};
 use crate::reference::{Boundary, CurveFamily, SplineBasis, SplineReference};
 use crate::sensitivity::{ClosedLoop, Dims, Grid, Integrator, RefPoint};
 use crate::tube::{KernelNorm, Uncertainty};
@@ -98,7 +98,7 @@ pub fn paper_problem(integrator: Integrator, n: usize) -> Result<Problem<PointMa
         family,
         limits: vec![16.0; 3],
         tube_skip: 3,
-        objective: KernelNorm::Frobenius,
+        objective: Objective::Kernel(KernelNorm::Frobenius),
         state_limits: None,
     })
 }

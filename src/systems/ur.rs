@@ -29,9 +29,10 @@ use std::f64::consts::{FRAC_PI_2, PI};
 
 use crate::dual::Scalar;
 use crate::error::{Error, Result};
+use crate::problem::{Objective, Problem};
 use crate::reference::{Boundary, CurveFamily, SplineBasis};
 use crate::sensitivity::{ClosedLoop, Dims, Grid, Integrator, RefPoint};
-use crate::tube::Uncertainty;
+use crate::tube::{KernelNorm, Uncertainty};
 
 use super::chain::{ChainData, Link, SerialChain, forward_dynamics, rnea};
 
@@ -243,27 +244,13 @@ impl ClosedLoop<6> for UrArm {
     }
 }
 
-/// The paper's arm problem (Sec. IV-B) assembled: system, uncertainty, time grid, reference
-/// family and actuator limits.
-#[derive(Debug, Clone)]
-pub struct UrProblem {
-    /// Plant and controller.
-    pub system: UrArm,
-    /// Link masses `p_n ± 20 %`.
-    pub uncertainty: Uncertainty<6>,
-    /// Time grid (`t_s = 5 ms` over `t_f = 1 s`, 201 samples).
-    pub grid: Grid,
-    /// Degree-8 Bézier references from rest at `q0` to rest at `q_f`.
-    pub family: CurveFamily,
-    /// Joint torque limits `τ_max` (Nm): the arm's rated torques by default; the paper's
-    /// limit comes from [`paper_torque_limit`] at the initial guess.
-    pub limits: [f64; 6],
-    /// Samples at the start where the tube radius is forced to 0 (none for the arm).
-    pub tube_skip: usize,
-}
+/// The paper's arm problem (Sec. IV-B, eq. 46) as a [`Problem`]: link masses `p_n ± 20 %`,
+/// Euler or RK4 at `t_s = 5 ms` over `t_f = 1 s` (201 samples), degree-8 Bézier references
+/// from rest at `q0` to rest at `q_f`, objective `‖Π(t_f) W Π(t_f)ᵀ‖₂`, no tube skip.
+pub type UrProblem = Problem<UrArm, 6>;
 
-impl UrProblem {
-    /// The arm problem for `model` with the given torque limits and integrator.
+impl Problem<UrArm, 6> {
+    /// The arm problem for `model` with the given torque limits `τ_max` (Nm) and integrator.
     pub fn new(model: SerialChain, limits: [f64; 6], integrator: Integrator) -> Result<Self> {
         for (index, &value) in limits.iter().enumerate() {
             if !(value.is_finite() && value > 0.0) {
@@ -282,11 +269,14 @@ impl UrProblem {
             system,
             grid: Grid::new(integrator, 0.005, UR_TF)?,
             family,
-            limits,
+            limits: limits.to_vec(),
             tube_skip: 0,
+            objective: Objective::Kernel(KernelNorm::Spectral),
+            state_limits: None,
         })
     }
-    /// The problem on the real UR10e ([`ur10e`]) with its rated torques.
+    /// The problem on the real UR10e ([`ur10e`]) with its rated torques (replace `limits`
+    /// with the paper's rule, [`paper_torque_limit`], for the paper's problem).
     pub fn ur10e(integrator: Integrator) -> Result<Self> {
         Self::new(ur10e(), UR10E_EFFORT, integrator)
     }
