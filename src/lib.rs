@@ -21,6 +21,7 @@ pub mod error;
 mod linalg;
 pub mod montecarlo;
 pub mod problem;
+pub mod record;
 pub mod reference;
 pub mod sensitivity;
 pub mod systems;

@@ -1,0 +1,1038 @@
+//! Recording a run to one MCAP file for [Foxglove](https://foxglove.dev).
+//!
+//! The [`Recorder`] is an observer: it takes plain data (slices of numbers) after the planner,
+//! a Monte Carlo campaign or an optimisation iteration has produced it, and never runs inside
+//! the rollout hot loop. It owns its own [`foxglove::Context`] (never the global one), writes
+//! zstd-compressed chunks with a summary and message index, and tracks every write error so
+//! [`Recorder::finish`] reports it as [`Error::Io`] instead of the `tracing` warning the SDK
+//! would emit.
+//!
+//! # File life cycle
+//!
+//! [`Recorder::create`] writes to `<path>.tmp` in the same directory. [`Recorder::finish`]
+//! closes the MCAP (summary, index, footer) and renames it to `<path>`. A recorder dropped
+//! without `finish` (an error propagated with `?`, a panic that unwinds, an early return)
+//! still closes the MCAP, so the messages logged so far form a valid, indexed file, and
+//! renames it to `<path>.partial`: an interrupted run is readable but never mistaken for a
+//! complete one.
+//!
+//! # Clock
+//!
+//! Every message is stamped on one simulated clock, both as MCAP log time and in the
+//! `timestamp` fields of the Foxglove messages (the 3D panel places entities by the latter):
+//! `t_ns = EPOCH_NS + round(t_sim · 1e9)`, with [`EPOCH_NS`] = 1 700 000 000 s. Sample times
+//! must be finite and `≥ 0`. Optimisation iteration `i` is stamped at
+//! `EPOCH_NS + i · ITERATION_STEP_NS` ([`ITERATION_STEP_NS`] = 10 ms), so a 100-iteration
+//! optimisation replays over the first second of the plan and its last rollouts stay in the
+//! 3D view while the plan plays.
+//!
+//! Timestamps never go back on a topic: a call whose first stamp is earlier than the last
+//! one already written on one of its topics returns [`Error::OutOfRange`] and writes nothing,
+//! so call [`Recorder::plan`], [`Recorder::scene`] and [`Recorder::arm`] once per recording
+//! and [`Recorder::iteration`] with increasing indices.
+//!
+//! # Topics
+//!
+//! | topic | schema | written by | messages |
+//! |---|---|---|---|
+//! | `/plan/inputs` | `inputtubesample.InputTubeSample` | [`Recorder::plan`] | one per sample |
+//! | `/plan/states` | `statetubesample.StateTubeSample` | [`Recorder::plan`] | one per sample |
+//! | `/scene/plan` | `foxglove.SceneUpdate` | [`Recorder::scene`] | one: entities `plan_path` (line strip) and `plan_tube` (one box per sample, at most [`MAX_TUBE_BOXES`], subsampled) |
+//! | `/scene/marker` | `foxglove.SceneUpdate` | [`Recorder::scene`] | one per sample, entity `marker`: sphere, heading arrow and current tube box |
+//! | `/tf` | `foxglove.FrameTransforms` | [`Recorder::scene`] | one per sample: `world` → `marker` (position on the path, x axis along the tangent) |
+//! | `/scene/arm` | `foxglove.SceneUpdate` | [`Recorder::arm`] | one per sample, entity `arm`: joints as spheres, links as cylinders, link frames as axes |
+//! | `/optim/stats` | `iterationstats.IterationStats` | [`Recorder::iteration`] | one per iteration |
+//! | `/optim/rollouts` | `foxglove.SceneUpdate` | [`Recorder::iteration`] | one per iteration: entity `rollouts` (one `LINE_LIST`, per-point colours by weight) and `best_rollout` (line strip) |
+//! | `/montecarlo/draw_<d>` | `montecarlosample.MonteCarloSample` | [`Recorder::montecarlo`] | one per sample of draw `d` (at most [`MAX_DRAW_TOPICS`] draws) |
+//!
+//! One topic per Monte Carlo draw lets Foxglove's Plot panel show each draw as its own series
+//! (`/montecarlo/draw_3.u[0]`). All custom messages are flat (no arrays of arrays), so every
+//! field can be plotted over time, e.g. `/plan/inputs.box_upper[0]`. All geometry is in the
+//! fixed frame `world`.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{self, BufWriter, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+use foxglove::messages::{
+    ArrowPrimitive, Color, CubePrimitive, CylinderPrimitive, FrameTransform, FrameTransforms,
+    LinePrimitive, Point3, Pose, Quaternion, SceneEntity, SceneUpdate, SpherePrimitive, Timestamp,
+    Vector3, line_primitive,
+};
+use foxglove::{Channel, Context, Encode, FoxgloveError, McapCompression, McapWriteOptions};
+use glam::{DQuat, DVec3};
+
+// `Result` is not imported: `#[derive(Encode)]` expands to the unqualified name with two
+// parameters, which the crate's one-parameter alias would shadow.
+use crate::error::{Error, check_finite, check_len};
+
+/// Start of the simulated clock: `t_sim = 0` is 1 700 000 000 s after the Unix epoch, in ns.
+pub const EPOCH_NS: u64 = 1_700_000_000_000_000_000;
+
+/// Spacing of optimisation iterations on the simulated clock: iteration `i` is stamped at
+/// `EPOCH_NS + i · ITERATION_STEP_NS` (10 ms).
+pub const ITERATION_STEP_NS: u64 = 10_000_000;
+
+/// Most tube boxes drawn in `/scene/plan`; longer plans are subsampled evenly (first and last
+/// sample always drawn).
+pub const MAX_TUBE_BOXES: usize = 200;
+
+/// Most distinct Monte Carlo draws recorded (one topic each).
+pub const MAX_DRAW_TOPICS: usize = 16;
+
+/// What the I/O errors of this module say they were writing.
+const WHAT: &str = "MCAP log";
+
+/// Simulated time in ns for `t_sim` seconds (validated finite and `≥ 0` by the callers).
+fn sim_ns(t_sim: f64) -> u64 {
+    EPOCH_NS + (t_sim * 1e9).round() as u64
+}
+
+/// Foxglove timestamp for a simulated time in ns.
+fn stamp(ns: u64) -> Timestamp {
+    Timestamp::new((ns / 1_000_000_000) as u32, (ns % 1_000_000_000) as u32)
+}
+
+/// One sample of the planned inputs and their tubes, on `/plan/inputs`.
+///
+/// Every vector has one entry per input. Upper and lower bounds are the nominal input plus
+/// and minus the tube radius of each shape.
+#[derive(Debug, Clone, PartialEq, Encode)]
+pub struct InputTubeSample {
+    /// Sample index along the plan.
+    pub sample: u64,
+    /// Simulated time of the sample, s.
+    pub t: f64,
+    /// Nominal input.
+    pub u: Vec<f64>,
+    /// Hyperbox tube, upper bound.
+    pub box_upper: Vec<f64>,
+    /// Hyperbox tube, lower bound.
+    pub box_lower: Vec<f64>,
+    /// Superquadric tube, upper bound.
+    pub sq_upper: Vec<f64>,
+    /// Superquadric tube, lower bound.
+    pub sq_lower: Vec<f64>,
+    /// Ellipsoid tube, upper bound.
+    pub ell_upper: Vec<f64>,
+    /// Ellipsoid tube, lower bound.
+    pub ell_lower: Vec<f64>,
+    /// Actuator limit `+u_max`.
+    pub limit: Vec<f64>,
+    /// Actuator limit `-u_max` (so a plot shows both bounds without a math path).
+    pub limit_lower: Vec<f64>,
+}
+
+/// One sample of the planned states and their tubes, on `/plan/states`.
+///
+/// Every vector has one entry per state.
+#[derive(Debug, Clone, PartialEq, Encode)]
+pub struct StateTubeSample {
+    /// Sample index along the plan.
+    pub sample: u64,
+    /// Simulated time of the sample, s.
+    pub t: f64,
+    /// Nominal state.
+    pub x: Vec<f64>,
+    /// Hyperbox tube, upper bound.
+    pub box_upper: Vec<f64>,
+    /// Hyperbox tube, lower bound.
+    pub box_lower: Vec<f64>,
+    /// Superquadric tube, upper bound.
+    pub sq_upper: Vec<f64>,
+    /// Superquadric tube, lower bound.
+    pub sq_lower: Vec<f64>,
+    /// Ellipsoid tube, upper bound.
+    pub ell_upper: Vec<f64>,
+    /// Ellipsoid tube, lower bound.
+    pub ell_lower: Vec<f64>,
+}
+
+/// Optimisation progress of one planner iteration, on `/optim/stats`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Encode)]
+pub struct IterationStats {
+    /// Iteration index (0-based); also sets the message time, see the module docs.
+    pub iteration: u64,
+    /// Rollouts evaluated in this iteration.
+    pub rollouts: u64,
+    /// Lowest cost of the iteration.
+    pub best_cost: f64,
+    /// Mean cost over the finite-cost rollouts.
+    pub mean_cost: f64,
+    /// Largest constraint violation of the best rollout.
+    pub max_violation: f64,
+    /// Fraction of rollouts that meet every constraint.
+    pub feasible_fraction: f64,
+    /// Effective sample size of the MPPI weights.
+    pub ess: f64,
+    /// MPPI temperature λ.
+    pub temperature: f64,
+    /// Sampling standard deviation.
+    pub sigma: f64,
+    /// Wall time spent in the optimisation so far, s.
+    pub elapsed_s: f64,
+}
+
+/// One sample of one perturbed Monte Carlo simulation, on `/montecarlo/draw_<draw>`.
+#[derive(Debug, Clone, PartialEq, Encode)]
+pub struct MonteCarloSample {
+    /// Draw index in the campaign.
+    pub draw: u64,
+    /// Sample index along the plan.
+    pub sample: u64,
+    /// Simulated time of the sample, s.
+    pub t: f64,
+    /// Perturbed input.
+    pub u: Vec<f64>,
+    /// Perturbed state.
+    pub x: Vec<f64>,
+    /// Some input or state left the hyperbox tube at this sample.
+    pub left_box: bool,
+    /// Some input or state left the superquadric tube at this sample.
+    pub left_sq: bool,
+    /// Some input or state left the ellipsoid tube at this sample.
+    pub left_ell: bool,
+}
+
+/// Upper and lower bounds of the three tube shapes for one signal, each flat `N × n`
+/// (row-major: sample `i`, component `j` at `i * n + j`).
+#[derive(Debug, Clone, Copy)]
+pub struct TubeBounds<'a> {
+    /// Hyperbox, upper bound.
+    pub box_upper: &'a [f64],
+    /// Hyperbox, lower bound.
+    pub box_lower: &'a [f64],
+    /// Superquadric, upper bound.
+    pub sq_upper: &'a [f64],
+    /// Superquadric, lower bound.
+    pub sq_lower: &'a [f64],
+    /// Ellipsoid, upper bound.
+    pub ell_upper: &'a [f64],
+    /// Ellipsoid, lower bound.
+    pub ell_lower: &'a [f64],
+}
+
+impl TubeBounds<'_> {
+    fn check(&self, len: usize) -> crate::Result<()> {
+        check_len("tube box_upper", len, self.box_upper.len())?;
+        check_len("tube box_lower", len, self.box_lower.len())?;
+        check_len("tube sq_upper", len, self.sq_upper.len())?;
+        check_len("tube sq_lower", len, self.sq_lower.len())?;
+        check_len("tube ell_upper", len, self.ell_upper.len())?;
+        check_len("tube ell_lower", len, self.ell_lower.len())
+    }
+}
+
+/// The planned trajectory with its tubes, for [`Recorder::plan`].
+#[derive(Debug, Clone, Copy)]
+pub struct PlanTrace<'a> {
+    /// Sample times, s: `N` entries, finite, `≥ 0`, non-decreasing.
+    pub t: &'a [f64],
+    /// Number of inputs `nu`.
+    pub nu: usize,
+    /// Nominal inputs, flat `N × nu`.
+    pub u: &'a [f64],
+    /// Input tubes, flat `N × nu` each.
+    pub u_tubes: TubeBounds<'a>,
+    /// Actuator limits `u_max`, `nu` entries.
+    pub limit: &'a [f64],
+    /// Number of states `nx`.
+    pub nx: usize,
+    /// Nominal states, flat `N × nx`.
+    pub x: &'a [f64],
+    /// State tubes, flat `N × nx` each.
+    pub x_tubes: TubeBounds<'a>,
+}
+
+/// One perturbed simulation of a Monte Carlo campaign, for [`Recorder::montecarlo`].
+#[derive(Debug, Clone, Copy)]
+pub struct DrawTrace<'a> {
+    /// Draw index in the campaign (one topic per distinct index).
+    pub draw: u64,
+    /// Sample times, s: `N` entries, finite, `≥ 0`, non-decreasing.
+    pub t: &'a [f64],
+    /// Number of inputs `nu`.
+    pub nu: usize,
+    /// Perturbed inputs, flat `N × nu`.
+    pub u: &'a [f64],
+    /// Number of states `nx` (0 records no states).
+    pub nx: usize,
+    /// Perturbed states, flat `N × nx`.
+    pub x: &'a [f64],
+    /// Per sample: left the hyperbox tube (`N` entries).
+    pub left_box: &'a [bool],
+    /// Per sample: left the superquadric tube (`N` entries).
+    pub left_sq: &'a [bool],
+    /// Per sample: left the ellipsoid tube (`N` entries).
+    pub left_ell: &'a [bool],
+}
+
+/// What a finished recording wrote.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RecordSummary {
+    /// Final path of the MCAP file.
+    pub path: PathBuf,
+    /// Messages written per topic.
+    pub counts: BTreeMap<String, u64>,
+}
+
+impl RecordSummary {
+    /// Messages written over all topics.
+    pub fn total(&self) -> u64 {
+        self.counts.values().sum()
+    }
+}
+
+/// First I/O error seen by the file under the MCAP writer (the SDK only logs it).
+type ErrorSlot = Arc<Mutex<Option<io::ErrorKind>>>;
+
+/// A file that remembers the first I/O error, so a failed write is reported by
+/// [`Recorder::finish`] even though the SDK swallows it.
+struct TrackedFile {
+    inner: BufWriter<File>,
+    error: ErrorSlot,
+}
+
+impl TrackedFile {
+    fn track<T>(&self, r: io::Result<T>) -> io::Result<T> {
+        if let Err(e) = &r
+            && let Ok(mut slot) = self.error.lock()
+            && slot.is_none()
+        {
+            *slot = Some(e.kind());
+        }
+        r
+    }
+}
+
+impl Write for TrackedFile {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        let r = self.inner.write(buf);
+        self.track(r)
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        let r = self.inner.flush();
+        self.track(r)
+    }
+}
+
+impl Seek for TrackedFile {
+    fn seek(&mut self, pos: SeekFrom) -> io::Result<u64> {
+        let r = self.inner.seek(pos);
+        self.track(r)
+    }
+}
+
+/// The SDK's error as the crate's [`Error::Io`].
+fn sdk_error(e: FoxgloveError) -> Error {
+    let kind = match e {
+        FoxgloveError::IoError(io) => io.kind(),
+        _ => io::ErrorKind::Other,
+    };
+    Error::Io { what: WHAT, kind }
+}
+
+/// `<path><suffix>`, e.g. `run.mcap.tmp`.
+fn with_suffix(path: &Path, suffix: &str) -> PathBuf {
+    let mut s = path.as_os_str().to_owned();
+    s.push(suffix);
+    PathBuf::from(s)
+}
+
+/// `Ok` when every time is finite, `≥ 0` and not before the previous one.
+fn check_times(t: &[f64]) -> crate::Result<()> {
+    check_finite("sample time", t)?;
+    let mut prev = 0.0;
+    for &ti in t {
+        if ti < prev {
+            return Err(Error::OutOfRange {
+                what: "sample time (must be >= 0 and non-decreasing)",
+                value: ti,
+            });
+        }
+        prev = ti;
+    }
+    Ok(())
+}
+
+fn vec3(p: DVec3) -> Vector3 {
+    Vector3 {
+        x: p.x,
+        y: p.y,
+        z: p.z,
+    }
+}
+
+fn point3(p: DVec3) -> Point3 {
+    Point3 {
+        x: p.x,
+        y: p.y,
+        z: p.z,
+    }
+}
+
+fn quat(q: DQuat) -> Quaternion {
+    Quaternion {
+        x: q.x,
+        y: q.y,
+        z: q.z,
+        w: q.w,
+    }
+}
+
+fn pose(p: DVec3, q: DQuat) -> Option<Pose> {
+    Some(Pose {
+        position: Some(vec3(p)),
+        orientation: Some(quat(q)),
+    })
+}
+
+fn rgba(r: f64, g: f64, b: f64, a: f64) -> Option<Color> {
+    Some(Color { r, g, b, a })
+}
+
+/// Colour of a rollout with normalised weight `w ∈ [0, 1]`: faint blue to opaque red.
+fn weight_color(w: f64) -> Color {
+    let w = if w.is_finite() {
+        w.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    Color {
+        r: 0.15 + 0.85 * w,
+        g: 0.35 * (1.0 - w),
+        b: 1.0 - 0.8 * w,
+        a: 0.25 + 0.75 * w,
+    }
+}
+
+/// Rotation taking the +x axis to `dir` (identity for a zero or non-finite direction).
+fn heading(dir: DVec3) -> DQuat {
+    match dir.try_normalize() {
+        Some(d) => DQuat::from_rotation_arc(DVec3::X, d),
+        None => DQuat::IDENTITY,
+    }
+}
+
+/// Tangent of a path at sample `i` (central difference, one-sided at the ends).
+fn tangent(path: &[DVec3], i: usize) -> DVec3 {
+    let n = path.len();
+    if n < 2 {
+        return DVec3::X;
+    }
+    let a = path[i.saturating_sub(1)];
+    let b = path[(i + 1).min(n - 1)];
+    b - a
+}
+
+/// Writes one run to one MCAP file; see the [module docs](self) for topics and clock.
+pub struct Recorder {
+    ctx: Arc<Context>,
+    handle: Option<foxglove::McapWriterHandle<TrackedFile>>,
+    error: ErrorSlot,
+    tmp_path: PathBuf,
+    path: PathBuf,
+    counts: BTreeMap<String, u64>,
+    last_ns: BTreeMap<String, u64>,
+    inputs: Channel<InputTubeSample>,
+    states: Channel<StateTubeSample>,
+    scene_plan: Channel<SceneUpdate>,
+    scene_marker: Channel<SceneUpdate>,
+    tf: Channel<FrameTransforms>,
+    scene_arm: Channel<SceneUpdate>,
+    stats: Channel<IterationStats>,
+    rollouts: Channel<SceneUpdate>,
+    draws: BTreeMap<u64, Arc<Channel<MonteCarloSample>>>,
+}
+
+impl std::fmt::Debug for Recorder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Recorder")
+            .field("path", &self.path)
+            .field("tmp_path", &self.tmp_path)
+            .field("counts", &self.counts)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Recorder {
+    /// Starts a recording that [`finish`](Self::finish) will leave at `path`.
+    ///
+    /// Writes to `<path>.tmp` until then (see the module docs for an interrupted run).
+    /// Returns [`Error::Io`] (`what: "MCAP log"`) when `path` is a directory, its directory
+    /// does not exist or cannot be written.
+    pub fn create(path: impl AsRef<Path>) -> crate::Result<Recorder> {
+        let path = path.as_ref().to_path_buf();
+        if path.is_dir() || path.file_name().is_none() {
+            return Err(Error::Io {
+                what: WHAT,
+                kind: io::ErrorKind::IsADirectory,
+            });
+        }
+        let tmp_path = with_suffix(&path, ".tmp");
+        let file = File::create(&tmp_path).map_err(|e| Error::io(WHAT, &e))?;
+        let error: ErrorSlot = Arc::new(Mutex::new(None));
+        let writer = TrackedFile {
+            inner: BufWriter::new(file),
+            error: error.clone(),
+        };
+        let ctx = Context::new();
+        let options = McapWriteOptions::new().compression(Some(McapCompression::Zstd));
+        let handle = ctx
+            .mcap_writer_with_options(options)
+            .create(writer)
+            .map_err(sdk_error)?;
+        Ok(Recorder {
+            inputs: ctx.channel_builder("/plan/inputs").build(),
+            states: ctx.channel_builder("/plan/states").build(),
+            scene_plan: ctx.channel_builder("/scene/plan").build(),
+            scene_marker: ctx.channel_builder("/scene/marker").build(),
+            tf: ctx.channel_builder("/tf").build(),
+            scene_arm: ctx.channel_builder("/scene/arm").build(),
+            stats: ctx.channel_builder("/optim/stats").build(),
+            rollouts: ctx.channel_builder("/optim/rollouts").build(),
+            draws: BTreeMap::new(),
+            ctx,
+            handle: Some(handle),
+            error,
+            tmp_path,
+            path,
+            counts: BTreeMap::new(),
+            last_ns: BTreeMap::new(),
+        })
+    }
+
+    /// Path the file is being written to until [`finish`](Self::finish).
+    pub fn temp_path(&self) -> &Path {
+        &self.tmp_path
+    }
+
+    /// Messages logged so far per topic.
+    pub fn counts(&self) -> &BTreeMap<String, u64> {
+        &self.counts
+    }
+
+    /// `Err` when a write has already failed.
+    fn check_io(&self) -> crate::Result<()> {
+        match self.error.lock().map(|slot| *slot) {
+            Ok(Some(kind)) => Err(Error::Io { what: WHAT, kind }),
+            Ok(None) => Ok(()),
+            Err(_) => Err(Error::Io {
+                what: WHAT,
+                kind: io::ErrorKind::Other,
+            }),
+        }
+    }
+
+    /// `Ok` when the first stamp of a call is not before the last one written on `topic`.
+    fn check_clock(&self, topic: &str, first_ns: u64) -> crate::Result<()> {
+        match self.last_ns.get(topic) {
+            Some(&last) if first_ns < last => Err(Error::OutOfRange {
+                what: "record time (a topic's timestamps must not go back)",
+                value: (first_ns as f64 - EPOCH_NS as f64) * 1e-9,
+            }),
+            _ => Ok(()),
+        }
+    }
+
+    fn note(&mut self, topic: &str, ns: u64) {
+        *self.counts.entry(topic.to_string()).or_insert(0) += 1;
+        self.last_ns.insert(topic.to_string(), ns);
+    }
+
+    /// Records the planned trajectory: one [`InputTubeSample`] on `/plan/inputs` and one
+    /// [`StateTubeSample`] on `/plan/states` per sample.
+    ///
+    /// Returns [`Error::DimensionMismatch`] when a slice does not have `N × nu`, `N × nx` or
+    /// `nu` entries, [`Error::NonFinite`] / [`Error::OutOfRange`] for bad sample times, and
+    /// [`Error::Io`] when writing failed; nothing is written on a validation error.
+    pub fn plan(&mut self, plan: &PlanTrace<'_>) -> crate::Result<()> {
+        let n = plan.t.len();
+        check_times(plan.t)?;
+        check_len("plan inputs u (N x nu)", n * plan.nu, plan.u.len())?;
+        plan.u_tubes.check(n * plan.nu)?;
+        check_len("actuator limits (nu)", plan.nu, plan.limit.len())?;
+        check_len("plan states x (N x nx)", n * plan.nx, plan.x.len())?;
+        plan.x_tubes.check(n * plan.nx)?;
+        let Some(&t0) = plan.t.first() else {
+            return Ok(());
+        };
+        self.check_clock("/plan/inputs", sim_ns(t0))?;
+        self.check_clock("/plan/states", sim_ns(t0))?;
+        let limit_lower: Vec<f64> = plan.limit.iter().map(|l| -l).collect();
+        let (nu, nx) = (plan.nu, plan.nx);
+        for (i, &t) in plan.t.iter().enumerate() {
+            let ns = sim_ns(t);
+            let r = i * nu..(i + 1) * nu;
+            let b = &plan.u_tubes;
+            let msg = InputTubeSample {
+                sample: i as u64,
+                t,
+                u: plan.u[r.clone()].to_vec(),
+                box_upper: b.box_upper[r.clone()].to_vec(),
+                box_lower: b.box_lower[r.clone()].to_vec(),
+                sq_upper: b.sq_upper[r.clone()].to_vec(),
+                sq_lower: b.sq_lower[r.clone()].to_vec(),
+                ell_upper: b.ell_upper[r.clone()].to_vec(),
+                ell_lower: b.ell_lower[r].to_vec(),
+                limit: plan.limit.to_vec(),
+                limit_lower: limit_lower.clone(),
+            };
+            self.inputs.log_with_time(&msg, ns);
+            self.note("/plan/inputs", ns);
+            let r = i * nx..(i + 1) * nx;
+            let b = &plan.x_tubes;
+            let msg = StateTubeSample {
+                sample: i as u64,
+                t,
+                x: plan.x[r.clone()].to_vec(),
+                box_upper: b.box_upper[r.clone()].to_vec(),
+                box_lower: b.box_lower[r.clone()].to_vec(),
+                sq_upper: b.sq_upper[r.clone()].to_vec(),
+                sq_lower: b.sq_lower[r.clone()].to_vec(),
+                ell_upper: b.ell_upper[r.clone()].to_vec(),
+                ell_lower: b.ell_lower[r].to_vec(),
+            };
+            self.states.log_with_time(&msg, ns);
+            self.note("/plan/states", ns);
+        }
+        self.check_io()
+    }
+
+    /// Records the 3D scene of a planned path with its position tube.
+    ///
+    /// `path[i]` is the position at `t[i]` (e.g. the mass or an end effector) and
+    /// `half_extents[i]` the hyperbox tube radius of each axis there. Writes `/scene/plan`
+    /// once at `t[0]` (path as a line strip, tube as boxes), and per sample a moving marker
+    /// on `/scene/marker` and the transform `world` → `marker` on `/tf`.
+    ///
+    /// Errors as for [`plan`](Self::plan).
+    pub fn scene(
+        &mut self,
+        t: &[f64],
+        path: &[[f64; 3]],
+        half_extents: &[[f64; 3]],
+    ) -> crate::Result<()> {
+        let n = t.len();
+        check_times(t)?;
+        check_len("scene path (N points)", n, path.len())?;
+        check_len("scene tube half-extents (N)", n, half_extents.len())?;
+        let Some(&t0) = t.first() else {
+            return Ok(());
+        };
+        for topic in ["/scene/plan", "/scene/marker", "/tf"] {
+            self.check_clock(topic, sim_ns(t0))?;
+        }
+        let pts: Vec<DVec3> = path.iter().map(|p| DVec3::from_array(*p)).collect();
+        let half: Vec<DVec3> = half_extents
+            .iter()
+            .map(|h| DVec3::from_array(*h).abs())
+            .collect();
+
+        let ns0 = sim_ns(t0);
+        let line = LinePrimitive {
+            r#type: line_primitive::Type::LineStrip as i32,
+            pose: pose(DVec3::ZERO, DQuat::IDENTITY),
+            thickness: 4.0,
+            scale_invariant: true,
+            points: pts.iter().map(|&p| point3(p)).collect(),
+            color: rgba(1.0, 0.85, 0.1, 1.0),
+            ..Default::default()
+        };
+        let stride = n.div_ceil(MAX_TUBE_BOXES).max(1);
+        let mut idx: Vec<usize> = (0..n).step_by(stride).collect();
+        if idx.last() != Some(&(n - 1)) {
+            idx.push(n - 1);
+        }
+        let cubes = idx
+            .iter()
+            .map(|&i| CubePrimitive {
+                pose: pose(pts[i], DQuat::IDENTITY),
+                size: Some(vec3(2.0 * half[i])),
+                color: rgba(0.2, 0.6, 1.0, 0.08),
+            })
+            .collect();
+        let update = SceneUpdate {
+            deletions: Vec::new(),
+            entities: vec![
+                SceneEntity {
+                    timestamp: Some(stamp(ns0)),
+                    frame_id: "world".into(),
+                    id: "plan_path".into(),
+                    lines: vec![line],
+                    ..Default::default()
+                },
+                SceneEntity {
+                    timestamp: Some(stamp(ns0)),
+                    frame_id: "world".into(),
+                    id: "plan_tube".into(),
+                    cubes,
+                    ..Default::default()
+                },
+            ],
+        };
+        self.scene_plan.log_with_time(&update, ns0);
+        self.note("/scene/plan", ns0);
+
+        let scale = half
+            .iter()
+            .fold(0.0_f64, |m, h| m.max(h.max_element()))
+            .max(1e-3);
+        for (i, &ti) in t.iter().enumerate() {
+            let ns = sim_ns(ti);
+            let p = pts[i];
+            let q = heading(tangent(&pts, i));
+            let marker = SceneEntity {
+                timestamp: Some(stamp(ns)),
+                frame_id: "world".into(),
+                id: "marker".into(),
+                spheres: vec![SpherePrimitive {
+                    pose: pose(p, DQuat::IDENTITY),
+                    size: Some(vec3(DVec3::splat(0.6 * scale))),
+                    color: rgba(1.0, 0.3, 0.1, 1.0),
+                }],
+                arrows: vec![ArrowPrimitive {
+                    pose: pose(p, q),
+                    shaft_length: 2.0 * scale,
+                    shaft_diameter: 0.15 * scale,
+                    head_length: 0.6 * scale,
+                    head_diameter: 0.35 * scale,
+                    color: rgba(1.0, 0.3, 0.1, 1.0),
+                }],
+                cubes: vec![CubePrimitive {
+                    pose: pose(p, DQuat::IDENTITY),
+                    size: Some(vec3(2.0 * half[i])),
+                    color: rgba(1.0, 0.5, 0.1, 0.35),
+                }],
+                ..Default::default()
+            };
+            let update = SceneUpdate {
+                deletions: Vec::new(),
+                entities: vec![marker],
+            };
+            self.scene_marker.log_with_time(&update, ns);
+            self.note("/scene/marker", ns);
+            let tf = FrameTransforms {
+                transforms: vec![FrameTransform {
+                    timestamp: Some(stamp(ns)),
+                    parent_frame_id: "world".into(),
+                    child_frame_id: "marker".into(),
+                    translation: Some(vec3(p)),
+                    rotation: Some(quat(q)),
+                }],
+            };
+            self.tf.log_with_time(&tf, ns);
+            self.note("/tf", ns);
+        }
+        self.check_io()
+    }
+
+    /// Records an arm moving through the plan on `/scene/arm`.
+    ///
+    /// `links[i]` lists the link frame poses (origin, orientation) at `t[i]` in `world`, from
+    /// the base to the end effector. Joints are drawn as spheres, consecutive origins joined
+    /// by cylinders of diameter `radius * 2`, and each frame's axes as short red/green/blue
+    /// lines. Errors as for [`plan`](Self::plan); the number of links may vary per sample.
+    pub fn arm(
+        &mut self,
+        t: &[f64],
+        links: &[Vec<(DVec3, DQuat)>],
+        radius: f64,
+    ) -> crate::Result<()> {
+        let n = t.len();
+        check_times(t)?;
+        check_len("arm link poses (N)", n, links.len())?;
+        check_finite("arm link radius", &[radius])?;
+        let Some(&t0) = t.first() else {
+            return Ok(());
+        };
+        self.check_clock("/scene/arm", sim_ns(t0))?;
+        let r = radius.abs().max(1e-4);
+        for (i, &ti) in t.iter().enumerate() {
+            let ns = sim_ns(ti);
+            let frames = &links[i];
+            let spheres = frames
+                .iter()
+                .map(|&(p, _)| SpherePrimitive {
+                    pose: pose(p, DQuat::IDENTITY),
+                    size: Some(vec3(DVec3::splat(2.6 * r))),
+                    color: rgba(0.3, 0.3, 0.35, 1.0),
+                })
+                .collect();
+            let cylinders = frames
+                .windows(2)
+                .filter_map(|w| {
+                    let (a, b) = (w[0].0, w[1].0);
+                    let d = b - a;
+                    let len = d.length();
+                    (len > 1e-9 && len.is_finite()).then(|| CylinderPrimitive {
+                        pose: pose(0.5 * (a + b), DQuat::from_rotation_arc(DVec3::Z, d / len)),
+                        size: Some(vec3(DVec3::new(2.0 * r, 2.0 * r, len))),
+                        bottom_scale: 1.0,
+                        top_scale: 1.0,
+                        color: rgba(0.55, 0.6, 0.7, 0.9),
+                    })
+                })
+                .collect();
+            let axis_len = 4.0 * r;
+            let mut points = Vec::with_capacity(frames.len() * 6);
+            let mut colors = Vec::with_capacity(frames.len() * 6);
+            for &(p, q) in frames {
+                for (axis, c) in [
+                    (
+                        DVec3::X,
+                        Color {
+                            r: 1.0,
+                            g: 0.0,
+                            b: 0.0,
+                            a: 1.0,
+                        },
+                    ),
+                    (
+                        DVec3::Y,
+                        Color {
+                            r: 0.0,
+                            g: 1.0,
+                            b: 0.0,
+                            a: 1.0,
+                        },
+                    ),
+                    (
+                        DVec3::Z,
+                        Color {
+                            r: 0.0,
+                            g: 0.0,
+                            b: 1.0,
+                            a: 1.0,
+                        },
+                    ),
+                ] {
+                    points.push(point3(p));
+                    points.push(point3(p + axis_len * (q * axis)));
+                    colors.push(c);
+                    colors.push(c);
+                }
+            }
+            let axes = LinePrimitive {
+                r#type: line_primitive::Type::LineList as i32,
+                pose: pose(DVec3::ZERO, DQuat::IDENTITY),
+                thickness: 2.0,
+                scale_invariant: true,
+                points,
+                colors,
+                ..Default::default()
+            };
+            let update = SceneUpdate {
+                deletions: Vec::new(),
+                entities: vec![SceneEntity {
+                    timestamp: Some(stamp(ns)),
+                    frame_id: "world".into(),
+                    id: "arm".into(),
+                    spheres,
+                    cylinders,
+                    lines: vec![axes],
+                    ..Default::default()
+                }],
+            };
+            self.scene_arm.log_with_time(&update, ns);
+            self.note("/scene/arm", ns);
+        }
+        self.check_io()
+    }
+
+    /// Records one optimisation iteration: `stats` on `/optim/stats` and the candidate
+    /// rollouts on `/optim/rollouts`, both at `EPOCH_NS + stats.iteration · ITERATION_STEP_NS`.
+    ///
+    /// `rollouts` holds `K` 3D paths of `samples_per_rollout` points each, flat (rollout `k`
+    /// at `k * samples_per_rollout ..`), and `weights` their `K` MPPI weights; they are drawn
+    /// as one `LINE_LIST` coloured by weight relative to the largest (faint blue to red), the
+    /// heaviest also as a thick line strip. Pass a subsample, not every rollout. Empty
+    /// `rollouts` writes only the stats. The entity ids are fixed, so each iteration replaces
+    /// the previous one in the 3D panel.
+    pub fn iteration(
+        &mut self,
+        stats: &IterationStats,
+        rollouts: &[[f64; 3]],
+        samples_per_rollout: usize,
+        weights: &[f64],
+    ) -> crate::Result<()> {
+        let k = weights.len();
+        check_len(
+            "rollout points (K x samples_per_rollout)",
+            k * samples_per_rollout,
+            rollouts.len(),
+        )?;
+        let ns = stats
+            .iteration
+            .checked_mul(ITERATION_STEP_NS)
+            .and_then(|d| d.checked_add(EPOCH_NS))
+            .ok_or(Error::OutOfRange {
+                what: "iteration index",
+                value: stats.iteration as f64,
+            })?;
+        self.check_clock("/optim/stats", ns)?;
+        self.check_clock("/optim/rollouts", ns)?;
+        self.stats.log_with_time(stats, ns);
+        self.note("/optim/stats", ns);
+        if k > 0 && samples_per_rollout > 0 {
+            let w_max = weights
+                .iter()
+                .filter(|w| w.is_finite())
+                .fold(0.0_f64, |m, &w| m.max(w));
+            let norm = |w: f64| if w_max > 0.0 { w / w_max } else { 0.0 };
+            let segs = samples_per_rollout.saturating_sub(1);
+            let mut points = Vec::with_capacity(2 * k * segs);
+            let mut colors = Vec::with_capacity(2 * k * segs);
+            let mut best = 0;
+            for (j, &w) in weights.iter().enumerate() {
+                if w.is_finite() && norm(w) > norm(weights[best]) {
+                    best = j;
+                }
+                let c = weight_color(norm(w));
+                let path = &rollouts[j * samples_per_rollout..(j + 1) * samples_per_rollout];
+                for s in path.windows(2) {
+                    points.push(point3(DVec3::from_array(s[0])));
+                    points.push(point3(DVec3::from_array(s[1])));
+                    colors.push(c);
+                    colors.push(c);
+                }
+            }
+            let best_path = &rollouts[best * samples_per_rollout..(best + 1) * samples_per_rollout];
+            let update = SceneUpdate {
+                deletions: Vec::new(),
+                entities: vec![
+                    SceneEntity {
+                        timestamp: Some(stamp(ns)),
+                        frame_id: "world".into(),
+                        id: "rollouts".into(),
+                        lines: vec![LinePrimitive {
+                            r#type: line_primitive::Type::LineList as i32,
+                            pose: pose(DVec3::ZERO, DQuat::IDENTITY),
+                            thickness: 1.5,
+                            scale_invariant: true,
+                            points,
+                            colors,
+                            ..Default::default()
+                        }],
+                        ..Default::default()
+                    },
+                    SceneEntity {
+                        timestamp: Some(stamp(ns)),
+                        frame_id: "world".into(),
+                        id: "best_rollout".into(),
+                        lines: vec![LinePrimitive {
+                            r#type: line_primitive::Type::LineStrip as i32,
+                            pose: pose(DVec3::ZERO, DQuat::IDENTITY),
+                            thickness: 3.0,
+                            scale_invariant: true,
+                            points: best_path
+                                .iter()
+                                .map(|p| point3(DVec3::from_array(*p)))
+                                .collect(),
+                            color: rgba(0.9, 0.1, 0.1, 1.0),
+                            ..Default::default()
+                        }],
+                        ..Default::default()
+                    },
+                ],
+            };
+            self.rollouts.log_with_time(&update, ns);
+            self.note("/optim/rollouts", ns);
+        }
+        self.check_io()
+    }
+
+    /// Records one perturbed Monte Carlo simulation on `/montecarlo/draw_<draw>`, one
+    /// [`MonteCarloSample`] per sample.
+    ///
+    /// Record a subsample of the campaign: at most [`MAX_DRAW_TOPICS`] distinct draws, more
+    /// return [`Error::OutOfRange`]. Other errors as for [`plan`](Self::plan).
+    pub fn montecarlo(&mut self, draw: &DrawTrace<'_>) -> crate::Result<()> {
+        let n = draw.t.len();
+        check_times(draw.t)?;
+        check_len("Monte Carlo inputs u (N x nu)", n * draw.nu, draw.u.len())?;
+        check_len("Monte Carlo states x (N x nx)", n * draw.nx, draw.x.len())?;
+        check_len("Monte Carlo left_box (N)", n, draw.left_box.len())?;
+        check_len("Monte Carlo left_sq (N)", n, draw.left_sq.len())?;
+        check_len("Monte Carlo left_ell (N)", n, draw.left_ell.len())?;
+        if !self.draws.contains_key(&draw.draw) && self.draws.len() >= MAX_DRAW_TOPICS {
+            return Err(Error::OutOfRange {
+                what: "Monte Carlo draws recorded (at most MAX_DRAW_TOPICS distinct draws)",
+                value: (self.draws.len() + 1) as f64,
+            });
+        }
+        let Some(&t0) = draw.t.first() else {
+            return Ok(());
+        };
+        let topic = format!("/montecarlo/draw_{}", draw.draw);
+        self.check_clock(&topic, sim_ns(t0))?;
+        let ctx = self.ctx.clone();
+        let channel = self
+            .draws
+            .entry(draw.draw)
+            .or_insert_with(|| Arc::new(ctx.channel_builder(topic.clone()).build()))
+            .clone();
+        for (i, &t) in draw.t.iter().enumerate() {
+            let ns = sim_ns(t);
+            let msg = MonteCarloSample {
+                draw: draw.draw,
+                sample: i as u64,
+                t,
+                u: draw.u[i * draw.nu..(i + 1) * draw.nu].to_vec(),
+                x: draw.x[i * draw.nx..(i + 1) * draw.nx].to_vec(),
+                left_box: draw.left_box[i],
+                left_sq: draw.left_sq[i],
+                left_ell: draw.left_ell[i],
+            };
+            channel.log_with_time(&msg, ns);
+            self.note(&topic, ns);
+        }
+        self.check_io()
+    }
+
+    /// Closes the MCAP (summary, index, footer), renames `<path>.tmp` to `path` and returns
+    /// the path with the message count of every topic.
+    ///
+    /// Returns [`Error::Io`] when any write, the close or the rename failed; the temporary
+    /// file is then left where it is.
+    pub fn finish(mut self) -> crate::Result<RecordSummary> {
+        let handle = self.handle.take().ok_or(Error::Io {
+            what: WHAT,
+            kind: io::ErrorKind::Other,
+        })?;
+        let mut file = handle.close().map_err(sdk_error)?;
+        file.flush().map_err(|e| Error::io(WHAT, &e))?;
+        self.check_io()?;
+        file.inner
+            .get_ref()
+            .sync_all()
+            .map_err(|e| Error::io(WHAT, &e))?;
+        drop(file);
+        std::fs::rename(&self.tmp_path, &self.path).map_err(|e| Error::io(WHAT, &e))?;
+        Ok(RecordSummary {
+            path: self.path.clone(),
+            counts: std::mem::take(&mut self.counts),
+        })
+    }
+
+    /// Where a recorder dropped without [`finish`](Self::finish) leaves its file:
+    /// `<path>.partial`.
+    pub fn partial_path(&self) -> PathBuf {
+        with_suffix(&self.path, ".partial")
+    }
+}
+
+impl Drop for Recorder {
+    /// An unfinished recording is closed (a valid MCAP with what was logged) and moved to
+    /// `<path>.partial`; errors cannot be reported from `drop` and are ignored.
+    fn drop(&mut self) {
+        if let Some(handle) = self.handle.take() {
+            if let Ok(mut file) = handle.close() {
+                let _ = file.flush();
+            }
+            let _ = std::fs::rename(&self.tmp_path, self.partial_path());
+        }
+    }
+}
