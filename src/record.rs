@@ -85,9 +85,10 @@ pub const MAX_DRAW_TOPICS: usize = 16;
 /// What the I/O errors of this module say they were writing.
 const WHAT: &str = "MCAP log";
 
-/// Simulated time in ns for `t_sim` seconds (validated finite and `≥ 0` by the callers).
-fn sim_ns(t_sim: f64) -> u64 {
-    EPOCH_NS + (t_sim * 1e9).round() as u64
+/// The recorder's clock: `EPOCH_NS + round(t_sim · 1e9)` ns for `t_sim ≥ 0` seconds (the
+/// recorder validates its sample times; a negative or NaN `t_sim` here counts as 0).
+pub fn sim_ns(t_sim: f64) -> u64 {
+    EPOCH_NS.saturating_add((t_sim * 1e9).round() as u64)
 }
 
 /// Foxglove timestamp for a simulated time in ns.
