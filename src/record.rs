@@ -77,7 +77,7 @@ pub const ITERATION_STEP_NS: u64 = 10_000_000;
 
 /// Most tube boxes drawn in `/scene/plan`; longer plans are subsampled evenly (first and last
 /// sample always drawn).
-pub const MAX_TUBE_BOXES: usize = 200;
+pub const MAX_TUBE_BOXES: usize = 100;
 
 /// Most distinct Monte Carlo draws recorded (one topic each).
 pub const MAX_DRAW_TOPICS: usize = 16;
