@@ -1,0 +1,531 @@
+//! The MCAP recorder: a synthetic run (helix, made-up tubes) read back with the `mcap` crate.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use foxglove::messages::{FrameTransforms, SceneUpdate};
+use glam::{DQuat, DVec3};
+use prost::Message;
+use sensitivity_tubes::Error;
+use sensitivity_tubes::record::{
+    DrawTrace, EPOCH_NS, ITERATION_STEP_NS, IterationStats, PlanTrace, Recorder, TubeBounds, sim_ns,
+};
+
+/// A fresh, empty directory under Cargo's per-target temp dir.
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("record_{name}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("create scratch dir");
+    dir
+}
+
+/// Mirror of `InputTubeSample` for decoding with prost (field numbers in declaration order).
+#[derive(Clone, PartialEq, prost::Message)]
+struct InputTubeMirror {
+    #[prost(uint64, tag = "1")]
+    sample: u64,
+    #[prost(double, tag = "2")]
+    t: f64,
+    #[prost(double, repeated, tag = "3")]
+    u: Vec<f64>,
+    #[prost(double, repeated, tag = "4")]
+    box_upper: Vec<f64>,
+    #[prost(double, repeated, tag = "5")]
+    box_lower: Vec<f64>,
+    #[prost(double, repeated, tag = "6")]
+    sq_upper: Vec<f64>,
+    #[prost(double, repeated, tag = "7")]
+    sq_lower: Vec<f64>,
+    #[prost(double, repeated, tag = "8")]
+    ell_upper: Vec<f64>,
+    #[prost(double, repeated, tag = "9")]
+    ell_lower: Vec<f64>,
+    #[prost(double, repeated, tag = "10")]
+    limit: Vec<f64>,
+    #[prost(double, repeated, tag = "11")]
+    limit_lower: Vec<f64>,
+}
+
+/// Mirror of `MonteCarloSample`.
+#[derive(Clone, PartialEq, prost::Message)]
+struct DrawMirror {
+    #[prost(uint64, tag = "1")]
+    draw: u64,
+    #[prost(uint64, tag = "2")]
+    sample: u64,
+    #[prost(double, tag = "3")]
+    t: f64,
+    #[prost(double, repeated, tag = "4")]
+    u: Vec<f64>,
+    #[prost(double, repeated, tag = "5")]
+    x: Vec<f64>,
+    #[prost(bool, tag = "6")]
+    left_box: bool,
+    #[prost(bool, tag = "7")]
+    left_sq: bool,
+    #[prost(bool, tag = "8")]
+    left_ell: bool,
+}
+
+const N: usize = 25;
+const NU: usize = 3;
+const NX: usize = 6;
+
+/// Synthetic plan data: a helix with tubes growing over time.
+struct Synthetic {
+    t: Vec<f64>,
+    u: Vec<f64>,
+    x: Vec<f64>,
+    ub: [Vec<f64>; 6],
+    xb: [Vec<f64>; 6],
+    path: Vec<[f64; 3]>,
+    half: Vec<[f64; 3]>,
+}
+
+fn synthetic() -> Synthetic {
+    let t: Vec<f64> = (0..N).map(|i| 0.1 * i as f64).collect();
+    let mut s = Synthetic {
+        t: t.clone(),
+        u: vec![],
+        x: vec![],
+        ub: Default::default(),
+        xb: Default::default(),
+        path: vec![],
+        half: vec![],
+    };
+    for &ti in &t {
+        let p = [ti.cos(), ti.sin(), 0.2 * ti];
+        s.path.push(p);
+        s.half.push([0.01 + 0.02 * ti, 0.02 + 0.01 * ti, 0.01]);
+        for j in 0..NU {
+            let u = (ti + j as f64).sin() * 5.0;
+            let r = 1.0 + ti + j as f64;
+            s.u.push(u);
+            for (k, scale) in [1.0, -1.0, 0.9, -0.9, 0.7, -0.7].into_iter().enumerate() {
+                s.ub[k].push(u + scale * r);
+            }
+        }
+        for j in 0..NX {
+            let x = if j < 3 { p[j] } else { 0.1 * j as f64 };
+            s.x.push(x);
+            for (k, scale) in [1.0, -1.0, 0.9, -0.9, 0.7, -0.7].into_iter().enumerate() {
+                s.xb[k].push(x + scale * 0.05 * (1.0 + ti));
+            }
+        }
+    }
+    s
+}
+
+fn bounds(b: &[Vec<f64>; 6]) -> TubeBounds<'_> {
+    TubeBounds {
+        box_upper: &b[0],
+        box_lower: &b[1],
+        sq_upper: &b[2],
+        sq_lower: &b[3],
+        ell_upper: &b[4],
+        ell_lower: &b[5],
+    }
+}
+
+const LIMIT: [f64; NU] = [16.0, 16.0, 20.0];
+
+fn plan(s: &Synthetic) -> PlanTrace<'_> {
+    PlanTrace {
+        t: &s.t,
+        nu: NU,
+        u: &s.u,
+        u_tubes: bounds(&s.ub),
+        limit: &LIMIT,
+        nx: NX,
+        x: &s.x,
+        x_tubes: bounds(&s.xb),
+    }
+}
+
+const ITERS: u64 = 4;
+const K: usize = 5;
+const M: usize = 7;
+const DRAWS: u64 = 3;
+
+/// Writes every kind of record and returns what the file must hold per topic.
+fn write_all(rec: &mut Recorder, s: &Synthetic) -> BTreeMap<String, u64> {
+    for it in 0..ITERS {
+        let paths: Vec<[f64; 3]> = (0..K * M)
+            .map(|q| [q as f64 * 0.01, it as f64, (q % M) as f64])
+            .collect();
+        let weights: Vec<f64> = (0..K).map(|k| (k + 1) as f64).collect();
+        let stats = IterationStats {
+            iteration: it,
+            rollouts: 64,
+            best_cost: 10.0 / (it + 1) as f64,
+            ..Default::default()
+        };
+        rec.iteration(&stats, &paths, M, &weights)
+            .expect("iteration");
+    }
+    rec.plan(&plan(s)).expect("plan");
+    rec.scene(&s.t, &s.path, &s.half).expect("scene");
+    let links: Vec<Vec<(DVec3, DQuat)>> = s
+        .path
+        .iter()
+        .map(|p| {
+            vec![
+                (DVec3::ZERO, DQuat::IDENTITY),
+                (DVec3::new(0.0, 0.0, 0.5), DQuat::IDENTITY),
+                (DVec3::from_array(*p), DQuat::from_rotation_z(0.3)),
+            ]
+        })
+        .collect();
+    rec.arm(&s.t, &links, 0.03).expect("arm");
+    for d in 0..DRAWS {
+        let u: Vec<f64> = s.u.iter().map(|u| u + 0.1 * d as f64).collect();
+        let flags: Vec<bool> = (0..N).map(|i| i % (d as usize + 2) == 0).collect();
+        rec.montecarlo(&DrawTrace {
+            draw: d,
+            t: &s.t,
+            nu: NU,
+            u: &u,
+            nx: NX,
+            x: &s.x,
+            left_box: &flags,
+            left_sq: &flags,
+            left_ell: &vec![true; N],
+        })
+        .expect("montecarlo");
+    }
+    let n = N as u64;
+    let mut expected: BTreeMap<String, u64> = [
+        ("/optim/stats", ITERS),
+        ("/optim/rollouts", ITERS),
+        ("/plan/inputs", n),
+        ("/plan/states", n),
+        ("/scene/plan", 1),
+        ("/scene/marker", n),
+        ("/tf", n),
+        ("/scene/arm", n),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect();
+    for d in 0..DRAWS {
+        expected.insert(format!("/montecarlo/draw_{d}"), n);
+    }
+    expected
+}
+
+/// Reads a file back: summary and index present and consistent, every channel with a
+/// protobuf schema, timestamps monotone per channel. Returns the messages per topic.
+fn read_back(path: &Path) -> BTreeMap<String, Vec<(u64, Vec<u8>)>> {
+    let bytes = std::fs::read(path).expect("read mcap");
+    let summary = mcap::Summary::read(&bytes)
+        .expect("summary parses")
+        .expect("summary present");
+    let stats = summary.stats.as_ref().expect("statistics present");
+    assert!(!summary.chunk_indexes.is_empty(), "chunk index present");
+    for ci in &summary.chunk_indexes {
+        assert_eq!(ci.compression, "zstd");
+    }
+    for ch in summary.channels.values() {
+        assert_eq!(ch.message_encoding, "protobuf", "{}", ch.topic);
+        let schema = ch.schema.as_ref().expect("every channel has a schema");
+        assert_eq!(schema.encoding, "protobuf", "{}", ch.topic);
+        assert!(!schema.data.is_empty(), "{}: descriptor embedded", ch.topic);
+        let set = foxglove::prost_types::FileDescriptorSet::decode(&schema.data[..])
+            .expect("schema is a FileDescriptorSet");
+        let (pkg, name) = schema.name.split_once('.').expect("package.Type");
+        assert!(
+            set.file
+                .iter()
+                .any(|f| f.package() == pkg && f.message_type.iter().any(|m| m.name() == name)),
+            "{}: descriptor defines {}",
+            ch.topic,
+            schema.name
+        );
+        if !schema.name.starts_with("foxglove.") {
+            assert_eq!(pkg, name.to_lowercase(), "custom schema name");
+        }
+    }
+
+    // Messages through the index, per chunk.
+    let mut indexed: BTreeMap<String, u64> = BTreeMap::new();
+    for ci in &summary.chunk_indexes {
+        for (ch, entries) in summary.read_message_indexes(&bytes, ci).expect("index") {
+            *indexed.entry(ch.topic.clone()).or_default() += entries.len() as u64;
+        }
+    }
+
+    let mut by_topic: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
+    for msg in mcap::MessageStream::new(&bytes).expect("stream") {
+        let msg = msg.expect("message");
+        by_topic
+            .entry(msg.channel.topic.clone())
+            .or_default()
+            .push((msg.log_time, msg.data.to_vec()));
+    }
+    let linear: BTreeMap<String, u64> = by_topic
+        .iter()
+        .map(|(k, v)| (k.clone(), v.len() as u64))
+        .collect();
+    assert_eq!(indexed, linear, "index agrees with a linear read");
+    assert_eq!(stats.message_count, linear.values().sum::<u64>());
+    for (id, count) in &stats.channel_message_counts {
+        let topic = &summary.channels[id].topic;
+        assert_eq!(linear.get(topic), Some(count), "statistics of {topic}");
+    }
+    for (topic, msgs) in &by_topic {
+        assert!(
+            msgs.windows(2).all(|w| w[0].0 <= w[1].0),
+            "{topic}: log times monotone"
+        );
+        assert!(
+            msgs.iter().all(|m| m.0 >= EPOCH_NS),
+            "{topic}: on the sim clock"
+        );
+    }
+    by_topic
+}
+
+#[test]
+fn synthetic_run_reads_back() {
+    let dir = scratch("synthetic");
+    let path = dir.join("run.mcap");
+    let s = synthetic();
+    let mut rec = Recorder::create(&path).expect("create");
+    assert!(rec.temp_path().exists());
+    let expected = write_all(&mut rec, &s);
+    assert_eq!(rec.counts(), &expected);
+    let summary = rec.finish().expect("finish");
+    assert_eq!(summary.path, path);
+    assert_eq!(summary.counts, expected);
+    assert!(path.exists());
+    assert!(!dir.join("run.mcap.tmp").exists(), "temp file renamed");
+
+    let msgs = read_back(&path);
+    let counts: BTreeMap<String, u64> = msgs
+        .iter()
+        .map(|(k, v)| (k.clone(), v.len() as u64))
+        .collect();
+    assert_eq!(counts, expected, "file holds what finish() reported");
+
+    // An input-tube sample decodes to the values written, at its sim time.
+    let (log_time, data) = &msgs["/plan/inputs"][7];
+    assert_eq!(*log_time, sim_ns(s.t[7]));
+    let m = InputTubeMirror::decode(&data[..]).expect("decode InputTubeSample");
+    assert_eq!(m.sample, 7);
+    assert_eq!(m.t, s.t[7]);
+    assert_eq!(m.u, s.u[7 * NU..8 * NU]);
+    assert_eq!(m.box_upper, s.ub[0][7 * NU..8 * NU]);
+    assert_eq!(m.box_lower, s.ub[1][7 * NU..8 * NU]);
+    assert_eq!(m.sq_upper, s.ub[2][7 * NU..8 * NU]);
+    assert_eq!(m.ell_lower, s.ub[5][7 * NU..8 * NU]);
+    assert_eq!(m.limit, LIMIT);
+    assert_eq!(m.limit_lower, LIMIT.map(|l| -l));
+
+    // The plan scene: the path as a line strip and one tube box per sample.
+    let (log_time, data) = &msgs["/scene/plan"][0];
+    assert_eq!(*log_time, EPOCH_NS);
+    let update = SceneUpdate::decode(&data[..]).expect("decode SceneUpdate");
+    let path_entity = update
+        .entities
+        .iter()
+        .find(|e| e.id == "plan_path")
+        .expect("plan_path entity");
+    assert_eq!(path_entity.frame_id, "world");
+    let ts = path_entity.timestamp.expect("entity timestamp");
+    assert_eq!(ts.total_nanos(), EPOCH_NS, "entity on the sim clock");
+    let pts = &path_entity.lines[0].points;
+    assert_eq!(pts.len(), N);
+    for (p, q) in pts.iter().zip(&s.path) {
+        assert_eq!([p.x, p.y, p.z], *q);
+    }
+    let tube = update
+        .entities
+        .iter()
+        .find(|e| e.id == "plan_tube")
+        .expect("plan_tube entity");
+    assert_eq!(tube.cubes.len(), N);
+    let size = tube.cubes[3].size.expect("cube size");
+    assert_eq!(
+        [size.x, size.y, size.z],
+        s.half[3].map(|h| 2.0 * h),
+        "cube is the hyperbox"
+    );
+
+    // The moving marker keeps one entity id, stamped per sample.
+    for (i, (log_time, data)) in msgs["/scene/marker"].iter().enumerate() {
+        let u = SceneUpdate::decode(&data[..]).expect("decode marker");
+        assert_eq!(u.entities.len(), 1);
+        assert_eq!(u.entities[0].id, "marker");
+        let ts = u.entities[0].timestamp.expect("timestamp");
+        assert_eq!(ts.total_nanos(), *log_time);
+        assert_eq!(*log_time, sim_ns(s.t[i]));
+    }
+    let tf = FrameTransforms::decode(&msgs["/tf"][4].1[..]).expect("decode tf");
+    let tr = &tf.transforms[0];
+    assert_eq!(
+        (tr.parent_frame_id.as_str(), tr.child_frame_id.as_str()),
+        ("world", "marker")
+    );
+    let v = tr.translation.expect("translation");
+    assert_eq!([v.x, v.y, v.z], s.path[4]);
+
+    // Iterations on their documented clock, rollouts as one LINE_LIST with per-point colours.
+    for (i, (log_time, data)) in msgs["/optim/rollouts"].iter().enumerate() {
+        assert_eq!(*log_time, EPOCH_NS + i as u64 * ITERATION_STEP_NS);
+        let u = SceneUpdate::decode(&data[..]).expect("decode rollouts");
+        let e = u
+            .entities
+            .iter()
+            .find(|e| e.id == "rollouts")
+            .expect("rollouts");
+        let line = &e.lines[0];
+        assert_eq!(line.points.len(), 2 * K * (M - 1));
+        assert_eq!(line.colors.len(), line.points.len());
+    }
+
+    // A Monte Carlo sample decodes with its flags.
+    let m = DrawMirror::decode(&msgs["/montecarlo/draw_2"][4].1[..]).expect("decode draw");
+    assert_eq!((m.draw, m.sample), (2, 4));
+    assert!(m.left_box && m.left_sq && m.left_ell);
+    assert_eq!(m.u[0], s.u[4 * NU] + 0.2);
+    assert_eq!(m.x, s.x[4 * NX..5 * NX]);
+}
+
+#[test]
+fn unwritable_paths_give_io_errors() {
+    let dir = scratch("unwritable");
+    let missing = dir.join("no_such_dir").join("run.mcap");
+    match Recorder::create(&missing) {
+        Err(Error::Io { what, kind }) => {
+            assert_eq!(what, "MCAP log");
+            assert_eq!(kind, std::io::ErrorKind::NotFound);
+        }
+        other => panic!("expected Error::Io, got {other:?}"),
+    }
+    match Recorder::create(&dir) {
+        Err(Error::Io { what, kind }) => {
+            assert_eq!(what, "MCAP log");
+            assert_eq!(kind, std::io::ErrorKind::IsADirectory);
+        }
+        other => panic!("expected Error::Io for a directory, got {other:?}"),
+    }
+    // A file used as a directory.
+    let file = dir.join("plain_file");
+    std::fs::write(&file, b"x").expect("write");
+    assert!(matches!(
+        Recorder::create(file.join("run.mcap")),
+        Err(Error::Io {
+            what: "MCAP log",
+            ..
+        })
+    ));
+}
+
+/// A run that stops with an error part-way: `?` drops the recorder unfinished.
+fn interrupted_run(
+    path: &Path,
+    s: &Synthetic,
+    logged: &mut BTreeMap<String, u64>,
+) -> Result<(), Error> {
+    let mut rec = Recorder::create(path)?;
+    rec.plan(&plan(s))?;
+    rec.scene(&s.t, &s.path, &s.half)?;
+    *logged = rec.counts().clone();
+    // A Monte Carlo draw with too few flags: the error ends the run.
+    rec.montecarlo(&DrawTrace {
+        draw: 0,
+        t: &s.t,
+        nu: NU,
+        u: &s.u,
+        nx: 0,
+        x: &[],
+        left_box: &[false; 3],
+        left_sq: &[false; 3],
+        left_ell: &[false; 3],
+    })?;
+    rec.finish()?;
+    Ok(())
+}
+
+#[test]
+fn interrupted_run_leaves_a_readable_partial_file() {
+    let dir = scratch("interrupted");
+    let path = dir.join("run.mcap");
+    let s = synthetic();
+    let mut logged = BTreeMap::new();
+    let err = interrupted_run(&path, &s, &mut logged).expect_err("the run fails part-way");
+    assert!(matches!(err, Error::DimensionMismatch { .. }), "{err:?}");
+    assert!(logged["/plan/inputs"] > 0);
+    assert!(
+        !path.exists(),
+        "an unfinished run never takes the final name"
+    );
+    assert!(!dir.join("run.mcap.tmp").exists());
+    let partial = dir.join("run.mcap.partial");
+    assert!(partial.exists(), "dropped recorder leaves <path>.partial");
+    let msgs = read_back(&partial);
+    let counts: BTreeMap<String, u64> = msgs
+        .iter()
+        .map(|(k, v)| (k.clone(), v.len() as u64))
+        .collect();
+    assert_eq!(
+        counts, logged,
+        "everything logged before the error is in the file"
+    );
+    assert!(
+        !counts.contains_key("/montecarlo/draw_0"),
+        "nothing from the failed call"
+    );
+}
+
+#[test]
+fn validation_errors_write_nothing() {
+    let dir = scratch("validation");
+    let s = synthetic();
+    let mut rec = Recorder::create(dir.join("run.mcap")).expect("create");
+    let mut p = plan(&s);
+    p.limit = &[1.0];
+    assert!(matches!(
+        rec.plan(&p),
+        Err(Error::DimensionMismatch {
+            expected: 3,
+            got: 1,
+            ..
+        })
+    ));
+    let t_bad = [0.0, f64::NAN];
+    assert!(matches!(
+        rec.scene(&t_bad, &s.path[..2], &s.half[..2]),
+        Err(Error::NonFinite { .. })
+    ));
+    let t_back = [0.2, 0.1];
+    assert!(matches!(
+        rec.scene(&t_back, &s.path[..2], &s.half[..2]),
+        Err(Error::OutOfRange { .. })
+    ));
+    rec.plan(&plan(&s)).expect("plan");
+    // A second plan would send the topic's clock back.
+    assert!(matches!(rec.plan(&plan(&s)), Err(Error::OutOfRange { .. })));
+    let stats = IterationStats {
+        iteration: 3,
+        ..Default::default()
+    };
+    rec.iteration(&stats, &[], 0, &[]).expect("iteration 3");
+    let stats = IterationStats {
+        iteration: 2,
+        ..Default::default()
+    };
+    assert!(matches!(
+        rec.iteration(&stats, &[], 0, &[]),
+        Err(Error::OutOfRange { .. })
+    ));
+    let summary = rec.finish().expect("finish");
+    assert_eq!(summary.counts["/plan/inputs"], N as u64);
+    assert_eq!(summary.counts["/optim/stats"], 1);
+    assert!(!summary.counts.contains_key("/scene/marker"));
+    let counts: BTreeMap<String, u64> = read_back(&summary.path)
+        .into_iter()
+        .map(|(k, v)| (k, v.len() as u64))
+        .collect();
+    assert_eq!(counts, summary.counts);
+}
