@@ -106,7 +106,7 @@ fn synthetic() -> Synthetic {
             }
         }
         for j in 0..NX {
-            let x = if j < 3 { p[j] } else { 0.1 * j as f64 };
+            let x = p.get(j).copied().unwrap_or(0.1 * j as f64);
             s.x.push(x);
             for (k, scale) in [1.0, -1.0, 0.9, -0.9, 0.7, -0.7].into_iter().enumerate() {
                 s.xb[k].push(x + scale * 0.05 * (1.0 + ti));
@@ -189,7 +189,7 @@ fn write_all(rec: &mut Recorder, s: &Synthetic) -> BTreeMap<String, u64> {
             x: &s.x,
             left_box: &flags,
             left_sq: &flags,
-            left_ell: &vec![true; N],
+            left_ell: &[true; N],
         })
         .expect("montecarlo");
     }
