@@ -886,11 +886,15 @@ impl Recorder {
             let segs = samples_per_rollout.saturating_sub(1);
             let mut points = Vec::with_capacity(2 * k * segs);
             let mut colors = Vec::with_capacity(2 * k * segs);
-            let mut best = 0;
+            let best = weights
+                .iter()
+                .enumerate()
+                .filter(|(_, w)| w.is_finite())
+                .fold((0, f64::NEG_INFINITY), |(bj, bw), (j, &w)| {
+                    if w > bw { (j, w) } else { (bj, bw) }
+                })
+                .0;
             for (j, &w) in weights.iter().enumerate() {
-                if w.is_finite() && norm(w) > norm(weights[best]) {
-                    best = j;
-                }
                 let c = weight_color(norm(w));
                 let path = &rollouts[j * samples_per_rollout..(j + 1) * samples_per_rollout];
                 for s in path.windows(2) {

@@ -381,6 +381,18 @@ fn synthetic_run_reads_back() {
         let line = &e.lines[0];
         assert_eq!(line.points.len(), 2 * K * (M - 1));
         assert_eq!(line.colors.len(), line.points.len());
+        let best = u
+            .entities
+            .iter()
+            .find(|e| e.id == "best_rollout")
+            .expect("best");
+        let first = &best.lines[0].points[0];
+        assert_eq!(
+            first.x,
+            ((K - 1) * M) as f64 * 0.01,
+            "heaviest rollout highlighted"
+        );
+        assert_eq!(first.y, i as f64);
     }
 
     // A Monte Carlo sample decodes with its flags.
