@@ -22,6 +22,7 @@ mod linalg;
 pub mod montecarlo;
 pub mod planner;
 pub mod problem;
+pub mod record;
 pub mod reference;
 pub mod sensitivity;
 pub mod systems;
