@@ -419,7 +419,7 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
             });
         }
         let k = cfg.samples;
-        let (rank_weights, temperature) = rank_softmax(k, cfg.ess_fraction);
+        let (rank_weights, temperature) = rank_softmax(k.div_ceil(2), cfg.ess_fraction * 2.0);
         let mut me = Self {
             problem,
             n,
@@ -529,13 +529,19 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
         }
 
         // rank-softmax weights over finite candidates
-        let mut order: Vec<usize> = (0..k).filter(|&c| scores[c].cost.is_finite()).collect();
+        // The mean and the best-so-far compete for the result but get no update weight:
+        // re-injecting the elite into the update collapses the search onto local optima.
+        let mut order: Vec<usize> = (extra.min(k - 1)..k)
+            .filter(|&c| scores[c].cost.is_finite())
+            .collect();
         order.sort_by(|&a, &b| scores[a].cost.total_cmp(&scores[b].cost).then(a.cmp(&b)));
         let mut weights = vec![0.0; k];
         let m = order.len();
         if m > 0 {
-            let wsum: f64 = self.rank_weights[..m].iter().sum();
-            for (r, &c) in order.iter().enumerate() {
+            // only the better half is averaged (truncation selection, as in CMA-ES)
+            let mu = m.div_ceil(2);
+            let wsum: f64 = self.rank_weights[..mu].iter().sum();
+            for (r, &c) in order.iter().take(mu).enumerate() {
                 weights[c] = self.rank_weights[r] / wsum;
             }
         }

@@ -55,9 +55,19 @@ pub struct Evaluation<const NP: usize> {
     pub max_radius: Vec<(TubeShape, Vec<f64>)>,
     /// Largest `|u_i|` of the nominal rollout.
     pub max_abs_u: f64,
+    /// `max_{t,i} (|u_i| + α_i)` per shape.
+    pub peak: Vec<(TubeShape, f64)>,
 }
 
 impl<const NP: usize> Evaluation<NP> {
+    /// `max_{t,i} (|u_i| + α_i)` under `shape` (`u_max − margin` for uniform limits); NaN if
+    /// the shape was not evaluated.
+    pub fn max_abs_u_plus_radius(&self, shape: TubeShape) -> f64 {
+        self.peak
+            .iter()
+            .find(|(s, _)| *s == shape)
+            .map_or(f64::NAN, |m| m.1)
+    }
     /// The margin under `shape`, if it was evaluated.
     pub fn margin_of(&self, shape: TubeShape) -> Option<f64> {
         self.margin.iter().find(|(s, _)| *s == shape).map(|m| m.1)
@@ -129,6 +139,7 @@ impl<Sys: ClosedLoop<NP>, const NP: usize> Problem<Sys, NP> {
         };
         let mut margin = Vec::new();
         let mut max_radius = Vec::new();
+        let mut peaks = Vec::new();
         for &s in shapes {
             let e = Envelope::new(
                 &self.uncertainty,
@@ -139,6 +150,12 @@ impl<Sys: ClosedLoop<NP>, const NP: usize> Problem<Sys, NP> {
                 self.tube_skip,
             )?;
             margin.push((s, e.margin(&self.limits)));
+            let pk = e
+                .upper
+                .iter()
+                .zip(&e.lower)
+                .fold(0.0f64, |m, (a, b)| m.max(a.abs()).max(b.abs()));
+            peaks.push((s, pk));
             max_radius.push((s, (0..nu).map(|c| e.max_radius(c)).collect()));
         }
         let max_abs_u = trajectory.u.iter().fold(0.0f64, |m, v| m.max(v.abs()));
@@ -148,6 +165,7 @@ impl<Sys: ClosedLoop<NP>, const NP: usize> Problem<Sys, NP> {
             margin,
             max_radius,
             max_abs_u,
+            peak: peaks,
         })
     }
 }

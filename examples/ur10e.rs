@@ -1,0 +1,253 @@
+//! Robust planning of the paper's arm motion (Sec. IV-B) on the real UR10e or on the authors'
+//! UR5e point-mass model, with exact hyperbox torque tubes, validated by Monte Carlo with and
+//! without input saturation.
+//!
+//! `cargo run --release --example ur10e -- --help`
+
+mod common;
+
+use clap::Parser;
+use common::{IntegratorArg, Progress, TubeArg};
+use sensitivity_tubes::montecarlo::{self, MonteCarlo};
+use sensitivity_tubes::planner::{Planner, PlannerConfig};
+use sensitivity_tubes::systems::ur::{self, UR_SUPERQUADRIC_ORDER, UrProblem};
+use sensitivity_tubes::{Objective, TubeShape};
+use serde_json::json;
+use std::time::Duration;
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum Model {
+    /// The real UR10e (UR-published masses, CoMs and inertia tensors).
+    Ur10e,
+    /// The authors' UR5e point-mass model (reproduces the paper's 23 Nm).
+    Ur5ePaper,
+}
+
+#[derive(Parser)]
+#[command(about = "Robust planning of the paper's UR arm motion (Sec. IV-B)")]
+struct Args {
+    /// Robot model.
+    #[arg(long, value_enum, default_value_t = Model::Ur10e)]
+    model: Model,
+    /// Uniform torque limit in Nm (default: the paper's rule 0.92 floor(max |u| + alpha_Q(k=10))
+    /// at the initial guess).
+    #[arg(long)]
+    limit: Option<f64>,
+    /// Per-joint torque limits in Nm, comma separated (6 values).
+    #[arg(long, value_delimiter = ',', num_args = 6)]
+    limits: Option<Vec<f64>>,
+    /// Minimise the worst-case torque bound max(|u| + alpha_B) instead (actuator sizing).
+    #[arg(long)]
+    min_bound: bool,
+    /// Candidates per iteration K.
+    #[arg(long, default_value_t = 64)]
+    samples: usize,
+    /// Iteration budget.
+    #[arg(long, default_value_t = 500)]
+    iterations: usize,
+    /// Wall-time budget in seconds (0: none).
+    #[arg(long, default_value_t = 0.0)]
+    time_budget: f64,
+    /// Seed of the planner and the Monte Carlo.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Tube used in the constraint.
+    #[arg(long, value_enum, default_value_t = TubeArg::Box)]
+    tube: TubeArg,
+    /// Superquadric order.
+    #[arg(long, default_value_t = UR_SUPERQUADRIC_ORDER)]
+    k: f64,
+    /// Integrator (euler = the paper's discretisation).
+    #[arg(long, value_enum, default_value_t = IntegratorArg::Euler)]
+    integrator: IntegratorArg,
+    /// Monte Carlo draws (plus the 64 vertices).
+    #[arg(long, default_value_t = 500)]
+    mc: usize,
+    /// Worker threads (0: all cores).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Initial exploration scale [rad].
+    #[arg(long, default_value_t = 0.2)]
+    sigma0: f64,
+    /// Summary JSON path.
+    #[arg(long, default_value = "logs/ur10e.summary.json")]
+    summary: String,
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args = Args::parse();
+    if args.threads > 0 {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(args.threads)
+            .build_global()?;
+    }
+    let threads = rayon::current_num_threads();
+    let shape = args.tube.shape(args.k)?;
+    let (mut pb, name, best_known, best_bound, gravity_floor) = match args.model {
+        Model::Ur10e => (UrProblem::ur10e(args.integrator.into())?, "ur10e", 0.01920, 43.76, 42.585),
+        Model::Ur5ePaper => (
+            UrProblem::ur5e_paper(args.integrator.into())?,
+            "ur5e-paper",
+            0.009009,
+            20.44,
+            20.264,
+        ),
+    };
+    // the paper's rule at the min-norm guess
+    let guess = pb.family.curve(&pb.family.min_norm_guess()?)?;
+    let sq10 = TubeShape::Superquadric { k: UR_SUPERQUADRIC_ORDER };
+    let g = pb.evaluate(&guess, &[sq10, TubeShape::Hyperbox])?;
+    let peak_sq = g.max_abs_u_plus_radius(sq10);
+    let rule = ur::paper_torque_limit(peak_sq);
+    let limits = match (&args.limits, args.limit) {
+        (Some(l), _) => l.clone(),
+        (None, Some(l)) => vec![l; 6],
+        (None, None) => vec![rule; 6],
+    };
+    pb.limits = limits.clone();
+    if args.min_bound {
+        pb.objective = Objective::TubePeak;
+        pb.limits = vec![f64::INFINITY; 6];
+    }
+    println!(
+        "{name}: Euler/RK4 = {:?}, ts = 5 ms, {} samples, masses +-20 %, Kp = 100, Kd = 10",
+        args.integrator, pb.grid.samples
+    );
+    println!(
+        "initial guess: ||PiWPi'||_2 = {:.7}, max(|u| + alpha_Q(k=10)) = {:.4} Nm -> paper rule 0.92 floor(.) = {:.2} Nm",
+        g.cost, peak_sq, rule
+    );
+    if args.min_bound {
+        println!("objective: worst-case torque bound max_t,j (|u_j| + alpha_B,j) (no limit)");
+    } else {
+        println!("torque limits: {:?} Nm", limits);
+    }
+    let cfg = PlannerConfig {
+        samples: args.samples,
+        max_iterations: args.iterations,
+        time_budget: (args.time_budget > 0.0).then(|| Duration::from_secs_f64(args.time_budget)),
+        sigma0: args.sigma0,
+        shape,
+        seed: args.seed,
+        ..PlannerConfig::default()
+    };
+    let mut planner = Planner::new(&pb, cfg)?;
+    let mut progress = Progress::new(args.iterations);
+    let plan = planner.optimise(&mut progress)?;
+    progress.finish();
+
+    let shapes = [TubeShape::Hyperbox, TubeShape::Superquadric { k: args.k }, TubeShape::Ellipsoid];
+    let mut check = pb.clone();
+    check.limits = limits.clone();
+    check.objective = UrProblem::ur10e(args.integrator.into())?.objective;
+    let ev = check.evaluate(&plan.reference, &shapes)?;
+    let hb_margin = ev.margin_of(TubeShape::Hyperbox).unwrap_or(f64::NAN);
+    let bound = ev.max_abs_u_plus_radius(TubeShape::Hyperbox);
+    println!();
+    if args.min_bound {
+        println!(
+            "{:<40} {:>14} {:>14} {:>6} {:>9} {:>8}",
+            "method", "bound Nm", "||PiWPi'||_2", "iters", "rollouts", "wall s"
+        );
+        println!(
+            "{:<40} {:>14.4} {:>14.7} {:>6} {:>9} {:>8.2}",
+            format!("this crate (sampling, {threads} threads)"),
+            bound,
+            ev.cost,
+            plan.iterations,
+            plan.rollouts,
+            plan.wall.as_secs_f64()
+        );
+        println!("{:<40} {:>14.2}", "best known (independent tools)", best_bound);
+        println!("{:<40} {:>14.3}", "lower bound: elbow gravity at q0", gravity_floor);
+    } else {
+        println!(
+            "{:<40} {:>14} {:>13} {:>6} {:>9} {:>8}",
+            "method", "||PiWPi'||_2", "box margin Nm", "iters", "rollouts", "wall s"
+        );
+        println!(
+            "{:<40} {:>14.7} {:>13.4} {:>6} {:>9} {:>8.2}",
+            format!(
+                "this crate (sampling, {threads} threads){}",
+                if plan.feasible { "" } else { " INFEASIBLE" }
+            ),
+            ev.cost,
+            hb_margin,
+            plan.iterations,
+            plan.rollouts,
+            plan.wall.as_secs_f64()
+        );
+        println!("{:<40} {:>14.7}", "best known (independent tools)", best_known);
+        println!("{:<40} {:>14.7}", "min-norm initial guess", g.cost);
+        if !plan.feasible {
+            println!(
+                "INFEASIBLE: no reference met the exact hyperbox torque tube; least violation {:.4} Nm ({:.3e} relative)",
+                -hb_margin, plan.score.violation
+            );
+        }
+    }
+    println!("stop: {:?}", plan.stop);
+
+    let mc_limits = if args.min_bound { vec![bound; 6] } else { limits.clone() };
+    let mc = |saturate| {
+        montecarlo::validate(
+            &pb.system,
+            &plan.reference,
+            &pb.grid,
+            &ev.trajectory,
+            &pb.uncertainty,
+            &mc_limits,
+            &MonteCarlo {
+                samples: args.mc,
+                seed: args.seed,
+                saturate,
+                shapes: shapes.to_vec(),
+                ..MonteCarlo::default()
+            },
+        )
+    };
+    let rep = mc(false)?;
+    let rep_sat = mc(true)?;
+    println!();
+    common::print_montecarlo("Monte Carlo, no saturation", &rep, "Nm");
+    common::print_montecarlo("Monte Carlo, inputs saturated at the limit", &rep_sat, "Nm");
+
+    let coefficients = plan.reference.to_monomials();
+    let summary = json!({
+        "model": name,
+        "limit": mc_limits,
+        "paper_rule_limit": rule,
+        "initial_guess": {"cost": g.cost, "max_abs_u_plus_alpha_q10": peak_sq},
+        "plan": {
+            "cost": ev.cost,
+            "feasible": plan.feasible,
+            "violation": plan.score.violation,
+            "hyperbox_margin": hb_margin,
+            "min_bound": if args.min_bound { Some(bound) } else { None },
+            "max_abs_u_plus_alpha_box": bound,
+            "margin": {
+                "hyperbox": hb_margin,
+                "superquadric": ev.margin_of(shapes[1]),
+                "ellipsoid": ev.margin_of(shapes[2]),
+            },
+            "iterations": plan.iterations,
+            "rollouts": plan.rollouts,
+            "wall_s": plan.wall.as_secs_f64(),
+            "threads": threads,
+            "tube": shape.name(),
+            "k": args.k,
+            "integrator": format!("{:?}", args.integrator),
+            "seed": args.seed,
+            "stop": format!("{:?}", plan.stop),
+            "coefficients": coefficients,
+            "coefficients_convention": "per joint 1..6: monomials in absolute time t in [0, 1] s, highest power first",
+        },
+        "best_known": {"cost": best_known, "min_bound": best_bound, "gravity_floor": gravity_floor},
+        "montecarlo": common::montecarlo_json(&rep, args.seed, false),
+        "montecarlo_saturated": common::montecarlo_json(&rep_sat, args.seed, true),
+    });
+    common::write_summary(&args.summary, &summary)?;
+    println!();
+    println!("summary: {}", args.summary);
+    Ok(())
+}
