@@ -2,9 +2,12 @@
 #![allow(dead_code)]
 
 use indicatif::{ProgressBar, ProgressStyle};
-use sensitivity_tubes::montecarlo::Report;
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+use sensitivity_tubes::montecarlo::{Report, mix};
 use sensitivity_tubes::planner::{IterationView, Observer};
-use sensitivity_tubes::{Integrator, TubeShape};
+use sensitivity_tubes::systems::ur::UrProblem;
+use sensitivity_tubes::{Error, Evaluation, Integrator, SplineReference, TubeShape};
 use serde_json::{Value, json};
 
 /// `--tube` values.
@@ -44,6 +47,165 @@ impl From<IntegratorArg> for Integrator {
             IntegratorArg::Rk4 => Integrator::Rk4,
         }
     }
+}
+
+/// `--model` values of the arm examples.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ModelArg {
+    /// The real UR10e (UR-published masses, CoMs and inertia tensors), rated torques.
+    Ur10e,
+    /// The authors' point-mass UR5e, rated torques.
+    Ur5ePaper,
+}
+
+impl ModelArg {
+    /// The arm problem (±20 % masses, 5 ms, 201 samples) with this model and its rated
+    /// torques as limits.
+    pub fn problem(self, integrator: Integrator) -> Result<UrProblem, Error> {
+        match self {
+            ModelArg::Ur10e => UrProblem::ur10e(integrator),
+            ModelArg::Ur5ePaper => UrProblem::ur5e_paper(integrator),
+        }
+    }
+    /// Name as on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            ModelArg::Ur10e => "ur10e",
+            ModelArg::Ur5ePaper => "ur5e-paper",
+        }
+    }
+}
+
+/// Settings of the random reference generator shared by `tube_ratio` and `campaign`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RandomReferenceConfig {
+    /// Accepted references wanted.
+    pub count: usize,
+    /// Seed; candidate `j` draws from its own stream `mix(seed, j)`.
+    pub seed: u64,
+    /// Standard deviation of the Gaussian perturbation of the free control points (rad).
+    pub sigma: f64,
+    /// Give up after `count * max_attempts_per_reference` candidates.
+    pub max_attempts_per_reference: usize,
+}
+
+impl RandomReferenceConfig {
+    /// `count` references with seed `seed`, `σ = 0.25 rad`, up to 50 candidates per accepted
+    /// reference.
+    pub fn new(count: usize, seed: u64) -> Self {
+        Self {
+            count,
+            seed,
+            sigma: 0.25,
+            max_attempts_per_reference: 50,
+        }
+    }
+}
+
+/// One accepted random reference with its nominal rollout and sensitivity.
+pub struct RandomReference {
+    /// Index of the candidate it came from (its random stream).
+    pub candidate: usize,
+    /// The reference.
+    pub reference: SplineReference,
+    /// Rollout with sensitivity (`Θ` rows in `evaluation.trajectory.theta`).
+    pub evaluation: Evaluation<6>,
+}
+
+/// What the generator did.
+pub struct RandomReferences {
+    /// The accepted references, in candidate order.
+    pub accepted: Vec<RandomReference>,
+    /// Candidates drawn in all.
+    pub candidates: usize,
+    /// Rejected because the nominal torque exceeded the rated effort on some joint.
+    pub rejected_effort: usize,
+    /// Rejected because the nominal rollout diverged.
+    pub rejected_diverged: usize,
+}
+
+/// "Feasible-looking" random references of the arm problem `pb` (the one generator of the
+/// tube-ratio study and the containment campaign; the authors' generator is unpublished).
+///
+/// Every candidate is the authors' min-norm initial guess (degree-8 Bézier from rest at `q0`
+/// to rest at `q_f`) with each of its free control points (3 per joint, 18 in all) shifted by
+/// an independent `N(0, σ²)` draw, in rad, so the boundary conditions hold by construction.
+/// A candidate is rejected when its nominal rollout diverges or when its nominal torque
+/// `max_t |τ_j(t)|` exceeds the limit `pb.limits[j]` (the rated effort of the model) on some
+/// joint; the tubes are not part of the test (they are what is being studied). Candidate `j`
+/// draws from the stream `mix(seed, j)`, so the set depends on the seed only.
+///
+/// Errors: `count = 0`, `σ` not positive and finite, a rollout error other than divergence, or
+/// fewer than `count` acceptances within the attempt budget.
+pub fn random_references(
+    pb: &UrProblem,
+    cfg: &RandomReferenceConfig,
+) -> Result<RandomReferences, Box<dyn std::error::Error>> {
+    if cfg.count == 0 {
+        return Err(Error::Zero {
+            what: "number of references",
+        }
+        .into());
+    }
+    if !(cfg.sigma.is_finite() && cfg.sigma > 0.0) {
+        return Err(Error::OutOfRange {
+            what: "reference perturbation sigma (rad, must be positive)",
+            value: cfg.sigma,
+        }
+        .into());
+    }
+    let guess = pb.family.min_norm_guess()?;
+    let normal = Normal::new(0.0, cfg.sigma)?;
+    let budget = cfg.count.saturating_mul(cfg.max_attempts_per_reference.max(1));
+    let mut out = RandomReferences {
+        accepted: Vec::with_capacity(cfg.count),
+        candidates: 0,
+        rejected_effort: 0,
+        rejected_diverged: 0,
+    };
+    while out.accepted.len() < cfg.count {
+        if out.candidates >= budget {
+            return Err(format!(
+                "only {} of {} random references accepted after {} candidates ({} over the rated torque, {} diverged); lower sigma",
+                out.accepted.len(),
+                cfg.count,
+                out.candidates,
+                out.rejected_effort,
+                out.rejected_diverged
+            )
+            .into());
+        }
+        let candidate = out.candidates;
+        out.candidates += 1;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(mix(cfg.seed, candidate as u64));
+        let free: Vec<f64> = guess.iter().map(|g| g + normal.sample(&mut rng)).collect();
+        let reference = pb.family.curve(&free)?;
+        let evaluation = match pb.evaluate(&reference, &[]) {
+            Ok(ev) => ev,
+            Err(Error::Diverged { .. }) => {
+                out.rejected_diverged += 1;
+                continue;
+            }
+            Err(e) => return Err(e.into()),
+        };
+        let nu = pb.limits.len();
+        let over = evaluation
+            .trajectory
+            .u
+            .iter()
+            .enumerate()
+            .any(|(idx, v)| v.abs() > pb.limits[idx % nu]);
+        if over {
+            out.rejected_effort += 1;
+            continue;
+        }
+        out.accepted.push(RandomReference {
+            candidate,
+            reference,
+            evaluation,
+        });
+    }
+    Ok(out)
 }
 
 /// A progress bar fed by the planner's observer interface.
