@@ -223,7 +223,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             &stats,
             &volumes,
             &format!(
-                "Tube radius ratio r = alpha_Q/alpha_B, {} input tubes ({} random references)",
+                "Tube radius ratio r = {} of the {} input tubes ({} random references)",
+                alpha_ratio(),
                 args.model.name(),
                 refs.accepted.len()
             ),
@@ -231,6 +232,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     )?;
     println!("wrote {csv_path}, {json_path}, {svg_path}");
     Ok(())
+}
+
+/// `α_Q / α_B` with SVG subscripts.
+fn alpha_ratio() -> &'static str {
+    r#"α<tspan font-size="70%" dy="4">Q</tspan><tspan dy="-4"> / α</tspan><tspan font-size="70%" dy="4">B</tspan><tspan dy="-4"></tspan>"#
 }
 
 /// A hand-written SVG box plot: one box per order (left axis, `r_α`; whiskers at min and
@@ -384,16 +390,17 @@ fn box_plot_svg(stats: &[Summary], volumes: &[f64], title: &str) -> String {
     );
     let _ = writeln!(
         s,
-        r#"<text transform="translate(40,{}) rotate(-90)" text-anchor="middle" font-size="16" fill="{blue}">radius ratio r = alpha_Q / alpha_B</text>"#,
-        (y0 + y1) / 2.0
+        r#"<text transform="translate(40,{}) rotate(-90)" text-anchor="middle" font-size="16" fill="{blue}">radius ratio r = {}</text>"#,
+        (y0 + y1) / 2.0,
+        alpha_ratio()
     );
     let _ = writeln!(
         s,
-        r#"<text transform="translate({},{}) rotate(90)" text-anchor="middle" font-size="16" fill="{red}">volume ratio V_Q / V_B (eq. 45)</text>"#,
+        r#"<text transform="translate({},{}) rotate(90)" text-anchor="middle" font-size="16" fill="{red}">volume ratio V<tspan font-size="11" dy="4">Q</tspan><tspan dy="-4"> / V</tspan><tspan font-size="11" dy="4">B</tspan><tspan dy="-4"> (eq. 45)</tspan></text>"#,
         x1 + 62.0,
         (y0 + y1) / 2.0
     );
-    // Legend.
+        // Legend.
     let (lx, ly) = (x0 + 450.0, y1 - 110.0);
     let _ = writeln!(
         s,
@@ -407,7 +414,7 @@ fn box_plot_svg(stats: &[Summary], volumes: &[f64], title: &str) -> String {
     );
     let _ = writeln!(
         s,
-        r#"<text x="{}" y="{}" font-size="13">r: box q1–q3, bar median</text>"#,
+        r#"<text x="{}" y="{}" font-size="13">r: box q1–q3, bar = median</text>"#,
         lx + 42.0,
         ly + 24.0
     );

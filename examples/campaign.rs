@@ -1,0 +1,238 @@
+//! The containment campaign of the arm (end of paper Sec. IV-B): random references × uniform
+//! parameter draws, and the fraction of perturbed inputs the ellipsoid, the superquadric
+//! `k = 10` and the hyperbox input tubes fail to contain.
+//!
+//! `cargo run --release --example campaign -- --model ur10e --seed 0 --references 20 --samples 200`
+//!
+//! **References**: the same generator as the `tube_ratio` example (`common::random_references`:
+//! min-norm guess plus `N(0, σ²)`, `σ = 0.25 rad`, on the 18 free Bézier control points,
+//! rejected on divergence or nominal torque above the rated effort). The authors' generator is
+//! unpublished, so the population differs from theirs.
+//!
+//! **Draws**: per reference, `--samples` parameter vectors uniform in the mass box (±20 %, no
+//! vertices), simulated in closed loop without saturation (plant on the draw, controller on
+//! `p_n`), forward Euler 5 ms, 201 samples ([`montecarlo::validate`]).
+//!
+//! **The paper's 2 % rule**, as we implement it: a draw is *invalid* for a tube if it stays
+//! within the hyperbox tube up to 2 % of each channel's maximum hyperbox radius (so its
+//! linearisation error is small) but leaves the tested tube, at some sample and input, by more
+//! than 2 % of that channel's maximum radius of the tested tube. The denominator is all
+//! draws (all references × samples). For the hyperbox itself the rule gives 0 by construction;
+//! its `outside_2pct` (draws leaving it by more than 2 %) measures the linearisation error.
+
+mod common;
+
+use clap::Parser;
+use common::{ModelArg, RandomReferenceConfig, random_references};
+use sensitivity_tubes::montecarlo::{self, MonteCarlo};
+use sensitivity_tubes::{Integrator, TubeShape};
+use serde_json::json;
+
+#[derive(Parser)]
+#[command(about = "Containment campaign of the arm's input tubes (end of Sec. IV-B)")]
+struct Args {
+    /// Arm model.
+    #[arg(long, value_enum, default_value_t = ModelArg::Ur10e)]
+    model: ModelArg,
+    /// Seed of the references (and, mixed with the reference index, of the draws).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Number of random references.
+    #[arg(long, default_value_t = 20)]
+    references: usize,
+    /// Uniform parameter draws per reference.
+    #[arg(long, default_value_t = 200)]
+    samples: usize,
+    /// Standard deviation of the perturbation of the free control points (rad).
+    #[arg(long, default_value_t = 0.25)]
+    sigma: f64,
+    /// Summary JSON path.
+    #[arg(long, default_value = "logs/campaign.summary.json")]
+    summary: String,
+}
+
+/// Order of the superquadric tested (the paper's arm problem).
+const K: f64 = 10.0;
+
+/// Aggregated statistics of one shape over all references.
+#[derive(Debug, Clone, Default)]
+struct Aggregate {
+    invalid: f64,
+    outside_strict: f64,
+    outside_2pct: f64,
+    worst_excess_pct: f64,
+    /// Per reference: the paper-rule fraction (for the spread).
+    per_reference: Vec<f64>,
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args = Args::parse();
+    if args.samples == 0 {
+        return Err("--samples must be positive".into());
+    }
+    let pb = args.model.problem(Integrator::Euler)?;
+    let shapes = vec![
+        TubeShape::Ellipsoid,
+        TubeShape::superquadric(K)?,
+        TubeShape::Hyperbox,
+    ];
+    let refs = random_references(
+        &pb,
+        &RandomReferenceConfig {
+            sigma: args.sigma,
+            ..RandomReferenceConfig::new(args.references, args.seed)
+        },
+    )?;
+    let mut agg = vec![
+        Aggregate {
+            worst_excess_pct: f64::NEG_INFINITY,
+            ..Aggregate::default()
+        };
+        shapes.len()
+    ];
+    let mut draws = 0usize;
+    let mut diverged = 0usize;
+    let mut limit_violations = 0usize;
+    let mut max_abs_u = 0.0f64;
+    for (j, r) in refs.accepted.iter().enumerate() {
+        let cfg = MonteCarlo {
+            samples: args.samples,
+            vertices: false,
+            seed: montecarlo::mix(args.seed, 1_000_000 + j as u64),
+            saturate: false,
+            shapes: shapes.clone(),
+            tube_skip: 0,
+            keep: 0,
+        };
+        let rep = montecarlo::validate(
+            &pb.system,
+            &r.reference,
+            &pb.grid,
+            &r.evaluation.trajectory,
+            &pb.uncertainty,
+            &pb.limits,
+            &cfg,
+        )?;
+        let n = rep.draws as f64;
+        draws += rep.draws;
+        diverged += rep.diverged;
+        limit_violations += rep.limit_violations;
+        max_abs_u = max_abs_u.max(rep.max_abs_u);
+        for (a, st) in agg.iter_mut().zip(&rep.shapes) {
+            // Fractions weighted by draws, so the aggregate is over all draws.
+            a.invalid += st.paper_invalid * n;
+            a.outside_strict += st.outside_strict * n;
+            a.outside_2pct += st.outside_2pct * n;
+            a.worst_excess_pct = a.worst_excess_pct.max(st.worst_excess_pct);
+            a.per_reference.push(st.paper_invalid);
+        }
+    }
+    let total = draws as f64;
+    for a in agg.iter_mut() {
+        a.invalid /= total;
+        a.outside_strict /= total;
+        a.outside_2pct /= total;
+    }
+    // Draws within the hyperbox tube (2 %): the population the rule actually judges.
+    let hyper_ok = 1.0 - agg[2].outside_2pct;
+
+    println!(
+        "{}: {} random references (seed {}, sigma {} rad; {} candidates, {} over the rated torque, {} diverged) x {} uniform draws in the +-20 % mass box = {} simulations",
+        args.model.name(),
+        refs.accepted.len(),
+        args.seed,
+        args.sigma,
+        refs.candidates,
+        refs.rejected_effort,
+        refs.rejected_diverged,
+        args.samples,
+        draws
+    );
+    println!(
+        "Euler 5 ms, 201 samples, no saturation; {diverged} draws diverged, {limit_violations} draws exceeded the rated torque (max |tau| {max_abs_u:.2} Nm)"
+    );
+    println!(
+        "{:.1} % of the draws stay within the hyperbox tube (2 % tolerance)",
+        100.0 * hyper_ok
+    );
+    println!();
+    println!(
+        "{:<16} {:>9} {:>11} {:>13} {:>10} {:>10} {:>13} {:>8}",
+        "tube",
+        "invalid",
+        "paper",
+        "inv | in box",
+        "outside",
+        ">2% out",
+        "worst excess",
+        "ref max"
+    );
+    let paper = ["61 %", "4 %", "-"];
+    for ((shape, a), p) in shapes.iter().zip(&agg).zip(paper) {
+        let name = match shape {
+            TubeShape::Superquadric { k } => format!("superquad k={k}"),
+            s => s.name().to_string(),
+        };
+        let worst_ref = a.per_reference.iter().fold(0.0f64, |m, &v| m.max(v));
+        println!(
+            "{:<16} {:>8.1}% {:>11} {:>12.1}% {:>9.1}% {:>9.1}% {:>12.2}% {:>7.1}%",
+            name,
+            100.0 * a.invalid,
+            p,
+            if hyper_ok > 0.0 {
+                100.0 * a.invalid / hyper_ok
+            } else {
+                f64::NAN
+            },
+            100.0 * a.outside_strict,
+            100.0 * a.outside_2pct,
+            a.worst_excess_pct,
+            100.0 * worst_ref
+        );
+    }
+    println!();
+    println!(
+        "invalid: the paper's 2 % rule over all draws; inv | in box: the same over the draws within the hyperbox tube; outside / >2% out: draws leaving the tube at all / by more than 2 % of the channel's max radius; worst excess in % of the channel's max radius; ref max: the worst reference's invalid fraction."
+    );
+    println!(
+        "paper: 20 trajectories x 200 draws, ellipsoid 61 % and superquadric k=10 4 % invalid; its trajectory generator is unpublished (ours: random perturbations of the min-norm guess), so only the ordering and the orders of magnitude are comparable. The hyperbox row is 0 by the rule's definition; its '>2% out' is the linearisation error."
+    );
+
+    let shape_json = |a: &Aggregate| {
+        json!({
+            "invalid": a.invalid,
+            "invalid_given_in_hyperbox": if hyper_ok > 0.0 { Some(a.invalid / hyper_ok) } else { None },
+            "outside_strict": a.outside_strict,
+            "outside_2pct": a.outside_2pct,
+            "worst_excess_pct": a.worst_excess_pct,
+            "invalid_per_reference": a.per_reference,
+        })
+    };
+    let mut sq = shape_json(&agg[1]);
+    sq["k"] = json!(K);
+    common::write_summary(
+        &args.summary,
+        &json!({
+            "model": args.model.name(),
+            "seed": args.seed,
+            "references": refs.accepted.len(),
+            "samples_per_reference": args.samples,
+            "draws": draws,
+            "sigma_rad": args.sigma,
+            "candidates": refs.candidates,
+            "rejected_effort": refs.rejected_effort,
+            "rejected_diverged": refs.rejected_diverged,
+            "diverged": diverged,
+            "limit_violations": limit_violations,
+            "max_abs_u": max_abs_u,
+            "within_hyperbox_2pct": hyper_ok,
+            "rule": "invalid: within the hyperbox tube up to 2 % of each channel's max hyperbox radius, but outside the tested tube by more than 2 % of that channel's max radius; denominator = all draws",
+            "paper": {"ellipsoid": 0.61, "superquadric": 0.04},
+            "ellipsoid": shape_json(&agg[0]),
+            "superquadric": sq,
+            "hyperbox": shape_json(&agg[2]),
+        }),
+    )?;
+    println!("summary: {}", args.summary);
+    Ok(())
+}
