@@ -25,7 +25,7 @@ mod common;
 use clap::Parser;
 use common::{ModelArg, RandomReferenceConfig, random_references};
 use sensitivity_tubes::montecarlo::{self, MonteCarlo};
-use sensitivity_tubes::{Integrator, TubeShape};
+use sensitivity_tubes::{Envelope, Integrator, TubeShape};
 use serde_json::json;
 
 #[derive(Parser)]
@@ -53,6 +53,35 @@ struct Args {
 
 /// Order of the superquadric tested (the paper's arm problem).
 const K: f64 = 10.0;
+/// A channel whose maximum hyperbox radius is below this fraction of the largest channel's is
+/// "negligible" in the secondary statistics (on the UR10e: joint 6, whose torque barely
+/// depends on the masses, so second-order terms dominate its sub-mNm tube).
+const NEGLIGIBLE: f64 = 1e-3;
+
+/// The 2 % rule restricted to the channels in `active`, for one draw's inputs `u` against the
+/// nominal ones: per shape, did the draw leave the tube by more than 2 % of the channel's max
+/// radius? (`None` for a diverged draw, which leaves every tube.)
+fn leaves(
+    envs: &[Envelope],
+    max_r: &[Vec<f64>],
+    active: &[bool],
+    u: &[f64],
+    un: &[f64],
+) -> Vec<bool> {
+    let nu = active.len();
+    if u.len() != un.len() {
+        return vec![true; envs.len()];
+    }
+    envs.iter()
+        .zip(max_r)
+        .map(|(e, m)| {
+            u.iter().zip(un).enumerate().any(|(idx, (&a, &b))| {
+                let c = idx % nu;
+                active[c] && (a - b).abs() - e.radius[idx] > 0.02 * m[c]
+            })
+        })
+        .collect()
+}
 
 /// Aggregated statistics of one shape over all references.
 #[derive(Debug, Clone, Default)]
@@ -83,6 +112,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             ..RandomReferenceConfig::new(args.references, args.seed)
         },
     )?;
+    let mut masked = vec![0usize; shapes.len()];
+    let mut masked_out = vec![0usize; shapes.len()];
+    let mut negligible: Vec<usize> = Vec::new();
     let mut agg = vec![
         Aggregate {
             worst_excess_pct: f64::NEG_INFINITY,
@@ -102,7 +134,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             saturate: false,
             shapes: shapes.clone(),
             tube_skip: 0,
-            keep: 0,
+            keep: args.samples,
         };
         let rep = montecarlo::validate(
             &pb.system,
@@ -113,6 +145,32 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             &pb.limits,
             &cfg,
         )?;
+        // Secondary statistic: the same rule on the non-negligible channels only.
+        let tr = &r.evaluation.trajectory;
+        let nu = tr.dims.nu;
+        let envs: Vec<Envelope> = shapes
+            .iter()
+            .map(|&s| Envelope::new(&pb.uncertainty, s, &tr.u, &tr.theta, nu, 0))
+            .collect::<Result<_, _>>()?;
+        let max_r: Vec<Vec<f64>> = envs
+            .iter()
+            .map(|e| (0..nu).map(|c| e.max_radius(c)).collect())
+            .collect();
+        let hb = &max_r[2];
+        let top = hb.iter().fold(0.0f64, |m, &v| m.max(v));
+        let active: Vec<bool> = hb.iter().map(|&v| v >= NEGLIGIBLE * top).collect();
+        for (c, a) in active.iter().enumerate() {
+            if !a && !negligible.contains(&(c + 1)) {
+                negligible.push(c + 1);
+            }
+        }
+        for d in &rep.kept {
+            let l = leaves(&envs, &max_r, &active, &d.u, &tr.u);
+            for (k, &left) in l.iter().enumerate() {
+                masked_out[k] += left as usize;
+                masked[k] += (!l[2] && left) as usize;
+            }
+        }
         let n = rep.draws as f64;
         draws += rep.draws;
         diverged += rep.diverged;
@@ -158,14 +216,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!();
     println!(
         "{:<16} {:>9} {:>11} {:>13} {:>10} {:>10} {:>13} {:>8}",
-        "tube",
-        "invalid",
-        "paper",
-        "inv | in box",
-        "outside",
-        ">2% out",
-        "worst excess",
-        "ref max"
+        "tube", "invalid", "paper", "inv | in box", "outside", ">2% out", "worst excess", "ref max"
     );
     let paper = ["61 %", "4 %", "-"];
     for ((shape, a), p) in shapes.iter().zip(&agg).zip(paper) {
@@ -190,6 +241,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             100.0 * worst_ref
         );
     }
+    negligible.sort_unstable();
+    let hyper_ok_masked = 1.0 - masked_out[2] as f64 / total;
+    println!();
+    println!(
+        "without the negligible channels (max hyperbox radius < {} % of the largest; joints {:?}): {:.1} % of the draws within the hyperbox tube",
+        100.0 * NEGLIGIBLE,
+        negligible,
+        100.0 * hyper_ok_masked
+    );
+    for (k, shape) in shapes.iter().enumerate() {
+        let name = match shape {
+            TubeShape::Superquadric { k } => format!("superquad k={k}"),
+            s => s.name().to_string(),
+        };
+        println!(
+            "{:<16} {:>8.1}% invalid, {:>5.1}% >2% out",
+            name,
+            100.0 * masked[k] as f64 / total,
+            100.0 * masked_out[k] as f64 / total
+        );
+    }
     println!();
     println!(
         "invalid: the paper's 2 % rule over all draws; inv | in box: the same over the draws within the hyperbox tube; outside / >2% out: draws leaving the tube at all / by more than 2 % of the channel's max radius; worst excess in % of the channel's max radius; ref max: the worst reference's invalid fraction."
@@ -210,6 +282,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let mut sq = shape_json(&agg[1]);
     sq["k"] = json!(K);
+    let masked_json = |k: usize| {
+        json!({
+            "invalid": masked[k] as f64 / total,
+            "outside_2pct": masked_out[k] as f64 / total,
+        })
+    };
     common::write_summary(
         &args.summary,
         &json!({
@@ -231,6 +309,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "ellipsoid": shape_json(&agg[0]),
             "superquadric": sq,
             "hyperbox": shape_json(&agg[2]),
+            "without_negligible_channels": {
+                "threshold_of_largest_hyperbox_radius": NEGLIGIBLE,
+                "negligible_joints": negligible,
+                "within_hyperbox_2pct": hyper_ok_masked,
+                "ellipsoid": masked_json(0),
+                "superquadric": masked_json(1),
+                "hyperbox": masked_json(2),
+            },
         }),
     )?;
     println!("summary: {}", args.summary);

@@ -32,7 +32,9 @@ use serde_json::json;
 use std::fmt::Write as _;
 
 #[derive(Parser)]
-#[command(about = "Tube-radius ratio alpha_Q/alpha_B of the arm vs the superquadric order (Fig. 4)")]
+#[command(
+    about = "Tube-radius ratio alpha_Q/alpha_B of the arm vs the superquadric order (Fig. 4)"
+)]
 struct Args {
     /// Arm model.
     #[arg(long, value_enum, default_value_t = ModelArg::Ur10e)]
@@ -400,7 +402,7 @@ fn box_plot_svg(stats: &[Summary], volumes: &[f64], title: &str) -> String {
         x1 + 62.0,
         (y0 + y1) / 2.0
     );
-        // Legend.
+    // Legend.
     let (lx, ly) = (x0 + 450.0, y1 - 110.0);
     let _ = writeln!(
         s,

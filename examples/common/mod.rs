@@ -156,7 +156,9 @@ pub fn random_references(
     }
     let guess = pb.family.min_norm_guess()?;
     let normal = Normal::new(0.0, cfg.sigma)?;
-    let budget = cfg.count.saturating_mul(cfg.max_attempts_per_reference.max(1));
+    let budget = cfg
+        .count
+        .saturating_mul(cfg.max_attempts_per_reference.max(1));
     let mut out = RandomReferences {
         accepted: Vec::with_capacity(cfg.count),
         candidates: 0,
