@@ -16,7 +16,8 @@
 //! **Ratios.** Each reference is rolled out with its input sensitivity `Θ` (forward Euler,
 //! `t_s` = 5 ms, 201 samples, link masses ±20 %). For every sample `i` and input direction
 //! `e_c`, `a = W^½ Θ_iᵀ e_c` gives `α_B = ‖a‖₁` and `α_Q(k) = ‖a‖_{2k/(2k−1)}`; entries with
-//! `α_B < 10⁻¹²·max α_B` of that reference (the first sample, where `Θ_0 = 0`) are skipped.
+//! `α_B < 10⁻¹²·max α_B` of that reference are skipped: the first sample, where `Θ_0 = 0`,
+//! and at the second sample joints 1, 5 and 6, whose radii are round-off (≤ 10⁻¹⁶ Nm).
 //! For `k ∈ {1, 2, 3, 5, 10, 20, 50}` the example prints the five-number summary (min, q1,
 //! median, q3, max; quartiles by linear interpolation of the sorted ratios) over all ratios of
 //! all references, writes `logs/tube_ratio.csv`, `logs/tube_ratio.summary.json` and the box

@@ -50,7 +50,10 @@ fn ratio_statistics_of_the_ur10e_input_tubes() {
             for (k, &order) in ORDERS.iter().enumerate() {
                 let aq = unc.radius(TubeShape::Superquadric { k: order }, row);
                 let tol = 1e-12 * ab;
-                assert!(aq >= ae - tol && aq <= ab + tol, "alpha_E <= alpha_Q <= alpha_B");
+                assert!(
+                    aq >= ae - tol && aq <= ab + tol,
+                    "alpha_E <= alpha_Q <= alpha_B"
+                );
                 assert!(aq >= prev - tol, "alpha_Q non-decreasing in k");
                 if order == 1.0 {
                     assert!((aq - ae).abs() <= tol, "k = 1 is the ellipsoid");
