@@ -14,9 +14,9 @@
 //! `p_n`), forward Euler 5 ms, 201 samples ([`montecarlo::validate`]).
 //!
 //! **The paper's 2 % rule**, as we implement it: a draw is *invalid* for a tube if it stays
-//! within the hyperbox tube up to 2 % of each channel's maximum hyperbox radius (so its
+//! within the hyperbox tube up to 2 % of the hyperbox tube's largest radius (so its
 //! linearisation error is small) but leaves the tested tube, at some sample and input, by more
-//! than 2 % of that channel's maximum radius of the tested tube. The denominator is all
+//! than 2 % of the tested tube's largest radius (over all joints and samples). The denominator is all
 //! draws (all references × samples). For the hyperbox itself the rule gives 0 by construction;
 //! its `outside_2pct` (draws leaving it by more than 2 %) measures the linearisation error.
 
@@ -25,7 +25,7 @@ mod common;
 use clap::Parser;
 use common::{ModelArg, RandomReferenceConfig, random_references};
 use sensitivity_tubes::montecarlo::{self, MonteCarlo};
-use sensitivity_tubes::{Envelope, Integrator, TubeShape};
+use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::json;
 
 #[derive(Parser)]
@@ -46,6 +46,10 @@ struct Args {
     /// Standard deviation of the perturbation of the free control points (rad).
     #[arg(long, default_value_t = 0.25)]
     sigma: f64,
+    /// Measure the 2 % tolerance against each joint's own largest tube radius (stricter)
+    /// instead of the tube's largest radius over all joints.
+    #[arg(long)]
+    per_channel: bool,
     /// Summary JSON path.
     #[arg(long, default_value = "logs/campaign.summary.json")]
     summary: String,
@@ -53,36 +57,6 @@ struct Args {
 
 /// Order of the superquadric tested (the paper's arm problem).
 const K: f64 = 10.0;
-/// A channel whose maximum hyperbox radius is below this fraction of the largest channel's is
-/// "negligible" in the secondary statistics (on the UR10e: joint 6, whose torque barely
-/// depends on the masses, so second-order terms dominate its sub-mNm tube).
-const NEGLIGIBLE: f64 = 1e-3;
-
-/// The 2 % rule restricted to the channels in `active`, for one draw's inputs `u` against the
-/// nominal ones: per shape, did the draw leave the tube by more than 2 % of the channel's max
-/// radius? (`None` for a diverged draw, which leaves every tube.)
-fn leaves(
-    envs: &[Envelope],
-    max_r: &[Vec<f64>],
-    active: &[bool],
-    u: &[f64],
-    un: &[f64],
-) -> Vec<bool> {
-    let nu = active.len();
-    if u.len() != un.len() {
-        return vec![true; envs.len()];
-    }
-    envs.iter()
-        .zip(max_r)
-        .map(|(e, m)| {
-            u.iter().zip(un).enumerate().any(|(idx, (&a, &b))| {
-                let c = idx % nu;
-                active[c] && (a - b).abs() - e.radius[idx] > 0.02 * m[c]
-            })
-        })
-        .collect()
-}
-
 /// Aggregated statistics of one shape over all references.
 #[derive(Debug, Clone, Default)]
 struct Aggregate {
@@ -112,9 +86,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             ..RandomReferenceConfig::new(args.references, args.seed)
         },
     )?;
-    let mut masked = vec![0usize; shapes.len()];
-    let mut masked_out = vec![0usize; shapes.len()];
-    let mut negligible: Vec<usize> = Vec::new();
     let mut agg = vec![
         Aggregate {
             worst_excess_pct: f64::NEG_INFINITY,
@@ -134,7 +105,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             saturate: false,
             shapes: shapes.clone(),
             tube_skip: 0,
-            keep: args.samples,
+            keep: 0,
+            per_channel: args.per_channel,
         };
         let rep = montecarlo::validate(
             &pb.system,
@@ -145,32 +117,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             &pb.limits,
             &cfg,
         )?;
-        // Secondary statistic: the same rule on the non-negligible channels only.
-        let tr = &r.evaluation.trajectory;
-        let nu = tr.dims.nu;
-        let envs: Vec<Envelope> = shapes
-            .iter()
-            .map(|&s| Envelope::new(&pb.uncertainty, s, &tr.u, &tr.theta, nu, 0))
-            .collect::<Result<_, _>>()?;
-        let max_r: Vec<Vec<f64>> = envs
-            .iter()
-            .map(|e| (0..nu).map(|c| e.max_radius(c)).collect())
-            .collect();
-        let hb = &max_r[2];
-        let top = hb.iter().fold(0.0f64, |m, &v| m.max(v));
-        let active: Vec<bool> = hb.iter().map(|&v| v >= NEGLIGIBLE * top).collect();
-        for (c, a) in active.iter().enumerate() {
-            if !a && !negligible.contains(&(c + 1)) {
-                negligible.push(c + 1);
-            }
-        }
-        for d in &rep.kept {
-            let l = leaves(&envs, &max_r, &active, &d.u, &tr.u);
-            for (k, &left) in l.iter().enumerate() {
-                masked_out[k] += left as usize;
-                masked[k] += (!l[2] && left) as usize;
-            }
-        }
         let n = rep.draws as f64;
         draws += rep.draws;
         diverged += rep.diverged;
@@ -241,30 +187,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             100.0 * worst_ref
         );
     }
-    negligible.sort_unstable();
-    let hyper_ok_masked = 1.0 - masked_out[2] as f64 / total;
     println!();
     println!(
-        "without the negligible channels (max hyperbox radius < {} % of the largest; joints {:?}): {:.1} % of the draws within the hyperbox tube",
-        100.0 * NEGLIGIBLE,
-        negligible,
-        100.0 * hyper_ok_masked
-    );
-    for (k, shape) in shapes.iter().enumerate() {
-        let name = match shape {
-            TubeShape::Superquadric { k } => format!("superquad k={k}"),
-            s => s.name().to_string(),
-        };
-        println!(
-            "{:<16} {:>8.1}% invalid, {:>5.1}% >2% out",
-            name,
-            100.0 * masked[k] as f64 / total,
-            100.0 * masked_out[k] as f64 / total
-        );
-    }
-    println!();
-    println!(
-        "invalid: the paper's 2 % rule over all draws; inv | in box: the same over the draws within the hyperbox tube; outside / >2% out: draws leaving the tube at all / by more than 2 % of the channel's max radius; worst excess in % of the channel's max radius; ref max: the worst reference's invalid fraction."
+        "invalid: the paper's 2 % rule over all draws; inv | in box: the same over the draws within the hyperbox tube; outside / >2% out: draws leaving the tube at all / by more than 2 % of the tube's largest radius; worst excess in % of that radius; ref max: the worst reference's invalid fraction."
     );
     println!(
         "paper: 20 trajectories x 200 draws, ellipsoid 61 % and superquadric k=10 4 % invalid; its trajectory generator is unpublished (ours: random perturbations of the min-norm guess), so only the ordering and the orders of magnitude are comparable. The hyperbox row is 0 by the rule's definition; its '>2% out' is the linearisation error."
@@ -282,17 +207,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let mut sq = shape_json(&agg[1]);
     sq["k"] = json!(K);
-    let masked_json = |k: usize| {
-        json!({
-            "invalid": masked[k] as f64 / total,
-            "outside_2pct": masked_out[k] as f64 / total,
-        })
-    };
     common::write_summary(
         &args.summary,
         &json!({
             "model": args.model.name(),
             "seed": args.seed,
+            "tolerance_scope": if args.per_channel { "per joint" } else { "whole tube" },
             "references": refs.accepted.len(),
             "samples_per_reference": args.samples,
             "draws": draws,
@@ -304,19 +224,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "limit_violations": limit_violations,
             "max_abs_u": max_abs_u,
             "within_hyperbox_2pct": hyper_ok,
-            "rule": "invalid: within the hyperbox tube up to 2 % of each channel's max hyperbox radius, but outside the tested tube by more than 2 % of that channel's max radius; denominator = all draws",
+            "rule": "invalid: within the hyperbox tube up to 2 % of its largest radius, but outside the tested tube by more than 2 % of the tested tube's largest radius (over all joints and samples); denominator = all draws",
             "paper": {"ellipsoid": 0.61, "superquadric": 0.04},
             "ellipsoid": shape_json(&agg[0]),
             "superquadric": sq,
             "hyperbox": shape_json(&agg[2]),
-            "without_negligible_channels": {
-                "threshold_of_largest_hyperbox_radius": NEGLIGIBLE,
-                "negligible_joints": negligible,
-                "within_hyperbox_2pct": hyper_ok_masked,
-                "ellipsoid": masked_json(0),
-                "superquadric": masked_json(1),
-                "hyperbox": masked_json(2),
-            },
         }),
     )?;
     println!("summary: {}", args.summary);

@@ -10,6 +10,7 @@ use common::{IntegratorArg, Progress, TubeArg};
 use sensitivity_tubes::TubeShape;
 use sensitivity_tubes::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::planner::{Planner, PlannerConfig};
+use sensitivity_tubes::record::{PlannerLog, record_montecarlo, record_plan};
 use sensitivity_tubes::systems::mass;
 use serde_json::json;
 use std::time::Duration;
@@ -53,6 +54,12 @@ struct Args {
     /// Summary JSON path.
     #[arg(long, default_value = "logs/mass.summary.json")]
     summary: String,
+    /// MCAP log path (open it in Foxglove with examples/foxglove_layout.json).
+    #[arg(long, default_value = "logs/mass.mcap")]
+    out: String,
+    /// Do not write the MCAP log.
+    #[arg(long)]
+    no_log: bool,
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -76,7 +83,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let mut planner = Planner::new(&pb, cfg)?;
     let mut progress = Progress::new(args.iterations);
-    let plan = planner.optimise(&mut progress)?;
+    let mut rec = common::recorder(&args.out, args.no_log)?;
+    let plan = match rec.as_mut() {
+        Some(r) => {
+            let mut log = PlannerLog::new(r, 16, |free: &[f64], out: &mut Vec<[f64; 3]>| {
+                common::reference_path(&pb.family, free, 60, |y| [y[0], y[1], y[2]], out)
+            });
+            let plan = planner.optimise(&mut common::Both(&mut progress, &mut log))?;
+            log.finish()?;
+            plan
+        }
+        None => planner.optimise(&mut progress)?,
+    };
     progress.finish();
 
     let shapes = [
@@ -97,6 +115,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             seed: args.seed,
             shapes: shapes.to_vec(),
             tube_skip: pb.tube_skip,
+            keep: if args.no_log { 0 } else { 10 },
             ..MonteCarlo::default()
         },
     )?;
@@ -185,6 +204,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "montecarlo": common::montecarlo_json(&rep, args.seed, false),
     });
     common::write_summary(&args.summary, &summary)?;
+    if let Some(mut r) = rec {
+        record_plan(&mut r, &pb, &ev.trajectory, args.k)?;
+        let (path, half) = mass::position_tube(&ev.trajectory, &pb.uncertainty);
+        r.scene(&ev.trajectory.t, &path, &half)?;
+        record_montecarlo(&mut r, &ev.trajectory, &rep)?;
+        let done = r.finish()?;
+        println!("log: {} ({} messages)", done.path.display(), done.total());
+    }
     println!();
     println!("summary: {}", args.summary);
     Ok(())

@@ -43,7 +43,7 @@ struct Args {
     #[arg(long, default_value_t = 64)]
     samples: usize,
     /// Iteration budget.
-    #[arg(long, default_value_t = 500)]
+    #[arg(long, default_value_t = 700)]
     iterations: usize,
     /// Wall-time budget in seconds (0: none).
     #[arg(long, default_value_t = 0.0)]
@@ -84,7 +84,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let threads = rayon::current_num_threads();
     let shape = args.tube.shape(args.k)?;
     let (mut pb, name, best_known, best_bound, gravity_floor) = match args.model {
-        Model::Ur10e => (UrProblem::ur10e(args.integrator.into())?, "ur10e", 0.01920, 43.76, 42.585),
+        Model::Ur10e => (
+            UrProblem::ur10e(args.integrator.into())?,
+            "ur10e",
+            0.01920,
+            43.76,
+            42.585,
+        ),
         Model::Ur5ePaper => (
             UrProblem::ur5e_paper(args.integrator.into())?,
             "ur5e-paper",
@@ -95,7 +101,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     // the paper's rule at the min-norm guess
     let guess = pb.family.curve(&pb.family.min_norm_guess()?)?;
-    let sq10 = TubeShape::Superquadric { k: UR_SUPERQUADRIC_ORDER };
+    let sq10 = TubeShape::Superquadric {
+        k: UR_SUPERQUADRIC_ORDER,
+    };
     let g = pb.evaluate(&guess, &[sq10, TubeShape::Hyperbox])?;
     let peak_sq = g.max_abs_u_plus_radius(sq10);
     let rule = ur::paper_torque_limit(peak_sq);
@@ -136,7 +144,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let plan = planner.optimise(&mut progress)?;
     progress.finish();
 
-    let shapes = [TubeShape::Hyperbox, TubeShape::Superquadric { k: args.k }, TubeShape::Ellipsoid];
+    let shapes = [
+        TubeShape::Hyperbox,
+        TubeShape::Superquadric { k: args.k },
+        TubeShape::Ellipsoid,
+    ];
     let mut check = pb.clone();
     check.limits = limits.clone();
     check.objective = UrProblem::ur10e(args.integrator.into())?.objective;
@@ -158,8 +170,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             plan.rollouts,
             plan.wall.as_secs_f64()
         );
-        println!("{:<40} {:>14.2}", "best known (independent tools)", best_bound);
-        println!("{:<40} {:>14.3}", "lower bound: elbow gravity at q0", gravity_floor);
+        println!(
+            "{:<40} {:>14.2}",
+            "best known (independent tools)", best_bound
+        );
+        println!(
+            "{:<40} {:>14.3}",
+            "lower bound: elbow gravity at q0", gravity_floor
+        );
     } else {
         println!(
             "{:<40} {:>14} {:>13} {:>6} {:>9} {:>8}",
@@ -177,7 +195,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             plan.rollouts,
             plan.wall.as_secs_f64()
         );
-        println!("{:<40} {:>14.7}", "best known (independent tools)", best_known);
+        println!(
+            "{:<40} {:>14.7}",
+            "best known (independent tools)", best_known
+        );
         println!("{:<40} {:>14.7}", "min-norm initial guess", g.cost);
         if !plan.feasible {
             println!(
@@ -188,7 +209,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     println!("stop: {:?}", plan.stop);
 
-    let mc_limits = if args.min_bound { vec![bound; 6] } else { limits.clone() };
+    let mc_limits = if args.min_bound {
+        vec![bound; 6]
+    } else {
+        limits.clone()
+    };
     let mc = |saturate| {
         montecarlo::validate(
             &pb.system,

@@ -4,7 +4,7 @@
 //! simulated in closed loop with the plant on the drawn `p` and the controller on `p_n`,
 //! optionally with the inputs saturated at the actuator limits. Per tube shape the report
 //! gives the fraction of draws that leave the input tube strictly, that leave it by more than
-//! 2 % of the channel's maximum radius, the paper's rule (Sec. IV-B: *invalid* when the draw
+//! 2 % of the tube's maximum radius (over all inputs and samples), the paper's rule (Sec. IV-B: *invalid* when the draw
 //! stays within the hyperbox tube up to 2 % — so its linearisation error is small — but
 //! leaves the tested tube by more than 2 %), the worst excess in % of the maximum radius, and
 //! how many draws exceed the actuator limits.
@@ -38,6 +38,11 @@ pub struct MonteCarlo {
     pub tube_skip: usize,
     /// How many perturbed trajectories to keep in the report (for plots and logs).
     pub keep: usize,
+    /// Measure the 2 % tolerance and the excess against each input channel's own maximum
+    /// radius instead of the tube's largest radius over all inputs (the paper's wording, "2 %
+    /// of the maximum tube radius", admits both; per channel is stricter where one channel's
+    /// tube is negligible).
+    pub per_channel: bool,
 }
 
 impl Default for MonteCarlo {
@@ -55,6 +60,7 @@ impl Default for MonteCarlo {
             ],
             tube_skip: 0,
             keep: 0,
+            per_channel: false,
         }
     }
 }
@@ -66,13 +72,14 @@ pub struct ShapeStats {
     pub shape: TubeShape,
     /// Fraction of draws with some input strictly outside the tube.
     pub outside_strict: f64,
-    /// Fraction of draws with some input outside by more than 2 % of the channel's max radius.
+    /// Fraction of draws with some input outside by more than 2 % of the tube's largest radius
+    /// (over all inputs and samples).
     pub outside_2pct: f64,
     /// Paper's rule: fraction of draws within the hyperbox tube (2 % tolerance) that leave this
     /// tube by more than 2 %.
     pub paper_invalid: f64,
-    /// Worst excess `max(|Δu| − α)` over draws, samples and inputs, in % of the channel's
-    /// maximum radius (≤ 0 when every draw stays inside).
+    /// Worst excess `max(|Δu| − α)` over draws, samples and inputs, in % of the tube's largest
+    /// radius (≤ 0 when every draw stays inside).
     pub worst_excess_pct: f64,
     /// Tube margin to the limits, `min(u_max − (|u| + α))`.
     pub margin: f64,
@@ -89,8 +96,9 @@ pub struct Draw<const NP: usize> {
     pub x: Vec<f64>,
     /// Inputs (`N × n_u`).
     pub u: Vec<f64>,
-    /// Per tested shape: did some input leave the tube by more than 2 %?
-    pub left: Vec<bool>,
+    /// Per tested shape (in the order of [`MonteCarlo::shapes`]) and sample: did some input
+    /// leave the tube by more than the 2 % tolerance there?
+    pub left: Vec<Vec<bool>>,
 }
 
 /// Result of a campaign.
@@ -173,6 +181,20 @@ where
         .iter()
         .map(|e| (0..nu).map(|c| e.max_radius(c)).collect())
         .collect();
+    // The tolerance and the excess are relative to the tube's largest radius over all inputs
+    // and samples: a channel whose tube is negligible (e.g. a wrist joint whose torque hardly
+    // depends on the masses) would otherwise turn round-off-sized second-order terms into
+    // "excesses" of hundreds of percent.
+    let scale: Vec<Vec<f64>> = max_r
+        .iter()
+        .map(|r| {
+            if cfg.per_channel {
+                r.clone()
+            } else {
+                vec![r.iter().fold(0.0f64, |m, &v| m.max(v)); nu]
+            }
+        })
+        .collect();
 
     let vertices = if cfg.vertices { unc.vertices() } else { vec![] };
     let nv = vertices.len();
@@ -198,6 +220,13 @@ where
                 let mut max_abs_u = 0.0f64;
                 let mut limit_excess = f64::NEG_INFINITY;
                 let mut per_shape = vec![(diverged, diverged, f64::NEG_INFINITY); shapes.len()];
+                let keep = s < cfg.keep;
+                let n = grid.samples;
+                let mut left = if keep {
+                    vec![vec![diverged; n]; shapes.len()]
+                } else {
+                    Vec::new()
+                };
                 if diverged {
                     max_abs_u = f64::INFINITY;
                     limit_excess = f64::INFINITY;
@@ -217,15 +246,18 @@ where
                         for (k, e) in envs.iter().enumerate() {
                             let ex = dev - e.radius[idx];
                             let ps = &mut per_shape[k];
-                            let tol = 0.02 * max_r[k][c];
+                            let tol = 0.02 * scale[k][c];
                             if ex > 0.0 {
                                 ps.0 = true;
                             }
                             if ex > tol {
                                 ps.1 = true;
+                                if keep {
+                                    left[k][idx / nu] = true;
+                                }
                             }
-                            let pct = if max_r[k][c] > 0.0 {
-                                100.0 * ex / max_r[k][c]
+                            let pct = if scale[k][c] > 0.0 {
+                                100.0 * ex / scale[k][c]
                             } else if ex > 0.0 {
                                 f64::INFINITY
                             } else {
@@ -236,11 +268,11 @@ where
                     }
                 }
                 let hyper_ok = !per_shape[hyper_idx].1;
-                let kept = (s < cfg.keep).then(|| Draw {
+                let kept = keep.then(|| Draw {
                     p,
                     x: xs.clone(),
                     u: us.clone(),
-                    left: per_shape.iter().map(|v| v.1).collect(),
+                    left,
                 });
                 DrawResult {
                     diverged,

@@ -6,7 +6,7 @@
 //! mean and the best-so-far), rolls all out in parallel with their sensitivity, and scores
 //!
 //! `J_k = ln ‖Π_k(t_f) W Π_k(t_f)ᵀ‖_γ + μ · v_k`,
-//! `v_k = Σ_i max_t (|u_i| + α_i − u_max,i)₊ / u_max,i` (and the same for state limits),
+//! `v_k = (1/N) Σ_t Σ_i (|u_i| + α_i − u_max,i)₊ / u_max,i` (and the same for state limits),
 //!
 //! an exact penalty (for `μ` above the constraint's multiplier the penalised optimum is the
 //! constrained one). The update is **invariant to the cost's scale** (costs span 1e-4 … 1e-9
@@ -125,7 +125,9 @@ impl PlannerConfig {
 pub struct Score {
     /// The objective (`‖Π(t_f) W Π(t_f)ᵀ‖_γ` or the tube peak; `∞` if the rollout diverged).
     pub objective: f64,
-    /// `Σ_i max_t (|u_i| + α_i − u_max,i)₊ / u_max,i` (+ state terms), 0 when feasible.
+    /// Relative tube violation summed over the samples,
+    /// `Σ_t Σ_i (|u_i| + α_i − u_max,i)₊ / u_max,i` (+ the same for limited states);
+    /// exactly 0 when the constraint holds at every sample.
     pub violation: f64,
     /// Penalised cost `ln(objective) + μ · violation` (`∞` if non-finite).
     pub cost: f64,
@@ -147,7 +149,6 @@ impl Score {
 pub struct Scratch<const NP: usize> {
     reference: SplineReference,
     ws: Workspace<Dual<NP>>,
-    worst: Vec<f64>,
 }
 
 impl<const NP: usize> Scratch<NP> {
@@ -164,7 +165,6 @@ impl<const NP: usize> Scratch<NP> {
         Ok(Self {
             reference,
             ws: Workspace::new(d),
-            worst: vec![0.0; d.nu + d.nx],
         })
     }
 }
@@ -182,20 +182,16 @@ pub fn evaluate<Sys: ClosedLoop<NP>, const NP: usize>(
     if free.iter().any(|v| !v.is_finite()) {
         return Score::DIVERGED;
     }
-    let Scratch {
-        reference,
-        ws,
-        worst,
-    } = scratch;
+    let Scratch { reference, ws } = scratch;
     problem.family.fill(free, reference.control_points_mut());
     let p = seed_parameters(problem.uncertainty.nominal());
     let d = problem.system.dims();
-    worst.fill(0.0);
     let unc = &problem.uncertainty;
     let limits = &problem.limits;
     let xl = problem.state_limits.as_deref();
     let skip = problem.tube_skip;
     let mut peak = 0.0f64;
+    let mut integral = 0.0f64;
     let out = simulate(
         &problem.system,
         &*reference,
@@ -210,8 +206,8 @@ pub fn evaluate<Sys: ClosedLoop<NP>, const NP: usize>(
                 let b = u.re.abs() + a;
                 peak = peak.max(b);
                 let e = (b - limits[i]) / limits[i];
-                if e > worst[i] {
-                    worst[i] = e;
+                if e > 0.0 {
+                    integral += e;
                 }
             }
             if let Some(xl) = xl {
@@ -219,8 +215,8 @@ pub fn evaluate<Sys: ClosedLoop<NP>, const NP: usize>(
                     if xl[i].is_finite() {
                         let a = if tube { unc.radius(shape, &x.eps) } else { 0.0 };
                         let e = (x.re.abs() + a - xl[i]) / xl[i];
-                        if e > worst[d.nu + i] {
-                            worst[d.nu + i] = e;
+                        if e > 0.0 {
+                            integral += e;
                         }
                     }
                 }
@@ -231,16 +227,11 @@ pub fn evaluate<Sys: ClosedLoop<NP>, const NP: usize>(
     if out != Outcome::Completed {
         return Score::DIVERGED;
     }
-    let mut pi = [[0.0; NP]; 64];
-    let nx = d.nx.min(64);
-    for (row, v) in pi.iter_mut().zip(&ws.state()[..nx]) {
-        *row = v.eps;
-    }
     let objective = match problem.objective {
-        Objective::Kernel(norm) => unc.kernel_norm(norm, &pi[..nx]),
+        Objective::Kernel(norm) => unc.kernel_norm(norm, ws.state()[..d.nx].iter().map(|v| &v.eps)),
         Objective::TubePeak => peak,
     };
-    let violation: f64 = worst.iter().sum();
+    let violation = integral;
     let cost = objective.ln() + penalty * violation;
     if !(objective.is_finite() && cost.is_finite() || objective == 0.0) {
         return Score::DIVERGED;
@@ -277,7 +268,6 @@ pub fn evaluate_batch<Sys: ClosedLoop<NP>, const NP: usize>(
             || Scratch {
                 reference: template.reference.clone(),
                 ws: template.ws.clone(),
-                worst: template.worst.clone(),
             },
             |s, (score, c)| *score = evaluate(problem, shape, penalty, c, s),
         );

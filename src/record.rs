@@ -1041,3 +1041,183 @@ impl Drop for Recorder {
         }
     }
 }
+
+// ---------------------------------------------------------------------------------------
+// Adapters from the library's own types (planner, rollout, Monte Carlo) to the recorder.
+// ---------------------------------------------------------------------------------------
+
+impl From<&crate::planner::IterationStats> for IterationStats {
+    fn from(s: &crate::planner::IterationStats) -> Self {
+        Self {
+            iteration: s.iteration as u64,
+            rollouts: s.rollouts as u64,
+            best_cost: s.best_objective,
+            mean_cost: s.mean_cost,
+            max_violation: s.max_violation,
+            feasible_fraction: s.feasible_fraction,
+            ess: s.ess,
+            temperature: s.temperature,
+            sigma: s.sigma,
+            elapsed_s: s.elapsed_s,
+        }
+    }
+}
+
+/// A planner [`Observer`](crate::planner::Observer) that records every iteration's statistics
+/// on `/optim/stats` and the paths of its `max_paths` heaviest candidates on
+/// `/optim/rollouts`. `path(free, out)` appends the 3D points of the candidate with free
+/// coordinates `free` (always the same number of points). The first write error is kept and
+/// returned by [`PlannerLog::finish`]; later iterations are then skipped.
+pub struct PlannerLog<'r, F> {
+    rec: &'r mut Recorder,
+    path: F,
+    max_paths: usize,
+    error: Option<Error>,
+    points: Vec<[f64; 3]>,
+}
+
+impl<'r, F: FnMut(&[f64], &mut Vec<[f64; 3]>)> PlannerLog<'r, F> {
+    /// Records into `rec`, drawing at most `max_paths` candidates per iteration.
+    pub fn new(rec: &'r mut Recorder, max_paths: usize, path: F) -> Self {
+        Self {
+            rec,
+            path,
+            max_paths,
+            error: None,
+            points: Vec::new(),
+        }
+    }
+    /// The first error met while recording, if any.
+    pub fn finish(self) -> crate::Result<()> {
+        self.error.map_or(Ok(()), Err)
+    }
+}
+
+impl<F: FnMut(&[f64], &mut Vec<[f64; 3]>)> crate::planner::Observer for PlannerLog<'_, F> {
+    fn observe(&mut self, v: &crate::planner::IterationView<'_>) {
+        if self.error.is_some() {
+            return;
+        }
+        let k = v.weights.len();
+        let n = v.candidates.len().checked_div(k).unwrap_or(0);
+        let mut idx: Vec<usize> = (0..k).filter(|&c| v.scores[c].cost.is_finite()).collect();
+        idx.sort_by(|&a, &b| v.weights[b].total_cmp(&v.weights[a]).then(a.cmp(&b)));
+        idx.truncate(self.max_paths);
+        self.points.clear();
+        let mut per = 0;
+        let mut weights = Vec::with_capacity(idx.len());
+        for &c in &idx {
+            let before = self.points.len();
+            (self.path)(&v.candidates[c * n..(c + 1) * n], &mut self.points);
+            let added = self.points.len() - before;
+            if per == 0 {
+                per = added;
+            }
+            if added != per {
+                self.points.truncate(before);
+                continue;
+            }
+            weights.push(v.weights[c]);
+        }
+        let stats = IterationStats::from(&v.stats);
+        if let Err(e) = self.rec.iteration(&stats, &self.points, per, &weights) {
+            self.error = Some(e);
+        }
+    }
+}
+
+fn envelopes<const NP: usize>(
+    unc: &crate::tube::Uncertainty<NP>,
+    shapes: &[crate::tube::TubeShape; 3],
+    values: &[f64],
+    rows: &[[f64; NP]],
+    dim: usize,
+    skip: usize,
+) -> crate::Result<[crate::tube::Envelope; 3]> {
+    let e = |s| crate::tube::Envelope::new(unc, s, values, rows, dim, skip);
+    Ok([e(shapes[0])?, e(shapes[1])?, e(shapes[2])?])
+}
+
+fn bounds(e: &[crate::tube::Envelope; 3]) -> TubeBounds<'_> {
+    TubeBounds {
+        box_upper: &e[0].upper,
+        box_lower: &e[0].lower,
+        sq_upper: &e[1].upper,
+        sq_lower: &e[1].lower,
+        ell_upper: &e[2].upper,
+        ell_lower: &e[2].lower,
+    }
+}
+
+/// Records the plan of `problem` rolled out in `traj` (`/plan/inputs`, `/plan/states`):
+/// nominal inputs and states with their hyperbox, superquadric (order `k`) and ellipsoid
+/// tubes, and the actuator limits (`f64::INFINITY` limits are written as the largest finite
+/// bound, so plots keep their scale).
+pub fn record_plan<Sys: crate::ClosedLoop<NP>, const NP: usize>(
+    rec: &mut Recorder,
+    problem: &crate::Problem<Sys, NP>,
+    traj: &crate::Trajectory<NP>,
+    k: f64,
+) -> crate::Result<()> {
+    let d = traj.dims;
+    let shapes = [
+        crate::TubeShape::Hyperbox,
+        crate::TubeShape::superquadric(k)?,
+        crate::TubeShape::Ellipsoid,
+    ];
+    let unc = &problem.uncertainty;
+    let eu = envelopes(unc, &shapes, &traj.u, &traj.theta, d.nu, problem.tube_skip)?;
+    let ex = envelopes(unc, &shapes, &traj.x, &traj.pi, d.nx, problem.tube_skip)?;
+    let peak = eu[0]
+        .upper
+        .iter()
+        .chain(&eu[0].lower)
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    let limit: Vec<f64> = problem
+        .limits
+        .iter()
+        .map(|&l| if l.is_finite() { l } else { peak })
+        .collect();
+    rec.plan(&PlanTrace {
+        t: &traj.t,
+        nu: d.nu,
+        u: &traj.u,
+        u_tubes: bounds(&eu),
+        limit: &limit,
+        nx: d.nx,
+        x: &traj.x,
+        x_tubes: bounds(&ex),
+    })
+}
+
+/// Records the kept draws of a Monte Carlo report (`/montecarlo/draw_<d>`), with which tube
+/// each left at each sample. The report must have been made with the shapes
+/// `[Hyperbox, Superquadric, Ellipsoid]` in that order (as [`record_plan`] writes them).
+pub fn record_montecarlo<const NP: usize>(
+    rec: &mut Recorder,
+    traj: &crate::Trajectory<NP>,
+    report: &crate::montecarlo::Report<NP>,
+) -> crate::Result<()> {
+    let d = traj.dims;
+    for (i, draw) in report.kept.iter().enumerate().take(MAX_DRAW_TOPICS) {
+        if draw.left.len() < 3 {
+            return Err(Error::DimensionMismatch {
+                what: "Monte Carlo shapes (hyperbox, superquadric, ellipsoid)",
+                expected: 3,
+                got: draw.left.len(),
+            });
+        }
+        rec.montecarlo(&DrawTrace {
+            draw: i as u64,
+            t: &traj.t,
+            nu: d.nu,
+            u: &draw.u,
+            nx: d.nx,
+            x: &draw.x,
+            left_box: &draw.left[0],
+            left_sq: &draw.left[1],
+            left_ell: &draw.left[2],
+        })?;
+    }
+    Ok(())
+}

@@ -223,7 +223,11 @@ impl<const NP: usize> Uncertainty<NP> {
     /// `‖Π W Πᵀ‖` for the sensitivity rows `pi` (`n_x` rows of `NP`), computed in the small
     /// `NP × NP` space: with `K = Πᵀ Π` and `B = W^½ K W^½`, `ΠWΠᵀ` and `B` share their
     /// non-zero eigenvalues, so `‖ΠWΠᵀ‖_F = ‖B‖_F` and `‖ΠWΠᵀ‖₂ = λ_max(B)`.
-    pub fn kernel_norm(&self, norm: KernelNorm, pi: &[[f64; NP]]) -> f64 {
+    pub fn kernel_norm<'a>(
+        &self,
+        norm: KernelNorm,
+        pi: impl IntoIterator<Item = &'a [f64; NP]>,
+    ) -> f64 {
         let mut k = [[0.0; NP]; NP];
         for row in pi {
             for i in 0..NP {

@@ -158,8 +158,31 @@ fn an_impossible_limit_ends_infeasible_with_the_least_violation() {
         .unwrap();
     let m = ev.margin_of(TubeShape::Hyperbox).unwrap();
     assert!(m < 0.0);
-    // the reported violation is the one of the returned plan (y only violates)
-    assert!((plan.score.violation - (-m / 0.5)).abs() < 1e-9 * plan.score.violation.max(1.0));
+    // the reported violation is the one of the returned plan, recomputed from its tube
+    let env = sensitivity_tubes::Envelope::new(
+        &pb.uncertainty,
+        TubeShape::Hyperbox,
+        &ev.trajectory.u,
+        &ev.trajectory.theta,
+        3,
+        pb.tube_skip,
+    )
+    .unwrap();
+    let v: f64 = env
+        .upper
+        .iter()
+        .zip(&env.lower)
+        .enumerate()
+        .map(|(i, (a, b))| {
+            let lim = pb.limits[i % 3];
+            ((a.abs().max(b.abs()) - lim) / lim).max(0.0)
+        })
+        .sum();
+    assert!(
+        (plan.score.violation - v).abs() < 1e-9 * v,
+        "{} vs {v}",
+        plan.score.violation
+    );
 }
 
 #[test]

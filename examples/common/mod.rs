@@ -315,6 +315,45 @@ pub fn print_montecarlo<const NP: usize>(title: &str, rep: &Report<NP>, unit: &s
     }
 }
 
+/// `--out` / `--no-log` handling: the recorder for this run, or `None`.
+pub fn recorder(
+    out: &str,
+    no_log: bool,
+) -> Result<Option<sensitivity_tubes::record::Recorder>, sensitivity_tubes::Error> {
+    if no_log {
+        return Ok(None);
+    }
+    if let Some(dir) = std::path::Path::new(out).parent() {
+        // a folder that cannot be made is reported as a typed error by the recorder
+        let _ = std::fs::create_dir_all(dir);
+    }
+    sensitivity_tubes::record::Recorder::create(out).map(Some)
+}
+
+/// `points` samples of the reference with free coordinates `free`, mapped to 3D by `map`.
+pub fn reference_path(
+    family: &sensitivity_tubes::CurveFamily,
+    free: &[f64],
+    points: usize,
+    map: impl Fn(&[f64]) -> [f64; 3],
+    out: &mut Vec<[f64; 3]>,
+) {
+    use sensitivity_tubes::Reference;
+    if let Ok(r) = family.curve(free) {
+        let ny = family.ny();
+        let (mut y, mut dy, mut ddy) = (vec![0.0; ny], vec![0.0; ny], vec![0.0; ny]);
+        for j in 0..points {
+            r.eval(
+                family.tf() * j as f64 / (points - 1) as f64,
+                &mut y,
+                &mut dy,
+                &mut ddy,
+            );
+            out.push(map(&y));
+        }
+    }
+}
+
 /// Write a summary JSON (creating the folder).
 pub fn write_summary(path: &str, v: &Value) -> Result<(), Box<dyn std::error::Error>> {
     if let Some(dir) = std::path::Path::new(path).parent() {

@@ -186,3 +186,21 @@ pub fn paper_solution(coefficients: &[[f64; 9]; 3]) -> Result<SplineReference> {
     let c: Vec<Vec<f64>> = coefficients.iter().map(|r| r.to_vec()).collect();
     SplineReference::from_monomials(&c, MASS_TF)
 }
+
+/// The mass's position `z_i` and its hyperbox tube half-extents per axis along a rollout
+/// (`α_B` of the position rows of `Π_i`), for drawing the path and its tube.
+pub fn position_tube(
+    traj: &crate::Trajectory<2>,
+    uncertainty: &Uncertainty<2>,
+) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    (0..traj.len())
+        .map(|i| {
+            let x = traj.x_at(i);
+            let pi = traj.pi_at(i);
+            (
+                [x[0], x[1], x[2]],
+                std::array::from_fn(|a| uncertainty.radius(crate::TubeShape::Hyperbox, &pi[a])),
+            )
+        })
+        .unzip()
+}

@@ -292,3 +292,46 @@ impl Problem<UrArm, 6> {
 pub fn paper_torque_limit(peak: f64) -> f64 {
     0.92 * peak.floor()
 }
+
+/// The flange position along a rollout and its hyperbox tube half-extents per axis: the
+/// flange position's sensitivity is `J(q) Π_q`, obtained exactly by evaluating the forward
+/// kinematics on dual numbers whose tangents are the rows of `Π_q`.
+pub fn flange_tube(
+    arm: &UrArm,
+    traj: &crate::Trajectory<6>,
+    uncertainty: &Uncertainty<6>,
+) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    (0..traj.len())
+        .map(|i| {
+            let x = traj.x_at(i);
+            let pi = traj.pi_at(i);
+            let q: [crate::Dual<6>; 6] = std::array::from_fn(|j| crate::Dual::new(x[j], pi[j]));
+            let frames = super::chain::forward_kinematics(arm.model(), &q);
+            let p = frames[5].translation;
+            (
+                std::array::from_fn(|a| p[a].re),
+                std::array::from_fn(|a| uncertainty.radius(crate::TubeShape::Hyperbox, &p[a].eps)),
+            )
+        })
+        .unzip()
+}
+
+/// The base and the six DH frames at configuration `q` as (position, orientation), for
+/// drawing the arm.
+pub fn link_poses(arm: &UrArm, q: &[f64; 6]) -> Vec<(glam::DVec3, glam::DQuat)> {
+    let frames = super::chain::forward_kinematics(arm.model(), q);
+    std::iter::once((glam::DVec3::ZERO, glam::DQuat::IDENTITY))
+        .chain(frames.iter().map(|f| {
+            let r = f.rotation;
+            let m = glam::DMat3::from_cols(
+                glam::DVec3::new(r[0][0], r[1][0], r[2][0]),
+                glam::DVec3::new(r[0][1], r[1][1], r[2][1]),
+                glam::DVec3::new(r[0][2], r[1][2], r[2][2]),
+            );
+            (
+                glam::DVec3::from_array(f.translation),
+                glam::DQuat::from_mat3(&m),
+            )
+        }))
+        .collect()
+}
