@@ -84,6 +84,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut planner = Planner::new(&pb, cfg)?;
     let mut progress = Progress::new(args.iterations);
     let mut rec = common::recorder(&args.out, args.no_log)?;
+    if let Some(r) = rec.as_mut() {
+        // replay the whole optimisation within the plan's duration
+        r.set_iteration_step(((pb.grid.tf * 1e9) as u64 / args.iterations.max(1) as u64).max(1))?;
+    }
     let plan = match rec.as_mut() {
         Some(r) => {
             let mut log = PlannerLog::new(r, 16, |free: &[f64], out: &mut Vec<[f64; 3]>| {
@@ -204,6 +208,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "montecarlo": common::montecarlo_json(&rep, args.seed, false),
     });
     common::write_summary(&args.summary, &summary)?;
+    println!();
+    println!("summary: {}", args.summary);
     if let Some(mut r) = rec {
         record_plan(&mut r, &pb, &ev.trajectory, args.k)?;
         let (path, half) = mass::position_tube(&ev.trajectory, &pb.uncertainty);
@@ -212,7 +218,5 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let done = r.finish()?;
         println!("log: {} ({} messages)", done.path.display(), done.total());
     }
-    println!();
-    println!("summary: {}", args.summary);
     Ok(())
 }

@@ -10,6 +10,7 @@ use clap::Parser;
 use common::{IntegratorArg, Progress, TubeArg};
 use sensitivity_tubes::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::planner::{Planner, PlannerConfig};
+use sensitivity_tubes::record::{PlannerLog, record_montecarlo, record_plan};
 use sensitivity_tubes::systems::ur::{self, UR_SUPERQUADRIC_ORDER, UrProblem};
 use sensitivity_tubes::{Objective, TubeShape};
 use serde_json::json;
@@ -67,11 +68,17 @@ struct Args {
     #[arg(long, default_value_t = 0)]
     threads: usize,
     /// Initial exploration scale [rad].
-    #[arg(long, default_value_t = 0.2)]
+    #[arg(long, default_value_t = 0.5)]
     sigma0: f64,
     /// Summary JSON path.
     #[arg(long, default_value = "logs/ur10e.summary.json")]
     summary: String,
+    /// MCAP log path (open it in Foxglove with examples/foxglove_layout.json).
+    #[arg(long, default_value = "logs/ur10e.mcap")]
+    out: String,
+    /// Do not write the MCAP log.
+    #[arg(long)]
+    no_log: bool,
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -141,7 +148,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let mut planner = Planner::new(&pb, cfg)?;
     let mut progress = Progress::new(args.iterations);
-    let plan = planner.optimise(&mut progress)?;
+    let mut rec = common::recorder(&args.out, args.no_log)?;
+    if let Some(r) = rec.as_mut() {
+        // replay the whole optimisation within the plan's duration
+        r.set_iteration_step(((pb.grid.tf * 1e9) as u64 / args.iterations.max(1) as u64).max(1))?;
+    }
+    let arm = pb.system.clone();
+    let flange = |q: &[f64]| -> [f64; 3] {
+        let q: [f64; 6] = std::array::from_fn(|j| q[j]);
+        ur::link_poses(&arm, &q)[6].0.to_array()
+    };
+    let plan = match rec.as_mut() {
+        Some(r) => {
+            let mut log = PlannerLog::new(r, 16, |free: &[f64], out: &mut Vec<[f64; 3]>| {
+                common::reference_path(&pb.family, free, 40, flange, out)
+            });
+            let plan = planner.optimise(&mut common::Both(&mut progress, &mut log))?;
+            log.finish()?;
+            plan
+        }
+        None => planner.optimise(&mut progress)?,
+    };
     progress.finish();
 
     let shapes = [
@@ -227,6 +254,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 seed: args.seed,
                 saturate,
                 shapes: shapes.to_vec(),
+                keep: if args.no_log || saturate { 0 } else { 10 },
                 ..MonteCarlo::default()
             },
         )
@@ -274,5 +302,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     common::write_summary(&args.summary, &summary)?;
     println!();
     println!("summary: {}", args.summary);
+    if let Some(mut r) = rec {
+        let tr = &ev.trajectory;
+        record_plan(&mut r, &check, tr, args.k)?;
+        let (path, half) = ur::flange_tube(&pb.system, tr, &pb.uncertainty);
+        r.scene(&tr.t, &path, &half)?;
+        let links: Vec<_> = (0..tr.len())
+            .map(|i| {
+                let x = tr.x_at(i);
+                ur::link_poses(&pb.system, &std::array::from_fn(|j| x[j]))
+            })
+            .collect();
+        r.arm(&tr.t, &links, 0.05)?;
+        record_montecarlo(&mut r, tr, &rep)?;
+        let done = r.finish()?;
+        println!("log: {} ({} messages)", done.path.display(), done.total());
+    }
     Ok(())
 }

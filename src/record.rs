@@ -174,6 +174,8 @@ pub struct IterationStats {
     pub sigma: f64,
     /// Wall time spent in the optimisation so far, s.
     pub elapsed_s: f64,
+    /// `log10(best_cost)`: costs span decades, so this is what the shipped layout plots.
+    pub log10_best_cost: f64,
 }
 
 /// One sample of one perturbed Monte Carlo simulation, on `/montecarlo/draw_<draw>`.
@@ -446,6 +448,7 @@ pub struct Recorder {
     stats: Channel<IterationStats>,
     rollouts: Channel<SceneUpdate>,
     draws: BTreeMap<u64, Arc<Channel<MonteCarloSample>>>,
+    iteration_step_ns: u64,
 }
 
 impl std::fmt::Debug for Recorder {
@@ -495,6 +498,7 @@ impl Recorder {
             stats: ctx.channel_builder("/optim/stats").build(),
             rollouts: ctx.channel_builder("/optim/rollouts").build(),
             draws: BTreeMap::new(),
+            iteration_step_ns: ITERATION_STEP_NS,
             ctx,
             handle: Some(handle),
             error,
@@ -867,7 +871,7 @@ impl Recorder {
         )?;
         let ns = stats
             .iteration
-            .checked_mul(ITERATION_STEP_NS)
+            .checked_mul(self.iteration_step_ns)
             .and_then(|d| d.checked_add(EPOCH_NS))
             .ok_or(Error::OutOfRange {
                 what: "iteration index",
@@ -1022,6 +1026,20 @@ impl Recorder {
         })
     }
 
+    /// Stamp iteration `i` at `EPOCH_NS + i · step_ns` instead of [`ITERATION_STEP_NS`], e.g.
+    /// `t_f / iterations` so the whole optimisation replays within the plan's duration.
+    /// Zero is rejected ([`Error::OutOfRange`]).
+    pub fn set_iteration_step(&mut self, step_ns: u64) -> crate::Result<()> {
+        if step_ns == 0 {
+            return Err(Error::OutOfRange {
+                what: "iteration step (ns)",
+                value: 0.0,
+            });
+        }
+        self.iteration_step_ns = step_ns;
+        Ok(())
+    }
+
     /// Where a recorder dropped without [`finish`](Self::finish) leaves its file:
     /// `<path>.partial`.
     pub fn partial_path(&self) -> PathBuf {
@@ -1059,6 +1077,7 @@ impl From<&crate::planner::IterationStats> for IterationStats {
             temperature: s.temperature,
             sigma: s.sigma,
             elapsed_s: s.elapsed_s,
+            log10_best_cost: s.best_objective.log10(),
         }
     }
 }

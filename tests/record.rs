@@ -541,3 +541,121 @@ fn validation_errors_write_nothing() {
         .collect();
     assert_eq!(counts, summary.counts);
 }
+
+/// The mass example's recording path on a short real run: planner observer, plan with its
+/// tubes, 3D scene and Monte Carlo draws, read back and compared with what was computed.
+#[test]
+fn mass_planning_run_reads_back() {
+    use sensitivity_tubes::montecarlo::{self, MonteCarlo};
+    use sensitivity_tubes::planner::{Planner, PlannerConfig};
+    use sensitivity_tubes::record::{PlannerLog, record_montecarlo, record_plan};
+    use sensitivity_tubes::systems::mass;
+    use sensitivity_tubes::{Envelope, Integrator, Reference, TubeShape};
+
+    let dir = scratch("mass_run");
+    let path = dir.join("mass.mcap");
+    let pb = mass::paper_problem(Integrator::Euler, 9).expect("problem");
+    let mut rec = Recorder::create(&path).expect("create");
+    let iterations = 6;
+    let mut planner = Planner::new(
+        &pb,
+        PlannerConfig {
+            samples: 16,
+            max_iterations: iterations,
+            stall_iterations: 0,
+            ..PlannerConfig::default()
+        },
+    )
+    .expect("planner");
+    let points = 20;
+    let plan = {
+        let mut log = PlannerLog::new(&mut rec, 4, |free: &[f64], out: &mut Vec<[f64; 3]>| {
+            let r = pb.family.curve(free).expect("curve");
+            let (mut y, mut dy, mut ddy) = ([0.0; 3], [0.0; 3], [0.0; 3]);
+            for j in 0..points {
+                r.eval(
+                    5.0 * j as f64 / (points - 1) as f64,
+                    &mut y,
+                    &mut dy,
+                    &mut ddy,
+                );
+                out.push(y);
+            }
+        });
+        let plan = planner.optimise(&mut log).expect("optimise");
+        log.finish().expect("no recording error");
+        plan
+    };
+    let shapes = [
+        TubeShape::Hyperbox,
+        TubeShape::Superquadric { k: 50.0 },
+        TubeShape::Ellipsoid,
+    ];
+    let ev = pb.evaluate(&plan.reference, &shapes).expect("evaluate");
+    let tr = &ev.trajectory;
+    record_plan(&mut rec, &pb, tr, 50.0).expect("plan");
+    let (pos, half) = mass::position_tube(tr, &pb.uncertainty);
+    rec.scene(&tr.t, &pos, &half).expect("scene");
+    let rep = montecarlo::validate(
+        &pb.system,
+        &plan.reference,
+        &pb.grid,
+        tr,
+        &pb.uncertainty,
+        &pb.limits,
+        &MonteCarlo {
+            samples: 3,
+            vertices: false,
+            shapes: shapes.to_vec(),
+            tube_skip: pb.tube_skip,
+            keep: 3,
+            ..MonteCarlo::default()
+        },
+    )
+    .expect("monte carlo");
+    record_montecarlo(&mut rec, tr, &rep).expect("draws");
+    let done = rec.finish().expect("finish");
+
+    let n = pb.grid.samples as u64;
+    let by_topic = read_back(&done.path);
+    let counts: BTreeMap<String, u64> = by_topic
+        .iter()
+        .map(|(k, v)| (k.clone(), v.len() as u64))
+        .collect();
+    assert_eq!(counts, done.counts, "file holds exactly what was recorded");
+    assert_eq!(counts["/optim/stats"], iterations as u64);
+    assert_eq!(counts["/optim/rollouts"], iterations as u64);
+    assert_eq!(counts["/plan/inputs"], n);
+    assert_eq!(counts["/plan/states"], n);
+    assert_eq!(counts["/scene/marker"], n);
+    assert_eq!(counts["/montecarlo/draw_2"], n);
+
+    // an input-tube message decodes to the rollout's values and its hyperbox tube
+    let env = Envelope::new(&pb.uncertainty, TubeShape::Hyperbox, &tr.u, &tr.theta, 3, 3)
+        .expect("envelope");
+    let i = 600;
+    let m = InputTubeMirror::decode(&by_topic["/plan/inputs"][i].1[..]).expect("decode");
+    assert_eq!(m.sample, i as u64);
+    assert_eq!(m.u, tr.u_at(i));
+    assert_eq!(m.box_upper, env.upper[3 * i..3 * i + 3]);
+    assert_eq!(m.box_lower, env.lower[3 * i..3 * i + 3]);
+    assert_eq!(m.limit, vec![16.0; 3]);
+    // the plan's scene: the path strip goes through the rollout's positions
+    let scene = SceneUpdate::decode(&by_topic["/scene/plan"][0].1[..]).expect("scene");
+    let strip = scene
+        .entities
+        .iter()
+        .flat_map(|e| e.lines.iter())
+        .find(|l| l.points.len() == pos.len())
+        .expect("path line strip with one point per sample");
+    let p = strip.points[i].clone();
+    assert_eq!([p.x, p.y, p.z], pos[i]);
+    // the marker moves along the same path on the sim clock
+    let marker = SceneUpdate::decode(&by_topic["/scene/marker"][i].1[..]).expect("marker");
+    let ts = marker.entities[0].timestamp.expect("timestamp");
+    let t_ns = ts.sec() as u64 * 1_000_000_000 + ts.nsec() as u64;
+    assert_eq!(
+        t_ns, by_topic["/scene/marker"][i].0,
+        "entity time = log time"
+    );
+}
