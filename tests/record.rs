@@ -648,7 +648,7 @@ fn mass_planning_run_reads_back() {
         .flat_map(|e| e.lines.iter())
         .find(|l| l.points.len() == pos.len())
         .expect("path line strip with one point per sample");
-    let p = strip.points[i].clone();
+    let p = strip.points[i];
     assert_eq!([p.x, p.y, p.z], pos[i]);
     // the marker moves along the same path on the sim clock
     let marker = SceneUpdate::decode(&by_topic["/scene/marker"][i].1[..]).expect("marker");
