@@ -90,8 +90,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let plan = match rec.as_mut() {
         Some(r) => {
-            let mut log = PlannerLog::new(r, 16, |free: &[f64], out: &mut Vec<[f64; 3]>| {
-                common::reference_path(&pb.family, free, 60, |y| [y[0], y[1], y[2]], out)
+            let mut log = PlannerLog::new(r, 6, |free: &[f64], out: &mut Vec<[f64; 3]>| {
+                common::reference_path(&pb.family, free, 30, |y| [y[0], y[1], y[2]], out)
             });
             let plan = planner.optimise(&mut common::Both(&mut progress, &mut log))?;
             log.finish()?;

@@ -150,7 +150,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "paper (res_sq): margins 3.6250 / 3.6365 / 3.9969 N; max radius (box) 1.0226 2.8875 1.0226"
     );
     println!();
-    println!("Monte Carlo (draws leaving the input tube; excess in % of the channel's max radius)");
+    println!(
+        "Monte Carlo (draws leaving the input tube; excess in % of the tube's largest radius)"
+    );
     println!(
         "{:<34} {:>9} {:>7} | {:>22} | {:>22} | {:>22}",
         "reference",

@@ -67,9 +67,10 @@ struct Args {
     /// Worker threads (0: all cores).
     #[arg(long, default_value_t = 0)]
     threads: usize,
-    /// Initial exploration scale [rad].
-    #[arg(long, default_value_t = 0.5)]
-    sigma0: f64,
+    /// Initial exploration scale in rad (default 0.5, or 1.0 with --min-bound: the minimax
+    /// problem needs a wider first search; measured in README).
+    #[arg(long)]
+    sigma0: Option<f64>,
     /// Summary JSON path.
     #[arg(long, default_value = "logs/ur10e.summary.json")]
     summary: String,
@@ -141,7 +142,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         samples: args.samples,
         max_iterations: args.iterations,
         time_budget: (args.time_budget > 0.0).then(|| Duration::from_secs_f64(args.time_budget)),
-        sigma0: args.sigma0,
+        sigma0: args
+            .sigma0
+            .unwrap_or(if args.min_bound { 1.0 } else { 0.5 }),
         shape,
         seed: args.seed,
         ..PlannerConfig::default()
@@ -160,8 +163,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let plan = match rec.as_mut() {
         Some(r) => {
-            let mut log = PlannerLog::new(r, 16, |free: &[f64], out: &mut Vec<[f64; 3]>| {
-                common::reference_path(&pb.family, free, 40, flange, out)
+            let mut log = PlannerLog::new(r, 6, |free: &[f64], out: &mut Vec<[f64; 3]>| {
+                common::reference_path(&pb.family, free, 30, flange, out)
             });
             let plan = planner.optimise(&mut common::Both(&mut progress, &mut log))?;
             log.finish()?;

@@ -483,7 +483,13 @@ impl Recorder {
             error: error.clone(),
         };
         let ctx = Context::new();
-        let options = McapWriteOptions::new().compression(Some(McapCompression::Zstd));
+        // Compress on the logging thread at a fast level: zstd's default worker threads (one
+        // per core) would compete with the planner's rollout threads (measured on the mass
+        // example, 2 cores: +18 % wall time with them, see README).
+        let options = McapWriteOptions::new()
+            .compression(Some(McapCompression::Zstd))
+            .compression_threads(0)
+            .compression_level(1);
         let handle = ctx
             .mcap_writer_with_options(options)
             .create(writer)
