@@ -1,12 +1,14 @@
 //! Rollouts with sensitivity per second on the paper's mass problem (Euler, 1001 samples):
 //! one rollout single-threaded (stored trajectory, and the planner's scoring path), a batch
-//! of 1024 candidates on all threads, and one planner iteration with K = 1024.
+//! of 1024 candidates on all threads, and one planner iteration with K = 1024; and the UR10e
+//! (Euler, 201 samples): one scored rollout single-threaded and a batch of 256 on all threads.
 //!
 //! `cargo bench --bench rollouts`
 
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use sensitivity_tubes::planner::{self, NoObserver, Planner, PlannerConfig, Score, Scratch};
 use sensitivity_tubes::systems::mass;
+use sensitivity_tubes::systems::ur::UrProblem;
 use sensitivity_tubes::{Integrator, TubeShape, rollout};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -80,5 +82,55 @@ fn mass_rollouts(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, mass_rollouts);
+fn ur10e_rollouts(c: &mut Criterion) {
+    let mut pb = UrProblem::ur10e(Integrator::Euler).unwrap();
+    pb.limits = vec![47.84; 6];
+    let guess = pb.family.min_norm_guess().unwrap();
+    let mut g = c.benchmark_group("ur10e_euler_201");
+    g.measurement_time(Duration::from_secs(4));
+    g.sample_size(20);
+    g.throughput(Throughput::Elements(1));
+    let mut scratch = Scratch::new(&pb).unwrap();
+    g.bench_function("score_1thread", |b| {
+        b.iter(|| {
+            planner::evaluate(
+                &pb,
+                TubeShape::Hyperbox,
+                1e3,
+                black_box(&guess),
+                &mut scratch,
+            )
+        })
+    });
+    let k = 256;
+    let mut cands = Vec::with_capacity(k * guess.len());
+    for i in 0..k {
+        cands.extend(guess.iter().map(|v| v + 1e-3 * (i % 17) as f64));
+    }
+    let mut scores = vec![
+        Score {
+            objective: 0.0,
+            violation: 0.0,
+            cost: 0.0
+        };
+        k
+    ];
+    g.throughput(Throughput::Elements(k as u64));
+    g.sample_size(10);
+    g.bench_function("score_batch256_all_threads", |b| {
+        b.iter(|| {
+            planner::evaluate_batch(
+                &pb,
+                TubeShape::Hyperbox,
+                1e3,
+                black_box(&cands),
+                &mut scores,
+            )
+            .unwrap()
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, mass_rollouts, ur10e_rollouts);
 criterion_main!(benches);

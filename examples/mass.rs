@@ -6,11 +6,11 @@
 mod common;
 
 use clap::Parser;
-use common::{IntegratorArg, Progress, TubeArg};
+use common::{IntegratorArg, TubeArg};
 use sensitivity_tubes::TubeShape;
 use sensitivity_tubes::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::planner::{Planner, PlannerConfig};
-use sensitivity_tubes::record::{PlannerLog, record_montecarlo, record_plan};
+use sensitivity_tubes::record::{record_montecarlo, record_plan};
 use sensitivity_tubes::systems::mass;
 use serde_json::json;
 use std::time::Duration;
@@ -48,7 +48,7 @@ struct Args {
     /// Worker threads (0: all cores).
     #[arg(long, default_value_t = 0)]
     threads: usize,
-    /// Initial exploration scale [m].
+    /// Initial exploration scale (m).
     #[arg(long, default_value_t = 0.3)]
     sigma0: f64,
     /// Summary JSON path.
@@ -82,24 +82,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ..PlannerConfig::default()
     };
     let mut planner = Planner::new(&pb, cfg)?;
-    let mut progress = Progress::new(args.iterations);
     let mut rec = common::recorder(&args.out, args.no_log)?;
-    if let Some(r) = rec.as_mut() {
-        // replay the whole optimisation within the plan's duration
-        r.set_iteration_step(((pb.grid.tf * 1e9) as u64 / args.iterations.max(1) as u64).max(1))?;
-    }
-    let plan = match rec.as_mut() {
-        Some(r) => {
-            let mut log = PlannerLog::new(r, 6, |free: &[f64], out: &mut Vec<[f64; 3]>| {
-                common::reference_path(&pb.family, free, 30, |y| [y[0], y[1], y[2]], out)
-            });
-            let plan = planner.optimise(&mut common::Both(&mut progress, &mut log))?;
-            log.finish()?;
-            plan
-        }
-        None => planner.optimise(&mut progress)?,
-    };
-    progress.finish();
+    let plan = common::optimise(&mut planner, &pb, args.iterations, rec.as_mut(), |y| {
+        [y[0], y[1], y[2]]
+    })?;
 
     let shapes = [
         TubeShape::Hyperbox,

@@ -4,6 +4,8 @@
 //!
 //! `cargo run --release --example paper_mass -- --seed 0`
 
+mod common;
+
 use clap::Parser;
 use sensitivity_tubes::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::systems::mass::{self, RES_BOX, RES_SQ};
@@ -98,32 +100,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             rb[1],
             rb[2]
         );
-        let mut shapes = serde_json::Map::new();
-        for st in &rep.shapes {
-            shapes.insert(
-                st.shape.name().to_string(),
-                json!({
-                    "outside_strict": st.outside_strict,
-                    "outside_2pct": st.outside_2pct,
-                    "paper_invalid": st.paper_invalid,
-                    "worst_excess_pct": st.worst_excess_pct,
-                    "margin": st.margin,
-                    "max_radius": st.max_radius,
-                }),
-            );
-        }
-        let mut mc = json!({
-            "samples": rep.draws,
-            "vertices": rep.vertices,
-            "seed": args.seed,
-            "diverged": rep.diverged,
-            "max_abs_u": rep.max_abs_u,
-            "limit_violations": rep.limit_violations,
-            "worst_limit_excess": rep.worst_limit_excess,
-        });
-        if let Some(o) = mc.as_object_mut() {
-            o.extend(shapes);
-        }
+        let mc = common::montecarlo_json(&rep, args.seed, false);
         let mut radius = serde_json::Map::new();
         for (s, r) in &ev.max_radius {
             radius.insert(s.name().to_string(), json!(r));
@@ -182,13 +159,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             cell(2)
         );
     }
-    if let Some(dir) = std::path::Path::new(&args.summary).parent() {
-        std::fs::create_dir_all(dir)?;
-    }
-    std::fs::write(
-        &args.summary,
-        serde_json::to_string_pretty(&serde_json::Value::Object(summary))?,
-    )?;
+    common::write_summary(&args.summary, &serde_json::Value::Object(summary))?;
     println!();
     println!("summary: {}", args.summary);
     Ok(())

@@ -7,10 +7,10 @@
 mod common;
 
 use clap::Parser;
-use common::{IntegratorArg, Progress, TubeArg};
+use common::{IntegratorArg, TubeArg};
 use sensitivity_tubes::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::planner::{Planner, PlannerConfig};
-use sensitivity_tubes::record::{PlannerLog, record_montecarlo, record_plan};
+use sensitivity_tubes::record::{record_montecarlo, record_plan};
 use sensitivity_tubes::systems::ur::{self, UR_SUPERQUADRIC_ORDER, UrProblem};
 use sensitivity_tubes::{Objective, TubeShape};
 use serde_json::json;
@@ -150,29 +150,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ..PlannerConfig::default()
     };
     let mut planner = Planner::new(&pb, cfg)?;
-    let mut progress = Progress::new(args.iterations);
     let mut rec = common::recorder(&args.out, args.no_log)?;
-    if let Some(r) = rec.as_mut() {
-        // replay the whole optimisation within the plan's duration
-        r.set_iteration_step(((pb.grid.tf * 1e9) as u64 / args.iterations.max(1) as u64).max(1))?;
-    }
     let arm = pb.system.clone();
-    let flange = |q: &[f64]| -> [f64; 3] {
-        let q: [f64; 6] = std::array::from_fn(|j| q[j]);
-        ur::link_poses(&arm, &q)[6].0.to_array()
-    };
-    let plan = match rec.as_mut() {
-        Some(r) => {
-            let mut log = PlannerLog::new(r, 6, |free: &[f64], out: &mut Vec<[f64; 3]>| {
-                common::reference_path(&pb.family, free, 30, flange, out)
-            });
-            let plan = planner.optimise(&mut common::Both(&mut progress, &mut log))?;
-            log.finish()?;
-            plan
-        }
-        None => planner.optimise(&mut progress)?,
-    };
-    progress.finish();
+    let plan = common::optimise(&mut planner, &pb, args.iterations, rec.as_mut(), |q| {
+        ur::link_poses(&arm, &std::array::from_fn(|j| q[j]))[6]
+            .0
+            .to_array()
+    })?;
 
     let shapes = [
         TubeShape::Hyperbox,

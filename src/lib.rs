@@ -10,7 +10,7 @@
 //! * [`dual`]: the scalar abstraction and dual numbers (forward-mode AD);
 //! * [`sensitivity`]: the closed-loop rollout engine with exact discrete sensitivity;
 //! * [`tube`]: hyperbox, ellipsoid and superquadric radii, envelopes, volume ratio;
-//! * [`reference`]: Bézier / clamped B-spline references with pinned boundaries;
+//! * [`mod@reference`]: Bézier / clamped B-spline references with pinned boundaries;
 //! * [`systems`]: the 3D point mass of the paper;
 //! * [`montecarlo`]: validation of the tubes by perturbed simulations.
 #![warn(missing_docs)]

@@ -1,7 +1,7 @@
 //! Gradient-free, sampling-based planner (MPPI family with covariance adaptation, DESIGN §5)
 //! for the robust planning problem (eq. 46) with the **exact hyperbox** tube radii (eq. 8).
 //!
-//! Decision vector `θ` = the free control points of the reference ([`CurveFamily`]). Each
+//! Decision vector `θ` = the free control points of the reference ([`CurveFamily`](crate::CurveFamily)). Each
 //! iteration draws `K` candidates `θ_k = θ̄ + σ B D z_k`, `z_k ~ N(0, I)` (plus the unperturbed
 //! mean and the best-so-far), rolls all out in parallel with their sensitivity, and scores
 //!
@@ -297,7 +297,7 @@ pub struct IterationStats {
     pub temperature: f64,
     /// Exploration scale `σ · sqrt(λ_max(C))`.
     pub sigma: f64,
-    /// Wall time since the start [s].
+    /// Wall time since the start (s).
     pub elapsed_s: f64,
 }
 

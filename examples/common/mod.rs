@@ -330,12 +330,45 @@ pub fn recorder(
     sensitivity_tubes::record::Recorder::create(out).map(Some)
 }
 
+/// Run the planner with a progress bar and, when `rec` is given, record every iteration (the
+/// six heaviest candidates as 3D paths through `map`, the iterations spread over the plan's
+/// duration on the log's clock).
+pub fn optimise<Sys: sensitivity_tubes::ClosedLoop<NP>, const NP: usize>(
+    planner: &mut sensitivity_tubes::planner::Planner<'_, Sys, NP>,
+    problem: &sensitivity_tubes::Problem<Sys, NP>,
+    iterations: usize,
+    rec: Option<&mut sensitivity_tubes::record::Recorder>,
+    map: impl Fn(&[f64]) -> [f64; 3],
+) -> Result<sensitivity_tubes::planner::PlanResult, sensitivity_tubes::Error> {
+    let mut progress = Progress::new(iterations);
+    let plan = match rec {
+        Some(r) => {
+            r.set_iteration_step(
+                ((problem.grid.tf * 1e9) as u64 / iterations.max(1) as u64).max(1),
+            )?;
+            let mut log = sensitivity_tubes::record::PlannerLog::new(
+                r,
+                6,
+                |free: &[f64], out: &mut Vec<[f64; 3]>| {
+                    reference_path(&problem.family, free, 30, &map, out)
+                },
+            );
+            let plan = planner.optimise(&mut Both(&mut progress, &mut log))?;
+            log.finish()?;
+            plan
+        }
+        None => planner.optimise(&mut progress)?,
+    };
+    progress.finish();
+    Ok(plan)
+}
+
 /// `points` samples of the reference with free coordinates `free`, mapped to 3D by `map`.
 pub fn reference_path(
     family: &sensitivity_tubes::CurveFamily,
     free: &[f64],
     points: usize,
-    map: impl Fn(&[f64]) -> [f64; 3],
+    map: &impl Fn(&[f64]) -> [f64; 3],
     out: &mut Vec<[f64; 3]>,
 ) {
     use sensitivity_tubes::Reference;

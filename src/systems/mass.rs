@@ -20,9 +20,9 @@ use crate::tube::{KernelNorm, Uncertainty};
 /// The point mass with nominal parameters and controller gains.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PointMass {
-    /// Nominal mass `m_n` [kg].
+    /// Nominal mass `m_n` (kg).
     pub m_n: f64,
-    /// Nominal damping `b_n` [N s/m].
+    /// Nominal damping `b_n` (N s/m).
     pub b_n: f64,
     /// Proportional gain `K_p` (same on every axis).
     pub kp: f64,
@@ -77,7 +77,7 @@ impl ClosedLoop<2> for PointMass {
 
 /// Final position of the paper's mass problem.
 pub const MASS_GOAL: [f64; 3] = [1.0, 3.0, -1.0];
-/// Horizon of the paper's mass problem [s].
+/// Horizon of the paper's mass problem (s).
 pub const MASS_TF: f64 = 5.0;
 
 /// The paper's mass problem (Sec. IV-A, DESIGN §6) with `n` control points per axis (clamped
