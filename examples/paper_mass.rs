@@ -8,6 +8,7 @@ mod common;
 
 use clap::Parser;
 use sensitivity_tubes::montecarlo::{self, MonteCarlo};
+use sensitivity_tubes::record::{record_montecarlo, record_plan};
 use sensitivity_tubes::systems::mass::{self, RES_BOX, RES_SQ};
 use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::json;
@@ -24,6 +25,12 @@ struct Args {
     /// Summary JSON path.
     #[arg(long, default_value = "logs/paper_mass.summary.json")]
     summary: String,
+    /// MCAP log of the authors' superquadric solution (plan, tubes, scene, Monte Carlo).
+    #[arg(long, default_value = "logs/paper_mass.mcap")]
+    out: String,
+    /// Do not write the MCAP log.
+    #[arg(long)]
+    no_log: bool,
 }
 
 const SHAPES: [TubeShape; 3] = [
@@ -58,6 +65,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         tube_skip: pb.tube_skip,
         ..MonteCarlo::default()
     };
+    let mut rec = common::recorder(&args.out, args.no_log)?;
     let mut summary = serde_json::Map::new();
     println!(
         "3D mass, Euler ts = 5 ms, 1001 samples, p_n = (10, 5) +-25 %, |u| <= 16 N; Monte Carlo: {} draws + 4 vertices, seed {}",
@@ -84,8 +92,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             &ev.trajectory,
             &pb.uncertainty,
             &pb.limits,
-            &cfg,
+            &MonteCarlo {
+                keep: if *key == "res_sq" && rec.is_some() {
+                    10
+                } else {
+                    0
+                },
+                ..cfg.clone()
+            },
         )?;
+        if let (Some(r), "res_sq") = (rec.as_mut(), *key) {
+            record_plan(r, &pb, &ev.trajectory, 50.0)?;
+            let (path, half) = mass::position_tube(&ev.trajectory, &pb.uncertainty);
+            r.scene(&ev.trajectory.t, &path, &half)?;
+            record_montecarlo(r, &ev.trajectory, &rep)?;
+        }
         let m = |s| ev.margin_of(s).unwrap_or(f64::NAN);
         let rb = ev.max_radius_of(TubeShape::Hyperbox).unwrap_or(&[]);
         println!(
@@ -162,5 +183,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     common::write_summary(&args.summary, &serde_json::Value::Object(summary))?;
     println!();
     println!("summary: {}", args.summary);
+    if let Some(r) = rec {
+        let done = r.finish()?;
+        println!(
+            "log (authors' superquadric solution): {} ({} messages)",
+            done.path.display(),
+            done.total()
+        );
+    }
     Ok(())
 }

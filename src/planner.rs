@@ -34,6 +34,7 @@ use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// Planner settings.
@@ -343,6 +344,8 @@ pub enum StopReason {
     Converged,
     /// No improvement for `stall_iterations`.
     Stalled,
+    /// The interrupt flag was raised (e.g. Ctrl-C, see [`Planner::set_interrupt`]).
+    Interrupted,
 }
 
 /// The planner's answer.
@@ -386,6 +389,7 @@ pub struct Planner<'p, Sys, const NP: usize> {
     least_violation: Option<(Vec<f64>, Score)>,
     iteration: usize,
     rollouts: usize,
+    interrupt: Option<Arc<AtomicBool>>,
 }
 
 fn better(a: &Score, b: &Score) -> bool {
@@ -426,6 +430,7 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
             least_violation: None,
             iteration: 0,
             rollouts: 0,
+            interrupt: None,
             cfg,
         };
         me.reset(&problem.family.min_norm_guess()?)?;
@@ -449,6 +454,13 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
         self.iteration = 0;
         self.rollouts = 0;
         Ok(())
+    }
+
+    /// Stop [`optimise`](Self::optimise) at the next iteration boundary once `flag` is set
+    /// (from a Ctrl-C handler, another thread, a GUI); the result is the best plan so far,
+    /// with [`StopReason::Interrupted`].
+    pub fn set_interrupt(&mut self, flag: Arc<AtomicBool>) {
+        self.interrupt = Some(flag);
     }
 
     /// The best candidate so far (feasible first, then least penalised cost).
@@ -661,6 +673,13 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
             }
             if self.cfg.time_budget.is_some_and(|t| start.elapsed() >= t) {
                 break StopReason::Time;
+            }
+            if self
+                .interrupt
+                .as_ref()
+                .is_some_and(|f| f.load(Ordering::Relaxed))
+            {
+                break StopReason::Interrupted;
             }
             let st = self.step(start, observer)?;
             history.push(st);

@@ -273,3 +273,23 @@ fn batch_evaluation_matches_single_evaluation() {
         assert_eq!(scores[k].violation == 0.0, m >= 0.0);
     }
 }
+
+#[test]
+fn an_interrupt_stops_at_the_next_iteration_with_the_best_plan_so_far() {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    let mut p = Planner::new(&pb, small_cfg()).unwrap();
+    let flag = Arc::new(AtomicBool::new(false));
+    p.set_interrupt(flag.clone());
+    let mut obs = |v: &IterationView<'_>| {
+        if v.stats.iteration == 4 {
+            flag.store(true, Ordering::Relaxed);
+        }
+    };
+    let plan = p.optimise(&mut obs).unwrap();
+    assert_eq!(plan.stop, planner::StopReason::Interrupted);
+    assert_eq!(plan.iterations, 5);
+    assert_eq!(plan.history.len(), 5);
+    assert!(plan.score.objective.is_finite());
+}

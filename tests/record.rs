@@ -659,3 +659,81 @@ fn mass_planning_run_reads_back() {
         "entity time = log time"
     );
 }
+
+/// The ur10e example's recording path: the arm's links, the flange path with its tube
+/// `J(q)Π_q` and the plan, read back and compared with the forward kinematics.
+#[test]
+fn ur10e_recording_reads_back() {
+    use sensitivity_tubes::record::record_plan;
+    use sensitivity_tubes::systems::ur::{self, UrProblem};
+    use sensitivity_tubes::{Integrator, rollout};
+
+    let dir = scratch("ur10e_run");
+    let path = dir.join("ur10e.mcap");
+    let mut pb = UrProblem::ur10e(Integrator::Euler).expect("problem");
+    pb.limits = vec![47.84; 6];
+    let r = pb
+        .family
+        .curve(&pb.family.min_norm_guess().expect("guess"))
+        .expect("curve");
+    let tr = rollout(&pb.system, &r, &pb.grid).expect("rollout");
+    let mut rec = Recorder::create(&path).expect("create");
+    record_plan(&mut rec, &pb, &tr, 10.0).expect("plan");
+    let (flange, half) = ur::flange_tube(&pb.system, &tr, &pb.uncertainty);
+    rec.scene(&tr.t, &flange, &half).expect("scene");
+    let links: Vec<_> = (0..tr.len())
+        .map(|i| {
+            let x = tr.x_at(i);
+            ur::link_poses(&pb.system, &std::array::from_fn(|j| x[j]))
+        })
+        .collect();
+    rec.arm(&tr.t, &links, 0.05).expect("arm");
+    let done = rec.finish().expect("finish");
+    let by_topic = read_back(&done.path);
+    let n = pb.grid.samples as u64;
+    for topic in [
+        "/plan/inputs",
+        "/plan/states",
+        "/scene/marker",
+        "/scene/arm",
+        "/tf",
+    ] {
+        assert_eq!(by_topic[topic].len() as u64, n, "{topic}");
+        assert_eq!(done.counts[topic], n, "{topic}");
+    }
+    // the flange path starts at the forward kinematics of q0 and its tube is empty there
+    let x0 = tr.x_at(0);
+    let fk = ur::link_poses(&pb.system, &std::array::from_fn(|j| x0[j]));
+    assert_eq!(flange[0], fk[6].0.to_array());
+    assert_eq!(half[0], [0.0; 3]);
+    assert!(
+        half[100].iter().all(|h| *h > 0.0),
+        "tube grows during the motion"
+    );
+    let scene = SceneUpdate::decode(&by_topic["/scene/plan"][0].1[..]).expect("scene");
+    let strip = scene
+        .entities
+        .iter()
+        .flat_map(|e| e.lines.iter())
+        .find(|l| l.points.len() == flange.len())
+        .expect("flange path strip");
+    let p = strip.points[150];
+    assert_eq!([p.x, p.y, p.z], flange[150]);
+    // the arm at sample 150 is drawn through the link origins of the forward kinematics
+    let arm = SceneUpdate::decode(&by_topic["/scene/arm"][150].1[..]).expect("arm");
+    let x = tr.x_at(150);
+    let fk = ur::link_poses(&pb.system, &std::array::from_fn(|j| x[j]));
+    let spheres: Vec<[f64; 3]> = arm.entities[0]
+        .spheres
+        .iter()
+        .filter_map(|s| s.pose.as_ref()?.position.as_ref().map(|v| [v.x, v.y, v.z]))
+        .collect();
+    for (pos, _) in &fk {
+        assert!(
+            spheres
+                .iter()
+                .any(|s| (0..3).all(|a| (s[a] - pos[a]).abs() < 1e-12)),
+            "joint sphere at every link origin"
+        );
+    }
+}

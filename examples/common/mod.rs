@@ -340,6 +340,20 @@ pub fn optimise<Sys: sensitivity_tubes::ClosedLoop<NP>, const NP: usize>(
     rec: Option<&mut sensitivity_tubes::record::Recorder>,
     map: impl Fn(&[f64]) -> [f64; 3],
 ) -> Result<sensitivity_tubes::planner::PlanResult, sensitivity_tubes::Error> {
+    // Ctrl-C ends the optimisation at the next iteration; the example then validates and
+    // records the best plan so far, so the log is complete and readable.
+    let flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let handler_flag = flag.clone();
+    if ctrlc::set_handler(move || {
+        if handler_flag.swap(true, std::sync::atomic::Ordering::Relaxed) {
+            // a second Ctrl-C: stop at once (an unfinished log stays `<path>.tmp`)
+            std::process::exit(130);
+        }
+    })
+    .is_ok()
+    {
+        planner.set_interrupt(flag);
+    }
     let mut progress = Progress::new(iterations);
     let plan = match rec {
         Some(r) => {
