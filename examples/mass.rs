@@ -149,11 +149,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "{:<44} {:>14.7e} {:>12}",
         "certified optimum (convex solver, hyperbox)", 3.4265917e-09, "0"
     );
-    println!(
-        "gap to the certified optimum: {:+.4} %   stop: {:?}",
-        100.0 * (plan.score.objective / 3.4265917e-09 - 1.0),
-        plan.stop
-    );
+    if matches!(args.integrator, IntegratorArg::Euler) && args.control_points == 9 {
+        println!(
+            "gap to the certified optimum: {:+.4} %   stop: {:?}",
+            100.0 * (plan.score.objective / 3.4265917e-09 - 1.0),
+            plan.stop
+        );
+    } else {
+        println!(
+            "(the certified optimum is for the paper's discretisation: Euler, 9 control points)   stop: {:?}",
+            plan.stop
+        );
+    }
     if !plan.feasible {
         println!(
             "no reference met the exact constraint: least relative violation {:.4e}",

@@ -1,0 +1,167 @@
+//! Headless speed test (the analogue of MuJoCo MPC's `testspeed`): scores batches of
+//! candidates exactly as the planner does — closed loop + sensitivity + the hyperbox radius of
+//! every input at every sample + penalty + objective — and prints rollouts per second, ns per
+//! rollout step and per sensitivity column (per core), for one thread and for all threads.
+//!
+//! `cargo run --release --example throughput -- --system all --seconds 2`
+//!
+//! Implementation paths: `generic` (forward-mode AD through the integrator step, the only path
+//! so far); each system in the paper's discretisation (Euler) and in RK4.
+
+mod common;
+
+use clap::Parser;
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+use sensitivity_tubes::planner::{self, Score};
+use sensitivity_tubes::systems::{mass, ur::UrProblem};
+use sensitivity_tubes::{ClosedLoop, Integrator, Problem, TubeShape};
+use serde_json::{Map, Value, json};
+use std::time::{Duration, Instant};
+
+#[derive(Clone, Copy, Debug, PartialEq, clap::ValueEnum)]
+enum SystemArg {
+    /// The 3D mass (1001 samples).
+    Mass,
+    /// The UR10e (201 samples).
+    Ur10e,
+    /// Both.
+    All,
+}
+
+#[derive(Parser)]
+#[command(about = "Rollouts per second as the planner scores them")]
+struct Args {
+    /// Which system.
+    #[arg(long, value_enum, default_value_t = SystemArg::All)]
+    system: SystemArg,
+    /// Measuring time per configuration and thread count, in seconds.
+    #[arg(long, default_value_t = 2.0)]
+    seconds: f64,
+    /// Threads for the "all threads" measurement (0: all cores).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Candidates per batch.
+    #[arg(long, default_value_t = 256)]
+    batch: usize,
+    /// Summary JSON path.
+    #[arg(long, default_value = "logs/throughput.summary.json")]
+    summary: String,
+}
+
+/// Rollouts per second of `problem` with `threads` threads for about `seconds`.
+fn measure<Sys: ClosedLoop<NP>, const NP: usize>(
+    problem: &Problem<Sys, NP>,
+    batch: usize,
+    threads: usize,
+    seconds: f64,
+) -> Result<f64, Box<dyn std::error::Error>> {
+    let guess = problem.family.min_norm_guess()?;
+    let n = guess.len();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let noise = Normal::new(0.0, 0.05)?;
+    let cands: Vec<f64> = (0..batch)
+        .flat_map(|_| {
+            guess
+                .iter()
+                .map(|g| g + noise.sample(&mut rng))
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    debug_assert_eq!(cands.len(), batch * n);
+    let mut scores = vec![
+        Score {
+            objective: 0.0,
+            violation: 0.0,
+            cost: 0.0,
+        };
+        batch
+    ];
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    pool.install(|| -> Result<f64, sensitivity_tubes::Error> {
+        // warm-up batch, then whole batches until the time is up
+        planner::evaluate_batch(problem, TubeShape::Hyperbox, 1e3, &cands, &mut scores)?;
+        let start = Instant::now();
+        let mut rollouts = 0usize;
+        while start.elapsed() < Duration::from_secs_f64(seconds) {
+            planner::evaluate_batch(problem, TubeShape::Hyperbox, 1e3, &cands, &mut scores)?;
+            rollouts += batch;
+        }
+        Ok(rollouts as f64 / start.elapsed().as_secs_f64())
+    })
+    .map_err(Into::into)
+}
+
+fn report<Sys: ClosedLoop<NP>, const NP: usize>(
+    name: &str,
+    problem: &Problem<Sys, NP>,
+    args: &Args,
+    all: usize,
+) -> Result<Value, Box<dyn std::error::Error>> {
+    let one = measure(problem, args.batch, 1, args.seconds)?;
+    let many = measure(problem, args.batch, all, args.seconds)?;
+    let steps = problem.grid.steps() as f64;
+    for (threads, rate) in [(1, one), (all, many)] {
+        let ns_step = 1e9 * threads as f64 / (rate * steps);
+        println!(
+            "{:<22} {:<8} {:>3} thr {:>12.0} rollouts/s {:>10.1} ns/step/core {:>9.1} ns/column",
+            name,
+            "generic",
+            threads,
+            rate,
+            ns_step,
+            ns_step / NP as f64
+        );
+    }
+    println!(
+        "{:<22} speed-up {all} threads / 1 thread: {:.2}x",
+        "",
+        many / one
+    );
+    Ok(json!({"threads_1": one, "threads_all": many}))
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args = Args::parse();
+    if !(args.seconds.is_finite() && args.seconds > 0.0) || args.batch == 0 {
+        return Err("--seconds must be positive and --batch at least 1".into());
+    }
+    let all = if args.threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        args.threads
+    };
+    let mut out = Map::new();
+    if args.system != SystemArg::Ur10e {
+        let mut m = Map::new();
+        for (key, integ) in [
+            ("generic", Integrator::Euler),
+            ("generic_rk4", Integrator::Rk4),
+        ] {
+            let pb = mass::paper_problem(integ, 9)?;
+            let name = format!("mass {:?} {}", integ, pb.grid.samples);
+            m.insert(key.into(), report(&name, &pb, &args, all)?);
+        }
+        out.insert("mass".into(), Value::Object(m));
+    }
+    if args.system != SystemArg::Mass {
+        let mut m = Map::new();
+        for (key, integ) in [
+            ("generic", Integrator::Euler),
+            ("generic_rk4", Integrator::Rk4),
+        ] {
+            let mut pb = UrProblem::ur10e(integ)?;
+            pb.limits = vec![47.84; 6];
+            let name = format!("ur10e {:?} {}", integ, pb.grid.samples);
+            m.insert(key.into(), report(&name, &pb, &args, all)?);
+        }
+        out.insert("ur10e".into(), Value::Object(m));
+    }
+    out.insert("threads_all".into(), json!(all));
+    out.insert("batch".into(), json!(args.batch));
+    common::write_summary(&args.summary, &Value::Object(out))?;
+    println!("summary: {}", args.summary);
+    Ok(())
+}
