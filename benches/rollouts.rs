@@ -13,6 +13,20 @@ use sensitivity_tubes::{Integrator, TubeShape, rollout};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
+/// `k` candidates near `guess` (small distinct offsets) and a score buffer for them.
+fn batch(guess: &[f64], k: usize) -> (Vec<f64>, Vec<Score>) {
+    let mut cands = Vec::with_capacity(k * guess.len());
+    for i in 0..k {
+        cands.extend(guess.iter().map(|v| v + 1e-3 * (i % 17) as f64));
+    }
+    let score = Score {
+        objective: 0.0,
+        violation: 0.0,
+        cost: 0.0,
+    };
+    (cands, vec![score; k])
+}
+
 fn mass_rollouts(c: &mut Criterion) {
     let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
     let guess = pb.family.min_norm_guess().unwrap();
@@ -36,18 +50,7 @@ fn mass_rollouts(c: &mut Criterion) {
         })
     });
     let k = 1024;
-    let mut cands = Vec::with_capacity(k * guess.len());
-    for i in 0..k {
-        cands.extend(guess.iter().map(|v| v + 1e-3 * (i % 17) as f64));
-    }
-    let mut scores = vec![
-        Score {
-            objective: 0.0,
-            violation: 0.0,
-            cost: 0.0
-        };
-        k
-    ];
+    let (cands, mut scores) = batch(&guess, k);
     g.throughput(Throughput::Elements(k as u64));
     g.sample_size(10);
     g.bench_function("score_batch1024_all_threads", |b| {
@@ -103,18 +106,7 @@ fn ur10e_rollouts(c: &mut Criterion) {
         })
     });
     let k = 256;
-    let mut cands = Vec::with_capacity(k * guess.len());
-    for i in 0..k {
-        cands.extend(guess.iter().map(|v| v + 1e-3 * (i % 17) as f64));
-    }
-    let mut scores = vec![
-        Score {
-            objective: 0.0,
-            violation: 0.0,
-            cost: 0.0
-        };
-        k
-    ];
+    let (cands, mut scores) = batch(&guess, k);
     g.throughput(Throughput::Elements(k as u64));
     g.sample_size(10);
     g.bench_function("score_batch256_all_threads", |b| {

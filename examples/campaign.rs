@@ -141,14 +141,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let hyper_ok = 1.0 - agg[2].outside_2pct;
 
     println!(
-        "{}: {} random references (seed {}, sigma {} rad; {} candidates, {} over the rated torque, {} diverged) x {} uniform draws in the +-20 % mass box = {} simulations",
-        args.model.name(),
-        refs.accepted.len(),
-        args.seed,
-        args.sigma,
-        refs.candidates,
-        refs.rejected_effort,
-        refs.rejected_diverged,
+        "{} x {} uniform draws in the +-20 % mass box = {} simulations",
+        refs.describe(args.model.name(), args.seed, args.sigma),
         args.samples,
         draws
     );

@@ -64,12 +64,7 @@ struct Args {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
-    if args.threads > 0 {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(args.threads)
-            .build_global()?;
-    }
-    let threads = rayon::current_num_threads();
+    let threads = common::init_threads(args.threads)?;
     let shape = args.tube.shape(args.k)?;
     let pb = mass::paper_problem(args.integrator.into(), args.control_points)?;
     let cfg = PlannerConfig {

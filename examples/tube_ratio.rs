@@ -145,14 +145,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .collect::<Result<_, _>>()?;
 
     println!(
-        "{}: {} random references (seed {}, sigma {} rad; {} candidates, {} over the rated torque, {} diverged), Euler 5 ms, 201 samples, masses +-20 %",
-        args.model.name(),
-        refs.accepted.len(),
-        args.seed,
-        args.sigma,
-        refs.candidates,
-        refs.rejected_effort,
-        refs.rejected_diverged
+        "{}, Euler 5 ms, 201 samples, masses +-20 %",
+        refs.describe(args.model.name(), args.seed, args.sigma)
     );
     println!(
         "r_alpha = alpha_Q(k)/alpha_B over {per_k} (sample, input) pairs per k ({skipped} with alpha_B ~ 0 skipped)"

@@ -124,6 +124,29 @@ pub struct RandomReferences {
     pub rejected_diverged: usize,
 }
 
+impl RandomReferences {
+    /// One line saying how the references were drawn.
+    pub fn describe(&self, model: &str, seed: u64, sigma: f64) -> String {
+        format!(
+            "{model}: {} random references (seed {seed}, sigma {sigma} rad; {} candidates, {} over the rated torque, {} diverged)",
+            self.accepted.len(),
+            self.candidates,
+            self.rejected_effort,
+            self.rejected_diverged
+        )
+    }
+}
+
+/// Set the global thread pool (`0`: all cores) and return its size.
+pub fn init_threads(threads: usize) -> Result<usize, Box<dyn std::error::Error>> {
+    if threads > 0 {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build_global()?;
+    }
+    Ok(rayon::current_num_threads())
+}
+
 /// "Feasible-looking" random references of the arm problem `pb` (the one generator of the
 /// tube-ratio study and the containment campaign; the authors' generator is unpublished).
 ///
