@@ -5,11 +5,14 @@
 //!
 //! `cargo bench --bench rollouts`
 
-use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
+use criterion::measurement::WallTime;
+use criterion::{
+    BatchSize, BenchmarkGroup, Criterion, Throughput, criterion_group, criterion_main,
+};
 use sensitivity_tubes::planner::{self, NoObserver, Planner, PlannerConfig, Score, Scratch};
 use sensitivity_tubes::systems::mass;
 use sensitivity_tubes::systems::ur::UrProblem;
-use sensitivity_tubes::{Integrator, TubeShape, rollout};
+use sensitivity_tubes::{ClosedLoop, Integrator, Problem, TubeShape, rollout};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
@@ -27,6 +30,29 @@ fn batch(guess: &[f64], k: usize) -> (Vec<f64>, Vec<Score>) {
     (cands, vec![score; k])
 }
 
+/// One scored rollout on one thread, and a batch of `k` on all threads, into group `g`.
+fn score_benches<Sys: ClosedLoop<NP>, const NP: usize>(
+    g: &mut BenchmarkGroup<'_, WallTime>,
+    pb: &Problem<Sys, NP>,
+    guess: &[f64],
+    k: usize,
+) {
+    g.throughput(Throughput::Elements(1));
+    let mut scratch = Scratch::new(pb).unwrap();
+    g.bench_function("score_1thread", |b| {
+        b.iter(|| planner::evaluate(pb, TubeShape::Hyperbox, 1e3, black_box(guess), &mut scratch))
+    });
+    let (cands, mut scores) = batch(guess, k);
+    g.throughput(Throughput::Elements(k as u64));
+    g.sample_size(10);
+    g.bench_function(format!("score_batch{k}_all_threads"), |b| {
+        b.iter(|| {
+            planner::evaluate_batch(pb, TubeShape::Hyperbox, 1e3, black_box(&cands), &mut scores)
+                .unwrap()
+        })
+    });
+}
+
 fn mass_rollouts(c: &mut Criterion) {
     let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
     let guess = pb.family.min_norm_guess().unwrap();
@@ -37,34 +63,8 @@ fn mass_rollouts(c: &mut Criterion) {
     g.bench_function("rollout_stored_1thread", |b| {
         b.iter(|| rollout(&pb.system, black_box(&reference), &pb.grid).unwrap())
     });
-    let mut scratch = Scratch::new(&pb).unwrap();
-    g.bench_function("score_1thread", |b| {
-        b.iter(|| {
-            planner::evaluate(
-                &pb,
-                TubeShape::Hyperbox,
-                1e3,
-                black_box(&guess),
-                &mut scratch,
-            )
-        })
-    });
     let k = 1024;
-    let (cands, mut scores) = batch(&guess, k);
-    g.throughput(Throughput::Elements(k as u64));
-    g.sample_size(10);
-    g.bench_function("score_batch1024_all_threads", |b| {
-        b.iter(|| {
-            planner::evaluate_batch(
-                &pb,
-                TubeShape::Hyperbox,
-                1e3,
-                black_box(&cands),
-                &mut scores,
-            )
-            .unwrap()
-        })
-    });
+    score_benches(&mut g, &pb, &guess, k);
     g.bench_function("planner_iteration_k1024", |b| {
         b.iter_batched(
             || {
@@ -92,35 +92,7 @@ fn ur10e_rollouts(c: &mut Criterion) {
     let mut g = c.benchmark_group("ur10e_euler_201");
     g.measurement_time(Duration::from_secs(4));
     g.sample_size(20);
-    g.throughput(Throughput::Elements(1));
-    let mut scratch = Scratch::new(&pb).unwrap();
-    g.bench_function("score_1thread", |b| {
-        b.iter(|| {
-            planner::evaluate(
-                &pb,
-                TubeShape::Hyperbox,
-                1e3,
-                black_box(&guess),
-                &mut scratch,
-            )
-        })
-    });
-    let k = 256;
-    let (cands, mut scores) = batch(&guess, k);
-    g.throughput(Throughput::Elements(k as u64));
-    g.sample_size(10);
-    g.bench_function("score_batch256_all_threads", |b| {
-        b.iter(|| {
-            planner::evaluate_batch(
-                &pb,
-                TubeShape::Hyperbox,
-                1e3,
-                black_box(&cands),
-                &mut scores,
-            )
-            .unwrap()
-        })
-    });
+    score_benches(&mut g, &pb, &guess, 256);
     g.finish();
 }
 

@@ -165,33 +165,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!();
     common::print_montecarlo("Monte Carlo (no saturation)", &rep, "N");
 
-    let coefficients = plan.reference.to_monomials();
+    let mut plan_json = common::plan_json(
+        &plan,
+        &ev,
+        &shapes,
+        shape,
+        threads,
+        args.integrator,
+        args.seed,
+    );
+    plan_json["control_points_per_axis"] = json!(args.control_points);
+    plan_json["coefficients_convention"] = json!(
+        "per axis x, y, z: monomials in absolute time t in [0, 5] s, highest power first (null for B-splines with interior knots)"
+    );
     let summary = json!({
-        "plan": {
-            "cost": plan.score.objective,
-            "feasible": plan.feasible,
-            "violation": plan.score.violation,
-            "hyperbox_margin": hb_margin,
-            "margin": {
-                "hyperbox": hb_margin,
-                "superquadric": ev.margin_of(shapes[1]),
-                "ellipsoid": ev.margin_of(shapes[2]),
-            },
-            "iterations": plan.iterations,
-            "rollouts": plan.rollouts,
-            "wall_s": plan.wall.as_secs_f64(),
-            "threads": threads,
-            "tube": shape.name(),
-            "k": args.k,
-            "integrator": format!("{:?}", args.integrator),
-            "control_points": args.control_points,
-            "seed": args.seed,
-            "stop": format!("{:?}", plan.stop),
-            "coefficients": coefficients,
-            "coefficients_convention": "per axis x, y, z: monomials in absolute time t in [0, 5] s, highest power first (null for B-splines with interior knots)",
-            "control_points_xyz": plan.reference.control_points(),
-            "knots": plan.reference.basis().knots(),
-        },
+        "plan": plan_json,
         "paper": {"ipopt_superquadric_k50": 3.5481972e-08, "ipopt_hyperbox": 4.9003804e-05, "certified_optimum_hyperbox": 3.4265917e-09},
         "montecarlo": common::montecarlo_json(&rep, args.seed, false),
     });

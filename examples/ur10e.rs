@@ -247,36 +247,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     common::print_montecarlo("Monte Carlo, no saturation", &rep, "Nm");
     common::print_montecarlo("Monte Carlo, inputs saturated at the limit", &rep_sat, "Nm");
 
-    let coefficients = plan.reference.to_monomials();
+    let mut plan_json = common::plan_json(
+        &plan,
+        &ev,
+        &shapes,
+        shape,
+        threads,
+        args.integrator,
+        args.seed,
+    );
+    plan_json["min_bound"] = json!(if args.min_bound { Some(bound) } else { None });
+    plan_json["max_abs_u_plus_alpha_box"] = json!(bound);
+    plan_json["coefficients_convention"] =
+        json!("per joint 1..6: monomials in absolute time t in [0, 1] s, highest power first");
     let summary = json!({
         "model": name,
         "limit": mc_limits,
         "paper_rule_limit": rule,
         "initial_guess": {"cost": g.cost, "max_abs_u_plus_alpha_q10": peak_sq},
-        "plan": {
-            "cost": ev.cost,
-            "feasible": plan.feasible,
-            "violation": plan.score.violation,
-            "hyperbox_margin": hb_margin,
-            "min_bound": if args.min_bound { Some(bound) } else { None },
-            "max_abs_u_plus_alpha_box": bound,
-            "margin": {
-                "hyperbox": hb_margin,
-                "superquadric": ev.margin_of(shapes[1]),
-                "ellipsoid": ev.margin_of(shapes[2]),
-            },
-            "iterations": plan.iterations,
-            "rollouts": plan.rollouts,
-            "wall_s": plan.wall.as_secs_f64(),
-            "threads": threads,
-            "tube": shape.name(),
-            "k": args.k,
-            "integrator": format!("{:?}", args.integrator),
-            "seed": args.seed,
-            "stop": format!("{:?}", plan.stop),
-            "coefficients": coefficients,
-            "coefficients_convention": "per joint 1..6: monomials in absolute time t in [0, 1] s, highest power first",
-        },
+        "plan": plan_json,
         "best_known": {"cost": best_known, "min_bound": best_bound, "gravity_floor": gravity_floor},
         "montecarlo": common::montecarlo_json(&rep, args.seed, false),
         "montecarlo_saturated": common::montecarlo_json(&rep_sat, args.seed, true),

@@ -276,6 +276,48 @@ impl<A: Observer, B: Observer> Observer for Both<'_, A, B> {
     }
 }
 
+/// The `"plan"` part of a summary shared by the planning examples: `cost` is the plan's
+/// objective re-evaluated in `ev` (the kernel norm), with margins, budget spent and the plan
+/// as absolute-time monomials (highest power first; `null` for B-splines with interior knots).
+#[allow(clippy::too_many_arguments)]
+pub fn plan_json<const NP: usize>(
+    plan: &sensitivity_tubes::planner::PlanResult,
+    ev: &sensitivity_tubes::Evaluation<NP>,
+    shapes: &[TubeShape; 3],
+    shape: TubeShape,
+    threads: usize,
+    integrator: IntegratorArg,
+    seed: u64,
+) -> Value {
+    let hb = ev.margin_of(TubeShape::Hyperbox);
+    json!({
+        "cost": ev.cost,
+        "feasible": plan.feasible,
+        "violation": plan.score.violation,
+        "hyperbox_margin": hb,
+        "margin": {
+            "hyperbox": hb,
+            "superquadric": ev.margin_of(shapes[1]),
+            "ellipsoid": ev.margin_of(shapes[2]),
+        },
+        "iterations": plan.iterations,
+        "rollouts": plan.rollouts,
+        "wall_s": plan.wall.as_secs_f64(),
+        "threads": threads,
+        "tube": shape.name(),
+        "k": match shape {
+            TubeShape::Superquadric { k } => Some(k),
+            _ => None,
+        },
+        "integrator": format!("{integrator:?}"),
+        "seed": seed,
+        "stop": format!("{:?}", plan.stop),
+        "coefficients": plan.reference.to_monomials(),
+        "control_points": plan.reference.control_points(),
+        "knots": plan.reference.basis().knots(),
+    })
+}
+
 /// The Monte Carlo part of a summary.
 pub fn montecarlo_json<const NP: usize>(rep: &Report<NP>, seed: u64, saturated: bool) -> Value {
     let mut mc = json!({
