@@ -479,28 +479,31 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
         let n = self.n;
         let k = self.cfg.samples;
         let it = self.iteration;
-        // candidates: 0 = unperturbed mean, 1 = best so far (if any), rest perturbed
+        // candidates: 0 = unperturbed mean, 1 = best so far (if any), the rest perturbed; with
+        // fewer than 3 candidates all are perturbed
+        let inject = match (k >= 3, &self.best) {
+            (false, _) => 0,
+            (true, None) => 1,
+            (true, Some(_)) => 2,
+        };
         let mut cand = vec![0.0; k * n];
         let bd = &self.b * DMatrix::from_diagonal(&self.d);
-        let extra = if self.best.is_some() { 2 } else { 1 };
         for c in 0..k {
             let row = &mut cand[c * n..(c + 1) * n];
-            if c == 0 || k < 3 && c < extra {
-                row.copy_from_slice(self.mean.as_slice());
-                continue;
-            }
-            if c == 1 && extra == 2 {
-                row.copy_from_slice(&self.best.as_ref().map(|b| b.0.clone()).unwrap_or_default());
-                continue;
-            }
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(mix(
-                mix(self.cfg.seed, it as u64),
-                c as u64,
-            ));
-            let z = DVector::from_fn(n, |_, _| StandardNormal.sample(&mut rng));
-            let y = &bd * z;
-            for j in 0..n {
-                row[j] = self.mean[j] + self.sigma * y[j];
+            match (c < inject, c, &self.best) {
+                (true, 0, _) => row.copy_from_slice(self.mean.as_slice()),
+                (true, _, Some(best)) => row.copy_from_slice(&best.0),
+                _ => {
+                    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(mix(
+                        mix(self.cfg.seed, it as u64),
+                        c as u64,
+                    ));
+                    let z = DVector::from_fn(n, |_, _| StandardNormal.sample(&mut rng));
+                    let y = &bd * z;
+                    for j in 0..n {
+                        row[j] = self.mean[j] + self.sigma * y[j];
+                    }
+                }
             }
         }
         let mut scores = vec![Score::DIVERGED; k];
@@ -530,10 +533,10 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
             }
         }
 
-        // rank-softmax weights over finite candidates
-        // The mean and the best-so-far compete for the result but get no update weight:
-        // re-injecting the elite into the update collapses the search onto local optima.
-        let mut order: Vec<usize> = (extra.min(k - 1)..k)
+        // Rank-softmax weights over the finite perturbed candidates. The mean and the
+        // best-so-far compete for the result but get no update weight: re-injecting the elite
+        // into the update collapses the search onto local optima.
+        let mut order: Vec<usize> = (inject..k)
             .filter(|&c| scores[c].cost.is_finite())
             .collect();
         order.sort_by(|&a, &b| scores[a].cost.total_cmp(&scores[b].cost).then(a.cmp(&b)));
@@ -606,8 +609,9 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
             if w > 0.0 {
                 let mut y =
                     (DVector::from_column_slice(&cand[c * n..(c + 1) * n]) - &old) / self.sigma;
-                // injected candidates (mean, best-so-far) may lie far out: clip their
-                // Mahalanobis length (Hansen 2011, injecting solutions)
+                // a safeguard from Hansen (2011, injecting solutions): clip a step's
+                // Mahalanobis length; for the perturbed samples (z ~ N(0, I)) it rarely binds
+
                 let mlen = (&inv_sqrt * &y).norm();
                 if mlen > clip {
                     y *= clip / mlen;
