@@ -68,7 +68,11 @@ struct Aggregate {
     per_reference: Vec<f64>,
 }
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
+fn main() -> std::process::ExitCode {
+    common::main_with(run)
+}
+
+fn run() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
     if args.samples == 0 {
         return Err("--samples must be positive".into());

@@ -39,7 +39,11 @@ const SHAPES: [TubeShape; 3] = [
     TubeShape::Ellipsoid,
 ];
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
+fn main() -> std::process::ExitCode {
+    common::main_with(run)
+}
+
+fn run() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
     let pb = mass::paper_problem(Integrator::Euler, 9)?;
     let guess = pb.family.curve(&pb.family.min_norm_guess()?)?;

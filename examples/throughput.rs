@@ -123,7 +123,11 @@ fn report<Sys: ClosedLoop<NP>, const NP: usize>(
     Ok(json!({"threads_1": one, "threads_all": many}))
 }
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
+fn main() -> std::process::ExitCode {
+    common::main_with(run)
+}
+
+fn run() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
     if !(args.seconds.is_finite() && args.seconds > 0.0) || args.batch == 0 {
         return Err("--seconds must be positive and --batch at least 1".into());

@@ -93,7 +93,11 @@ fn summarise(mut v: Vec<f64>) -> Option<Summary> {
     })
 }
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
+fn main() -> std::process::ExitCode {
+    common::main_with(run)
+}
+
+fn run() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
     let pb = args.model.problem(Integrator::Euler)?;
     let shapes: Vec<TubeShape> = ORDERS

@@ -35,7 +35,7 @@ struct Args {
     #[arg(long)]
     limit: Option<f64>,
     /// Per-joint torque limits in Nm, comma separated (6 values).
-    #[arg(long, value_delimiter = ',', num_args = 6)]
+    #[arg(long, value_delimiter = ',')]
     limits: Option<Vec<f64>>,
     /// Minimise the worst-case torque bound max(|u| + alpha_B) instead (actuator sizing).
     #[arg(long)]
@@ -82,7 +82,11 @@ struct Args {
     no_log: bool,
 }
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
+fn main() -> std::process::ExitCode {
+    common::main_with(run)
+}
+
+fn run() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
     let threads = common::init_threads(args.threads)?;
     let shape = args.tube.shape(args.k)?;
@@ -111,6 +115,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let peak_sq = g.max_abs_u_plus_radius(sq10);
     let rule = ur::paper_torque_limit(peak_sq);
     let limits = match (&args.limits, args.limit) {
+        (Some(l), _) if l.len() != 6 => {
+            return Err(format!("--limits needs 6 values (one per joint), got {}", l.len()).into());
+        }
         (Some(l), _) => l.clone(),
         (None, Some(l)) => vec![l; 6],
         (None, None) => vec![rule; 6],

@@ -9,6 +9,7 @@ use sensitivity_tubes::planner::{IterationView, Observer};
 use sensitivity_tubes::systems::ur::UrProblem;
 use sensitivity_tubes::{Error, Evaluation, Integrator, SplineReference, TubeShape};
 use serde_json::{Value, json};
+use std::process::ExitCode;
 
 /// `--tube` values.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -462,6 +463,18 @@ pub fn reference_path(
                 &mut ddy,
             );
             out.push(map(&y));
+        }
+    }
+}
+
+/// Run an example's `run`, printing an error with its message (not its debug form) and
+/// exiting with status 1 on failure.
+pub fn main_with(run: impl FnOnce() -> Result<(), Box<dyn std::error::Error>>) -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
         }
     }
 }
