@@ -3,7 +3,7 @@
 //! every input at every sample + penalty + objective — and prints rollouts per second, ns per
 //! rollout step and per sensitivity column (per core), for one thread and for all threads.
 //!
-//! `cargo run --release --example throughput -- --system all --seconds 2`
+//! `cargo run --release --example throughput -- --system all --seconds 2 [--scaling]`
 //!
 //! Implementation paths: `generic` (forward-mode AD through the integrator step, the only path
 //! so far); each system in the paper's discretisation (Euler) and in RK4.
@@ -14,7 +14,7 @@ use clap::Parser;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use sensitivity_tubes::planner::{self, Score};
-use sensitivity_tubes::systems::{mass, ur::UrProblem};
+use sensitivity_tubes::systems::{mass, spring_chain, ur::UrProblem};
 use sensitivity_tubes::{ClosedLoop, Integrator, Problem, TubeShape};
 use serde_json::{Map, Value, json};
 use std::time::{Duration, Instant};
@@ -44,6 +44,10 @@ struct Args {
     /// Candidates per batch.
     #[arg(long, default_value_t = 256)]
     batch: usize,
+    /// Also measure how the cost scales with the horizon, the batch size K and the number of
+    /// uncertain parameters (synthetic spring chain, n_p = 2 … 12).
+    #[arg(long)]
+    scaling: bool,
     /// Summary JSON path.
     #[arg(long, default_value = "logs/throughput.summary.json")]
     summary: String,
@@ -123,6 +127,65 @@ fn report<Sys: ClosedLoop<NP>, const NP: usize>(
     Ok(json!({"threads_1": one, "threads_all": many}))
 }
 
+/// One row of the n_p scaling table for the spring chain with `NP` masses.
+fn chain_row<const NP: usize>(
+    args: &Args,
+    all: usize,
+) -> Result<Value, Box<dyn std::error::Error>> {
+    let pb = spring_chain::problem::<NP>(Integrator::Euler, 0.005, 1.0)?;
+    let one = measure(&pb, args.batch, 1, args.seconds)?;
+    let many = measure(&pb, args.batch, all, args.seconds)?;
+    let ns = 1e9 / (one * pb.grid.steps() as f64);
+    println!(
+        "  n_p = {NP:>2}: {one:>9.0} rollouts/s 1 thread, {many:>9.0} {all} threads ({:.2}x), {ns:>8.0} ns/step, {:>6.1} ns/column",
+        many / one,
+        ns / NP as f64
+    );
+    Ok(json!({"n_p": NP, "threads_1": one, "threads_all": many, "ns_per_step": ns}))
+}
+
+/// Rollouts per second against horizon, batch size and number of parameters.
+fn scaling(args: &Args, all: usize) -> Result<Value, Box<dyn std::error::Error>> {
+    println!();
+    println!("horizon (mass, Euler, 5 ms, {all} threads):");
+    let mut horizon = Vec::new();
+    for tf in [1.25, 2.5, 5.0, 10.0] {
+        let mut pb = mass::paper_problem(Integrator::Euler, 9)?;
+        pb.grid = sensitivity_tubes::Grid::new(Integrator::Euler, 0.005, tf)?;
+        pb.family = sensitivity_tubes::CurveFamily::new(
+            sensitivity_tubes::SplineBasis::new(8, 9)?,
+            tf,
+            &sensitivity_tubes::Boundary::rest(&[0.0; 3]),
+            &sensitivity_tubes::Boundary::rest(&mass::MASS_GOAL),
+        )?;
+        let rate = measure(&pb, args.batch, all, args.seconds)?;
+        println!(
+            "  {:>5} samples: {rate:>9.0} rollouts/s, {:>7.1} ns/step",
+            pb.grid.samples,
+            1e9 * all as f64 / (rate * pb.grid.steps() as f64)
+        );
+        horizon.push(json!({"samples": pb.grid.samples, "rollouts_per_s": rate}));
+    }
+    println!("batch size K (mass, paper discretisation, {all} threads):");
+    let pb = mass::paper_problem(Integrator::Euler, 9)?;
+    let mut batch = Vec::new();
+    for k in [16, 64, 256, 1024] {
+        let rate = measure(&pb, k, all, args.seconds)?;
+        println!("  K = {k:>4}: {rate:>9.0} rollouts/s");
+        batch.push(json!({"k": k, "rollouts_per_s": rate}));
+    }
+    println!("uncertain parameters (spring chain, n_p masses, Euler 5 ms, 201 samples):");
+    let chain = vec![
+        chain_row::<2>(args, all)?,
+        chain_row::<4>(args, all)?,
+        chain_row::<6>(args, all)?,
+        chain_row::<8>(args, all)?,
+        chain_row::<10>(args, all)?,
+        chain_row::<12>(args, all)?,
+    ];
+    Ok(json!({"horizon": horizon, "batch": batch, "n_p": chain}))
+}
+
 fn main() -> std::process::ExitCode {
     common::main_with(run)
 }
@@ -162,6 +225,9 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             m.insert(key.into(), report(&name, &pb, &args, all)?);
         }
         out.insert("ur10e".into(), Value::Object(m));
+    }
+    if args.scaling {
+        out.insert("scaling".into(), scaling(&args, all)?);
     }
     out.insert("threads_all".into(), json!(all));
     out.insert("batch".into(), json!(args.batch));

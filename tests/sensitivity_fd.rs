@@ -149,3 +149,16 @@ fn paper_euler_ordering_reaches_one_step_past_tf() {
     let g = Grid::new(Integrator::Rk4, 0.005, 5.0).unwrap();
     assert_eq!(g.steps(), 1000);
 }
+
+#[test]
+fn spring_chain_sensitivity_matches_finite_differences() {
+    use sensitivity_tubes::systems::spring_chain;
+    for integ in [Integrator::Euler, Integrator::Rk4] {
+        let pb = spring_chain::problem::<4>(integ, 0.01, 1.0).unwrap();
+        let free: Vec<f64> = (0..pb.family.n_free())
+            .map(|j| 0.2 + 0.1 * (j % 5) as f64)
+            .collect();
+        let r = pb.family.curve(&free).unwrap();
+        check(&pb.system, &r, &pb.grid);
+    }
+}

@@ -2,6 +2,7 @@
 
 pub mod chain;
 pub mod mass;
+pub mod spring_chain;
 pub mod ur;
 
 pub use chain::{Link, SerialChain};
