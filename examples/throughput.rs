@@ -5,8 +5,10 @@
 //!
 //! `cargo run --release --example throughput -- --system all --seconds 2 [--scaling]`
 //!
-//! Implementation paths: `generic` (forward-mode AD through the integrator step, the only path
-//! so far); each system in the paper's discretisation (Euler) and in RK4.
+//! Implementation paths: `generic` (forward-mode AD through the integrator step) for every
+//! system, and for the UR10e `implicit` (the plant's forward dynamics differentiated by the
+//! implicit-function theorem, `UrArm::implicit_dynamics`); each system in the paper's
+//! discretisation (Euler) and in RK4.
 
 mod common;
 
@@ -100,6 +102,7 @@ fn measure<Sys: ClosedLoop<NP>, const NP: usize>(
 
 fn report<Sys: ClosedLoop<NP>, const NP: usize>(
     name: &str,
+    path: &str,
     problem: &Problem<Sys, NP>,
     args: &Args,
     all: usize,
@@ -112,7 +115,7 @@ fn report<Sys: ClosedLoop<NP>, const NP: usize>(
         println!(
             "{:<22} {:<8} {:>3} thr {:>12.0} rollouts/s {:>10.1} ns/step/core {:>9.1} ns/column",
             name,
-            "generic",
+            path,
             threads,
             rate,
             ns_step,
@@ -209,20 +212,24 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         ] {
             let pb = mass::paper_problem(integ, 9)?;
             let name = format!("mass {:?} {}", integ, pb.grid.samples);
-            m.insert(key.into(), report(&name, &pb, &args, all)?);
+            m.insert(key.into(), report(&name, "generic", &pb, &args, all)?);
         }
         out.insert("mass".into(), Value::Object(m));
     }
     if args.system != SystemArg::Mass {
         let mut m = Map::new();
-        for (key, integ) in [
-            ("generic", Integrator::Euler),
-            ("generic_rk4", Integrator::Rk4),
+        for (key, integ, implicit) in [
+            ("generic", Integrator::Euler, false),
+            ("implicit", Integrator::Euler, true),
+            ("generic_rk4", Integrator::Rk4, false),
+            ("implicit_rk4", Integrator::Rk4, true),
         ] {
             let mut pb = UrProblem::ur10e(integ)?;
             pb.limits = vec![47.84; 6];
+            pb.system.implicit_dynamics = implicit;
             let name = format!("ur10e {:?} {}", integ, pb.grid.samples);
-            m.insert(key.into(), report(&name, &pb, &args, all)?);
+            let path = if implicit { "implicit" } else { "generic" };
+            m.insert(key.into(), report(&name, path, &pb, &args, all)?);
         }
         out.insert("ur10e".into(), Value::Object(m));
     }

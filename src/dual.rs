@@ -43,6 +43,8 @@ pub trait Scalar:
     + SubAssign<f64>
     + MulAssign<f64>
 {
+    /// Number of tangents carried (0 for `f64`), so generic code can skip derivative-only work.
+    const TANGENTS: usize;
     /// A constant (zero tangent).
     fn cst(v: f64) -> Self;
     /// The value (real part).
@@ -78,6 +80,7 @@ pub trait Scalar:
 }
 
 impl Scalar for f64 {
+    const TANGENTS: usize = 0;
     #[inline(always)]
     fn cst(v: f64) -> Self {
         v
@@ -148,6 +151,7 @@ impl<const N: usize> Dual<N> {
 }
 
 impl<const N: usize> Scalar for Dual<N> {
+    const TANGENTS: usize = N;
     #[inline(always)]
     fn cst(v: f64) -> Self {
         Self {

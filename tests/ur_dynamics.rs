@@ -402,3 +402,57 @@ fn ur5e_paper_golden_values_at_the_min_norm_guess() {
     assert!((sq_peak - 25.1506).abs() < 1e-4, "{sq_peak}");
     assert!((limit - 23.0).abs() < 1e-9, "{limit}");
 }
+
+/// The implicit-function derivative of the forward dynamics equals the one through the
+/// factorisation, on random dual states, and the closed loop's Π and Θ with either plant agree.
+#[test]
+fn implicit_forward_dynamics_agrees_with_the_generic_path() {
+    use sensitivity_tubes::systems::chain::forward_dynamics_implicit;
+    let model = ur10e();
+    let masses = model.masses::<6>().expect("six links");
+    let mut state = 12345u64;
+    let mut worst = 0.0f64;
+    for _ in 0..50 {
+        let mut dual = |scale: f64| -> [Dual<6>; 6] {
+            std::array::from_fn(|_| {
+                Dual::new(
+                    scale * uniform(&mut state),
+                    std::array::from_fn(|_| uniform(&mut state)),
+                )
+            })
+        };
+        let (q, qd, tau) = (dual(3.0), dual(2.0), dual(40.0));
+        let p: [Dual<6>; 6] = std::array::from_fn(|i| Dual::variable(masses[i], i));
+        let mut d1 = ChainData::<Dual<6>, 6>::new();
+        let mut d2 = ChainData::<Dual<6>, 6>::new();
+        let a = forward_dynamics(&model, &mut d1, &q, &qd, &tau, &p);
+        let b = forward_dynamics_implicit(&model, &mut d2, &q, &qd, &tau, &p);
+        let fa: Vec<f64> = a
+            .iter()
+            .flat_map(|v| std::iter::once(v.re).chain(v.eps))
+            .collect();
+        let fb: Vec<f64> = b
+            .iter()
+            .flat_map(|v| std::iter::once(v.re).chain(v.eps))
+            .collect();
+        worst = worst.max(rel_err(&fb, &fa));
+    }
+    assert!(
+        worst < 1e-12,
+        "implicit vs generic forward dynamics: {worst:e}"
+    );
+
+    let mut pb = UrProblem::ur10e(Integrator::Euler).expect("problem");
+    let r = pb
+        .family
+        .curve(&pb.family.min_norm_guess().expect("guess"))
+        .expect("curve");
+    let generic = rollout(&pb.system, &r, &pb.grid).expect("rollout");
+    pb.system.implicit_dynamics = true;
+    let fast = rollout(&pb.system, &r, &pb.grid).expect("rollout");
+    let flat = |t: &[[f64; 6]]| t.iter().flatten().copied().collect::<Vec<f64>>();
+    assert!(rel_err(&fast.x, &generic.x) < 1e-12);
+    assert!(rel_err(&flat(&fast.pi), &flat(&generic.pi)) < 1e-12);
+    assert!(rel_err(&flat(&fast.theta), &flat(&generic.theta)) < 1e-12);
+    assert!(rel_err(&flat(&fast.pi_final), &flat(&generic.pi_final)) < 1e-12);
+}

@@ -671,6 +671,40 @@ pub fn forward_dynamics<S: Scalar, const N: usize>(
     b
 }
 
+/// Forward dynamics with the derivatives by the implicit-function theorem instead of through
+/// the factorisation: the values `q̈₀ = M⁻¹(τ − C q̇ − g)` are computed on `f64`, then, since
+/// `rnea(q, q̇, q̈, m) = τ` defines `q̈`, its tangents are
+/// `dq̈ = M⁻¹ (dτ − ∂rnea/∂(q, q̇, m) · d(q, q̇, m))`, i.e. one RNEA on dual numbers with
+/// `q̈₀` held constant and one solve with `M(q, m)`. Equal to [`forward_dynamics`] up to
+/// round-off, and cheaper on dual numbers (no dual CRBA). On `f64` it is `forward_dynamics`.
+///
+/// # Panics
+/// If the model has fewer than `N` links.
+pub fn forward_dynamics_implicit<S: Scalar, const N: usize>(
+    model: &SerialChain,
+    data: &mut ChainData<S, N>,
+    q: &[S; N],
+    qd: &[S; N],
+    tau: &[S; N],
+    masses: &[S; N],
+) -> [S; N] {
+    let re = |a: &[S; N]| -> [f64; N] { std::array::from_fn(|i| a[i].re()) };
+    let mut values = ChainData::<f64, N>::new();
+    let qdd0 = forward_dynamics(model, &mut values, &re(q), &re(qd), &re(tau), &re(masses));
+    if S::TANGENTS == 0 {
+        return qdd0.map(S::cst);
+    }
+    let acc = qdd0.map(S::cst);
+    let tau_id = rnea(model, data, q, qd, &acc, masses);
+    // residual: zero in value (to round-off), the tangent equation's right-hand side
+    let mut r: [S; N] = std::array::from_fn(|i| tau[i] - tau_id[i]);
+    let mut m = values.mass_matrix.map(|row| row.map(S::cst));
+    ldlt_solve(&mut m, &mut r);
+    let qdd = std::array::from_fn(|i| acc[i] + r[i]);
+    data.ddq = qdd;
+    qdd
+}
+
 /// Forward kinematics: the pose `T_{0,i} = A_1(q_1)⋯A_i(q_i)` of every DH frame `i = 1…N` in
 /// the base frame; the last one is the flange (`tool0`).
 ///

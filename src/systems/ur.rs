@@ -34,7 +34,9 @@ use crate::reference::{Boundary, CurveFamily, SplineBasis};
 use crate::sensitivity::{ClosedLoop, Dims, Grid, Integrator, RefPoint};
 use crate::tube::{KernelNorm, Uncertainty};
 
-use super::chain::{ChainData, Link, SerialChain, forward_dynamics, rnea};
+use super::chain::{
+    ChainData, Link, SerialChain, forward_dynamics, forward_dynamics_implicit, rnea,
+};
 
 /// The UR10e as published by Universal Robots (see the module docs for the sources).
 ///
@@ -168,6 +170,11 @@ pub struct UrArm {
     pub kd: f64,
     /// Initial configuration `q(0)` (the arm starts at rest).
     pub q0: [f64; 6],
+    /// Differentiate the plant's forward dynamics by the implicit-function theorem
+    /// ([`forward_dynamics_implicit`](super::chain::forward_dynamics_implicit)) instead of
+    /// through the factorisation: same sensitivities up to round-off, fewer dual operations.
+    /// Off by default (the generic path is the reference).
+    pub implicit_dynamics: bool,
 }
 
 impl UrArm {
@@ -190,6 +197,7 @@ impl UrArm {
             kp: 100.0,
             kd: 10.0,
             q0,
+            implicit_dynamics: false,
         })
     }
     /// The rigid-body model (nominal masses in its links).
@@ -227,7 +235,11 @@ impl ClosedLoop<6> for UrArm {
         let (q, qd) = split6(x);
         let tau: [S; 6] = std::array::from_fn(|i| u[i]);
         let mut data = ChainData::<S, 6>::new();
-        let qdd = forward_dynamics(&self.model, &mut data, &q, &qd, &tau, p);
+        let qdd = if self.implicit_dynamics {
+            forward_dynamics_implicit(&self.model, &mut data, &q, &qd, &tau, p)
+        } else {
+            forward_dynamics(&self.model, &mut data, &q, &qd, &tau, p)
+        };
         dx[..6].copy_from_slice(&qd);
         dx[6..12].copy_from_slice(&qdd);
     }
