@@ -70,6 +70,18 @@ pub enum Error {
         /// Its value.
         value: f64,
     },
+    /// The closed loop is not affine in the reference, so the superposition path
+    /// ([`crate::affine`]) does not apply: a probe rollout deviated from the superposition by
+    /// this much, relative to the largest magnitude of the same output.
+    NotAffine {
+        /// Largest relative deviation found.
+        deviation: f64,
+    },
+    /// The system does not provide what was asked (e.g. a hand-written tangent).
+    Unsupported {
+        /// What is missing.
+        what: &'static str,
+    },
     /// A simulation produced NaN or infinity at the given sample.
     Diverged {
         /// Sample index where the state or input stopped being finite.
@@ -114,6 +126,11 @@ impl fmt::Display for Error {
                 f,
                 "limit {index} = {value} cannot be met by any trajectory (must be positive)"
             ),
+            Error::NotAffine { deviation } => write!(
+                f,
+                "the closed loop is not affine in the reference (relative deviation {deviation:.3e})"
+            ),
+            Error::Unsupported { what } => write!(f, "not supported by this system: {what}"),
             Error::Diverged { sample } => {
                 write!(
                     f,

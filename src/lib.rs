@@ -16,6 +16,7 @@
 #![warn(missing_docs)]
 #![allow(clippy::needless_range_loop, clippy::too_many_arguments)]
 
+pub mod affine;
 pub mod dual;
 pub mod error;
 mod linalg;
@@ -32,5 +33,7 @@ pub use dual::{Dual, Scalar};
 pub use error::{Error, Result};
 pub use problem::{Evaluation, Objective, Problem};
 pub use reference::{Boundary, CurveFamily, Reference, SplineBasis, SplineReference};
-pub use sensitivity::{ClosedLoop, Dims, Grid, Integrator, RefPoint, Trajectory, rollout};
+pub use sensitivity::{
+    ClosedLoop, Dims, Grid, Integrator, RefPoint, Tangent, Trajectory, rollout, rollout_with,
+};
 pub use tube::{Envelope, KernelNorm, TubeShape, Uncertainty};

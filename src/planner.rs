@@ -22,12 +22,13 @@
 //! Every random draw comes from a generator seeded by `(seed, iteration, candidate)` and
 //! reductions run in candidate order, so the plan is bit-identical for any thread count.
 
+use crate::affine::{AffineModel, LANES};
 use crate::dual::Dual;
 use crate::error::{Error, Result};
 use crate::montecarlo::mix;
 use crate::problem::{Objective, Problem};
 use crate::reference::{BasisTable, SplineReference};
-use crate::sensitivity::{ClosedLoop, Outcome, Workspace, seed_parameters, simulate};
+use crate::sensitivity::{ClosedLoop, Outcome, Tangent, Workspace, simulate_nominal};
 use crate::tube::TubeShape;
 use nalgebra::{DMatrix, DVector};
 use rand::SeedableRng;
@@ -61,6 +62,27 @@ pub struct PlannerConfig {
     pub stall_iterations: usize,
     /// Seed of all random draws.
     pub seed: u64,
+    /// How candidates are scored (all paths are exact; [`Path::Auto`] picks the fastest).
+    pub path: Path,
+}
+
+/// How a candidate is scored. Every path computes the same numbers up to round-off (the tests
+/// check 1e-12); they differ in speed and in what they need from the system.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Path {
+    /// The fastest exact path the problem supports: [`Path::Affine`] when the system says it
+    /// is affine in the reference ([`ClosedLoop::affine_in_reference`]) and that verifies, else [`Path::Hand`] when the system has a hand-written
+    /// tangent, else [`Path::Generic`].
+    #[default]
+    Auto,
+    /// A rollout with forward-mode AD through plant and controller (the oracle).
+    Generic,
+    /// A rollout with the system's hand-written tangent (DESIGN §9.5,
+    /// [`ClosedLoop::closed_loop_tangent`]).
+    Hand,
+    /// Superposition of precomputed responses, [`LANES`](crate::affine::LANES) candidates per
+    /// SIMD register ([`crate::affine`]); only for closed loops affine in the reference.
+    Affine,
 }
 
 impl Default for PlannerConfig {
@@ -76,6 +98,7 @@ impl Default for PlannerConfig {
             x_tol: 1e-10,
             stall_iterations: 60,
             seed: 0,
+            path: Path::Auto,
         }
     }
 }
@@ -139,22 +162,61 @@ impl Score {
     pub fn feasible(&self) -> bool {
         self.violation == 0.0 && self.objective.is_finite()
     }
-    const DIVERGED: Score = Score {
+    /// The score of a diverged (or non-finite) candidate: infinite everything, weight 0.
+    pub const DIVERGED: Score = Score {
         objective: f64::INFINITY,
         violation: f64::INFINITY,
         cost: f64::INFINITY,
     };
+    /// The score from its objective and violation: `cost = ln(objective) + μ · violation`,
+    /// [`Score::DIVERGED`] when that is not finite (a zero objective is kept: `cost = −∞`).
+    pub fn from_parts(objective: f64, violation: f64, penalty: f64) -> Score {
+        let cost = objective.ln() + penalty * violation;
+        if !(objective.is_finite() && cost.is_finite() || objective == 0.0) {
+            return Score::DIVERGED;
+        }
+        Score {
+            objective,
+            violation,
+            cost,
+        }
+    }
 }
 
-/// Per-thread scratch of [`evaluate`]: the reference being scored and the rollout workspace.
+/// The relative excess `(b − l)₊ / l` of a tube bound `b = |u| + α` over its limit `l`, one
+/// term of the violation in [`Score`].
+#[inline(always)]
+pub(crate) fn excess(b: f64, limit: f64) -> f64 {
+    let e = (b - limit) / limit;
+    if e > 0.0 { e } else { 0.0 }
+}
+
+/// Per-thread scratch of [`evaluate`]: the reference being scored, the rollout workspace and
+/// how the tangents are obtained.
+#[derive(Clone)]
 pub struct Scratch<const NP: usize> {
     reference: SplineReference,
     ws: Workspace<Dual<NP>>,
+    tangent: Tangent,
 }
 
 impl<const NP: usize> Scratch<NP> {
-    /// Scratch for `problem`.
+    /// Scratch for `problem` with AD tangents.
     pub fn new<Sys: ClosedLoop<NP>>(problem: &Problem<Sys, NP>) -> Result<Self> {
+        Self::with_tangent(problem, Tangent::Automatic)
+    }
+    /// Scratch for `problem` with the tangents obtained as `tangent` says.
+    ///
+    /// Errors: [`Error::Unsupported`] for [`Tangent::Hand`] on a system without one.
+    pub fn with_tangent<Sys: ClosedLoop<NP>>(
+        problem: &Problem<Sys, NP>,
+        tangent: Tangent,
+    ) -> Result<Self> {
+        if tangent == Tangent::Hand && !problem.system.has_closed_loop_tangent() {
+            return Err(Error::Unsupported {
+                what: "a hand-written closed-loop tangent",
+            });
+        }
         // the basis at every sample and RK4 half step, shared by all candidates
         let g = &problem.grid;
         let table = BasisTable::new(problem.family.basis(), g.tf, 0.5 * g.ts)?;
@@ -166,6 +228,7 @@ impl<const NP: usize> Scratch<NP> {
         Ok(Self {
             reference,
             ws: Workspace::new(d),
+            tangent,
         })
     }
 }
@@ -183,9 +246,12 @@ pub fn evaluate<Sys: ClosedLoop<NP>, const NP: usize>(
     if free.iter().any(|v| !v.is_finite()) {
         return Score::DIVERGED;
     }
-    let Scratch { reference, ws } = scratch;
+    let Scratch {
+        reference,
+        ws,
+        tangent,
+    } = scratch;
     problem.family.fill(free, reference.control_points_mut());
-    let p = seed_parameters(problem.uncertainty.nominal());
     let d = problem.system.dims();
     let unc = &problem.uncertainty;
     let limits = &problem.limits;
@@ -193,12 +259,11 @@ pub fn evaluate<Sys: ClosedLoop<NP>, const NP: usize>(
     let skip = problem.tube_skip;
     let mut peak = 0.0f64;
     let mut integral = 0.0f64;
-    let out = simulate(
+    let out = simulate_nominal(
         &problem.system,
         &*reference,
-        &p,
         &problem.grid,
-        None,
+        *tangent,
         ws,
         |s| {
             let tube = s.i >= skip;
@@ -206,46 +271,32 @@ pub fn evaluate<Sys: ClosedLoop<NP>, const NP: usize>(
                 let a = if tube { unc.radius(shape, &u.eps) } else { 0.0 };
                 let b = u.re.abs() + a;
                 peak = peak.max(b);
-                let e = (b - limits[i]) / limits[i];
-                if e > 0.0 {
-                    integral += e;
-                }
+                integral += excess(b, limits[i]);
             }
             if let Some(xl) = xl {
                 for (i, x) in s.x.iter().enumerate() {
                     if xl[i].is_finite() {
                         let a = if tube { unc.radius(shape, &x.eps) } else { 0.0 };
-                        let e = (x.re.abs() + a - xl[i]) / xl[i];
-                        if e > 0.0 {
-                            integral += e;
-                        }
+                        integral += excess(x.re.abs() + a, xl[i]);
                     }
                 }
             }
             true
         },
     );
-    if out != Outcome::Completed {
+    if out != Ok(Outcome::Completed) {
         return Score::DIVERGED;
     }
     let objective = match problem.objective {
         Objective::Kernel(norm) => unc.kernel_norm(norm, ws.state()[..d.nx].iter().map(|v| &v.eps)),
         Objective::TubePeak => peak,
     };
-    let violation = integral;
-    let cost = objective.ln() + penalty * violation;
-    if !(objective.is_finite() && cost.is_finite() || objective == 0.0) {
-        return Score::DIVERGED;
-    }
-    Score {
-        objective,
-        violation,
-        cost,
-    }
+    Score::from_parts(objective, integral, penalty)
 }
 
-/// Score many candidates in parallel (`candidates` is `K × n_free`, row-major); the scores are
-/// written in candidate order and do not depend on the number of threads.
+/// Score many candidates in parallel on the generic (AD) path; see [`Scorer`] for the others.
+/// `candidates` is `K × n_free`, row-major; the scores are written in candidate order and do
+/// not depend on the number of threads.
 pub fn evaluate_batch<Sys: ClosedLoop<NP>, const NP: usize>(
     problem: &Problem<Sys, NP>,
     shape: TubeShape,
@@ -253,26 +304,93 @@ pub fn evaluate_batch<Sys: ClosedLoop<NP>, const NP: usize>(
     candidates: &[f64],
     scores: &mut [Score],
 ) -> Result<()> {
-    let n = problem.family.n_free();
-    if n == 0 || candidates.len() != n * scores.len() {
-        return Err(Error::DimensionMismatch {
-            what: "candidate matrix",
-            expected: n * scores.len(),
-            got: candidates.len(),
-        });
-    }
-    let template = Scratch::new(problem)?;
-    scores
-        .par_iter_mut()
-        .zip(candidates.par_chunks(n))
-        .for_each_init(
-            || Scratch {
-                reference: template.reference.clone(),
-                ws: template.ws.clone(),
+    Scorer::new(problem, Path::Generic)?.score_batch(shape, penalty, candidates, scores)
+}
+
+/// "Evaluate many candidates" as a first-class, parallel operation, on one of the exact
+/// [`Path`]s, with everything it needs prepared once (the shared basis table, the affine
+/// model).
+pub struct Scorer<'p, Sys, const NP: usize> {
+    problem: &'p Problem<Sys, NP>,
+    path: Path,
+    template: Scratch<NP>,
+    affine: Option<AffineModel<NP>>,
+}
+
+impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Scorer<'p, Sys, NP> {
+    /// Prepare `path` for `problem` ([`Path::Auto`] resolves to the fastest applicable one).
+    ///
+    /// Errors: [`Error::NotAffine`] for [`Path::Affine`] on a closed loop that is not affine in
+    /// the reference, [`Error::Unsupported`] for [`Path::Hand`] without a hand tangent, and
+    /// problem validation errors.
+    pub fn new(problem: &'p Problem<Sys, NP>, path: Path) -> Result<Self> {
+        problem.validate()?;
+        let hand = problem.system.has_closed_loop_tangent();
+        let (path, affine) = match path {
+            Path::Affine => (Path::Affine, Some(AffineModel::new(problem)?)),
+            Path::Auto if problem.system.affine_in_reference() => match AffineModel::new(problem) {
+                Ok(m) => (Path::Affine, Some(m)),
+                Err(Error::NotAffine { .. } | Error::Diverged { .. }) => {
+                    (if hand { Path::Hand } else { Path::Generic }, None)
+                }
+                Err(e) => return Err(e),
             },
-            |s, (score, c)| *score = evaluate(problem, shape, penalty, c, s),
-        );
-    Ok(())
+            Path::Auto => (if hand { Path::Hand } else { Path::Generic }, None),
+            p => (p, None),
+        };
+        let tangent = if path == Path::Hand {
+            Tangent::Hand
+        } else {
+            Tangent::Automatic
+        };
+        Ok(Self {
+            problem,
+            path,
+            template: Scratch::with_tangent(problem, tangent)?,
+            affine,
+        })
+    }
+
+    /// The path in use (never [`Path::Auto`]).
+    pub fn path(&self) -> Path {
+        self.path
+    }
+
+    /// Score `candidates` (`K × n_free`, row-major) in parallel into `scores` (length `K`), in
+    /// candidate order, independently of the number of threads.
+    pub fn score_batch(
+        &self,
+        shape: TubeShape,
+        penalty: f64,
+        candidates: &[f64],
+        scores: &mut [Score],
+    ) -> Result<()> {
+        let n = self.problem.family.n_free();
+        if n == 0 || candidates.len() != n * scores.len() {
+            return Err(Error::DimensionMismatch {
+                what: "candidate matrix",
+                expected: n * scores.len(),
+                got: candidates.len(),
+            });
+        }
+        shape.validate()?;
+        if let Some(model) = &self.affine {
+            // a few SIMD blocks per task keeps both cores busy at K = 64
+            let per_task = LANES * 2;
+            return scores
+                .par_chunks_mut(per_task)
+                .zip(candidates.par_chunks(n * per_task))
+                .try_for_each(|(s, c)| model.score(shape, penalty, c, s));
+        }
+        scores
+            .par_iter_mut()
+            .zip(candidates.par_chunks(n))
+            .for_each_init(
+                || self.template.clone(),
+                |s, (score, c)| *score = evaluate(self.problem, shape, penalty, c, s),
+            );
+        Ok(())
+    }
 }
 
 /// What the planner reports after each iteration (handed to the [`Observer`]).
@@ -374,6 +492,9 @@ pub struct PlanResult {
 /// The sampling planner (MuJoCo-MPC-style interface: reset, optimise, best trajectory).
 pub struct Planner<'p, Sys, const NP: usize> {
     problem: &'p Problem<Sys, NP>,
+    scorer: Scorer<'p, Sys, NP>,
+    /// The best feasible candidates of the fast path, re-checked on the generic path at the end.
+    archive: Vec<(Vec<f64>, Score)>,
     cfg: PlannerConfig,
     n: usize,
     mean: DVector<f64>,
@@ -416,6 +537,8 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
         let (rank_weights, temperature) = rank_softmax(k.div_ceil(2), cfg.ess_fraction * 2.0);
         let mut me = Self {
             problem,
+            scorer: Scorer::new(problem, cfg.path)?,
+            archive: Vec::new(),
             n,
             mean: DVector::zeros(n),
             sigma: cfg.sigma0,
@@ -451,6 +574,7 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
         self.p_c = DVector::zeros(n);
         self.best = None;
         self.least_violation = None;
+        self.archive.clear();
         self.iteration = 0;
         self.rollouts = 0;
         Ok(())
@@ -507,18 +631,16 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
             }
         }
         let mut scores = vec![Score::DIVERGED; k];
-        evaluate_batch(
-            self.problem,
-            self.cfg.shape,
-            self.cfg.penalty,
-            &cand,
-            &mut scores,
-        )?;
+        self.scorer
+            .score_batch(self.cfg.shape, self.cfg.penalty, &cand, &mut scores)?;
         self.rollouts += k;
 
         // bookkeeping: best feasible and least violation
         for (c, s) in scores.iter().enumerate() {
             let row = &cand[c * n..(c + 1) * n];
+            if s.feasible() && self.scorer.path() != Path::Generic {
+                archive_insert(&mut self.archive, row, *s);
+            }
             if s.cost.is_finite() || s.feasible() {
                 if self.best.as_ref().is_none_or(|b| better(s, &b.1)) {
                     self.best = Some((row.to_vec(), *s));
@@ -702,12 +824,30 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
                 break StopReason::Converged;
             }
         };
-        let (free, score) = match (&self.best, &self.least_violation) {
+        let (mut free, mut score) = match (&self.best, &self.least_violation) {
             (Some(b), _) if b.1.feasible() => b.clone(),
             (_, Some(l)) => l.clone(),
             (Some(b), None) => b.clone(),
             (None, None) => (self.mean.as_slice().to_vec(), Score::DIVERGED),
         };
+        if self.scorer.path() != Path::Generic {
+            // The answer is always the generic path's score. Near an active constraint a
+            // round-off of 1e-16 can flip feasibility between paths, so the best archived
+            // candidates are re-checked and the best one feasible on the generic path wins.
+            let mut scratch = Scratch::new(self.problem)?;
+            let (shape, mu) = (self.cfg.shape, self.cfg.penalty);
+            let mut checked = None::<(Vec<f64>, Score)>;
+            for (f, _) in &self.archive {
+                let s = evaluate(self.problem, shape, mu, f, &mut scratch);
+                if s.feasible() && checked.as_ref().is_none_or(|c| s.objective < c.1.objective) {
+                    checked = Some((f.clone(), s));
+                }
+            }
+            match checked {
+                Some(c) => (free, score) = c,
+                None => score = evaluate(self.problem, shape, mu, &free, &mut scratch),
+            }
+        }
         let reference = self.problem.family.curve(&free)?;
         Ok(PlanResult {
             feasible: score.feasible(),
@@ -721,6 +861,22 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
             history,
         })
     }
+}
+
+/// Candidates kept for the final generic re-check.
+const ARCHIVE: usize = 16;
+
+/// Insert a feasible candidate into the archive of the best [`ARCHIVE`] by objective.
+fn archive_insert(archive: &mut Vec<(Vec<f64>, Score)>, free: &[f64], s: Score) {
+    if archive.len() == ARCHIVE && archive[ARCHIVE - 1].1.objective <= s.objective {
+        return;
+    }
+    if archive.iter().any(|(f, _)| f == free) {
+        return;
+    }
+    let at = archive.partition_point(|(_, a)| a.objective <= s.objective);
+    archive.insert(at, (free.to_vec(), s));
+    archive.truncate(ARCHIVE);
 }
 
 /// Rank weights `w_r ∝ exp(−r/(λK))`, `r = 0 … K−1`, with `λ` chosen by bisection so that the

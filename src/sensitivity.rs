@@ -65,6 +65,49 @@ pub trait ClosedLoop<const NP: usize>: Sync {
         _dxi: &mut [S],
     ) {
     }
+    /// Optional hand-written closed-loop tangent (DESIGN §9.5), the fast alternative to
+    /// automatic differentiation for the sensitivity rollout at `p = p_n` without saturation.
+    ///
+    /// Given the stacked state `z = (x, ξ)` as duals whose tangents are the rows of
+    /// `Π_z = ∂z/∂p`, write the input `u = H(z, t)` with `Θ = ∂u/∂p` into `u` and the closed-loop
+    /// right-hand side `ż = F(z, p_n, t)` with its total derivative
+    /// `dΠ_z/dt = ∂F/∂z Π_z + ∂F/∂p` into `dz` (eq. 5), exactly as the AD path would compute
+    /// them with `p` seeded at `p_n`, and return `true`. The default returns `false`: no hand
+    /// tangent, the engine differentiates [`plant`](Self::plant) and
+    /// [`control`](Self::control) instead. Selected by [`Tangent::Hand`].
+    fn closed_loop_tangent(
+        &self,
+        _t: f64,
+        _z: &[Dual<NP>],
+        _r: &RefPoint<'_>,
+        _u: &mut [Dual<NP>],
+        _dz: &mut [Dual<NP>],
+    ) -> bool {
+        false
+    }
+    /// Whether [`closed_loop_tangent`](Self::closed_loop_tangent) is provided.
+    fn has_closed_loop_tangent(&self) -> bool {
+        false
+    }
+    /// Whether the nominal closed loop and its sensitivity are affine in the reference for
+    /// every reference (linear error dynamics and `∂f/∂p` linear in `(x, u)`, as for the point
+    /// mass), so candidates can be scored by superposition ([`crate::affine`]). The default is
+    /// `false`; a system that says `true` is still verified numerically before that path is
+    /// used, and the automatic path choice only tries it for systems that say `true`.
+    fn affine_in_reference(&self) -> bool {
+        false
+    }
+}
+
+/// How the sensitivity right-hand side of a nominal rollout is obtained.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Tangent {
+    /// Forward-mode automatic differentiation of [`ClosedLoop::plant`] and
+    /// [`ClosedLoop::control`] (the oracle; works for every system).
+    #[default]
+    Automatic,
+    /// The system's hand-written [`ClosedLoop::closed_loop_tangent`] (DESIGN §9.5).
+    Hand,
 }
 
 /// Time integration scheme of the closed loop (and so of its sensitivity).
@@ -215,7 +258,6 @@ fn saturate<S: Scalar>(u: &mut [S], sat: Saturation<'_>) {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
 #[inline]
 fn rhs<const NP: usize, S: Scalar, Sys: ClosedLoop<NP> + ?Sized>(
     sys: &Sys,
@@ -226,8 +268,8 @@ fn rhs<const NP: usize, S: Scalar, Sys: ClosedLoop<NP> + ?Sized>(
     sat: Saturation<'_>,
     u: &mut [S],
     dz: &mut [S],
-    nx: usize,
 ) {
+    let nx = sys.dims().nx;
     let (x, xi) = z.split_at(nx);
     sys.control(t, xi, x, r, u);
     saturate(u, sat);
@@ -236,24 +278,21 @@ fn rhs<const NP: usize, S: Scalar, Sys: ClosedLoop<NP> + ?Sized>(
     sys.controller_state(t, xi, x, r, dxi);
 }
 
-/// Roll the closed loop out along `reference` with true parameters `p` (plant) and the
-/// controller's nominal ones, calling `visit` at every sample (eq. 1–2, and on duals eq. 3–5).
-///
-/// `visit` returns `false` to stop early. Non-finite states or inputs end the rollout with
-/// [`Outcome::Diverged`], so a diverging candidate never produces garbage downstream.
-pub fn simulate<const NP: usize, S, Sys, R, V>(
+/// The integrator loop shared by every rollout: `rhs(t, z, r, u, dz)` writes the input and the
+/// closed-loop right-hand side at `(t, z)`; `z` is initialised from `sys.initial_state`.
+fn integrate<const NP: usize, S, Sys, R, F, V>(
     sys: &Sys,
     reference: &R,
-    p: &[S; NP],
     grid: &Grid,
-    saturation: Saturation<'_>,
     ws: &mut Workspace<S>,
+    mut rhs: F,
     mut visit: V,
 ) -> Outcome
 where
     S: Scalar,
     Sys: ClosedLoop<NP> + ?Sized,
     R: Reference + ?Sized,
+    F: FnMut(f64, &[S], &RefPoint<'_>, &mut [S], &mut [S]),
     V: FnMut(&Sample<'_, S>) -> bool,
 {
     let Dims { nx, .. } = ws.dims;
@@ -281,7 +320,7 @@ where
         let r = RefPoint { y, dy, ddy };
         // u_i = H(z_i): recorded before the update (paper ordering for Euler).
         let [k1, k2, k3, k4] = k;
-        rhs(sys, t, z, p, &r, saturation, u, k1, nx);
+        rhs(t, z, &r, u, k1);
         if !(z.iter().all(|v| v.is_finite()) && u.iter().all(|v| v.is_finite())) {
             return Outcome::Diverged(i);
         }
@@ -305,17 +344,17 @@ where
                 for j in 0..z.len() {
                     zs[j] = z[j] + k1[j] * h;
                 }
-                rhs(sys, t + h, zs, p, &r, saturation, u, k2, nx);
+                rhs(t + h, zs, &r, u, k2);
                 for j in 0..z.len() {
                     zs[j] = z[j] + k2[j] * h;
                 }
-                rhs(sys, t + h, zs, p, &r, saturation, u, k3, nx);
+                rhs(t + h, zs, &r, u, k3);
                 reference.eval(t + ts, y, dy, ddy);
                 let r = RefPoint { y, dy, ddy };
                 for j in 0..z.len() {
                     zs[j] = z[j] + k3[j] * ts;
                 }
-                rhs(sys, t + ts, zs, p, &r, saturation, u, k4, nx);
+                rhs(t + ts, zs, &r, u, k4);
                 let c = ts / 6.0;
                 for j in 0..z.len() {
                     z[j] += (k1[j] + (k2[j] + k3[j]) * 2.0 + k4[j]) * c;
@@ -328,6 +367,80 @@ where
     } else {
         Outcome::Diverged(n)
     }
+}
+
+/// Roll the closed loop out along `reference` with true parameters `p` (plant) and the
+/// controller's nominal ones, calling `visit` at every sample (eq. 1–2, and on duals eq. 3–5).
+///
+/// `visit` returns `false` to stop early. Non-finite states or inputs end the rollout with
+/// [`Outcome::Diverged`], so a diverging candidate never produces garbage downstream.
+pub fn simulate<const NP: usize, S, Sys, R, V>(
+    sys: &Sys,
+    reference: &R,
+    p: &[S; NP],
+    grid: &Grid,
+    saturation: Saturation<'_>,
+    ws: &mut Workspace<S>,
+    visit: V,
+) -> Outcome
+where
+    S: Scalar,
+    Sys: ClosedLoop<NP> + ?Sized,
+    R: Reference + ?Sized,
+    V: FnMut(&Sample<'_, S>) -> bool,
+{
+    integrate(
+        sys,
+        reference,
+        grid,
+        ws,
+        |t, z, r, u, dz| rhs(sys, t, z, p, r, saturation, u, dz),
+        visit,
+    )
+}
+
+/// The nominal rollout (`p = p_n`, no saturation) with its sensitivity, the tangents obtained
+/// as `tangent` says: by AD (the same as [`simulate`] with [`seed_parameters`]) or by the
+/// system's hand-written [`ClosedLoop::closed_loop_tangent`]. Both give the same numbers up
+/// to round-off (checked in the tests to 1e-12).
+///
+/// Errors: [`Error::Unsupported`] when [`Tangent::Hand`] is asked of a system without one.
+pub fn simulate_nominal<const NP: usize, Sys, R, V>(
+    sys: &Sys,
+    reference: &R,
+    grid: &Grid,
+    tangent: Tangent,
+    ws: &mut Workspace<Dual<NP>>,
+    visit: V,
+) -> Result<Outcome>
+where
+    Sys: ClosedLoop<NP> + ?Sized,
+    R: Reference + ?Sized,
+    V: FnMut(&Sample<'_, Dual<NP>>) -> bool,
+{
+    Ok(match tangent {
+        Tangent::Automatic => {
+            let p = seed_parameters(&sys.nominal());
+            simulate(sys, reference, &p, grid, None, ws, visit)
+        }
+        Tangent::Hand => {
+            if !sys.has_closed_loop_tangent() {
+                return Err(Error::Unsupported {
+                    what: "a hand-written closed-loop tangent",
+                });
+            }
+            integrate(
+                sys,
+                reference,
+                grid,
+                ws,
+                |t, z, r, u, dz| {
+                    sys.closed_loop_tangent(t, z, r, u, dz);
+                },
+                visit,
+            )
+        }
+    })
 }
 
 /// The parameters `p_n` as dual variables: value `p_n,j`, tangent `e_j` (the seed `∂p/∂p = I`).
@@ -404,11 +517,24 @@ where
     Sys: ClosedLoop<NP> + ?Sized,
     R: Reference + ?Sized,
 {
+    rollout_with(sys, reference, grid, Tangent::Automatic)
+}
+
+/// [`rollout`] with the tangents obtained as `tangent` says (see [`simulate_nominal`]).
+pub fn rollout_with<const NP: usize, Sys, R>(
+    sys: &Sys,
+    reference: &R,
+    grid: &Grid,
+    tangent: Tangent,
+) -> Result<Trajectory<NP>>
+where
+    Sys: ClosedLoop<NP> + ?Sized,
+    R: Reference + ?Sized,
+{
     let dims = sys.dims();
     check_len("reference outputs", dims.ny, reference.ny())?;
     let nominal = sys.nominal();
     check_finite("nominal parameters", &nominal)?;
-    let p = seed_parameters(&nominal);
     let mut ws = Workspace::<Dual<NP>>::new(dims);
     let n = grid.samples;
     let mut tr = Trajectory {
@@ -423,7 +549,7 @@ where
         x_final: Vec::new(),
         pi_final: Vec::new(),
     };
-    let out = simulate(sys, reference, &p, grid, None, &mut ws, |s| {
+    let out = simulate_nominal(sys, reference, grid, tangent, &mut ws, |s| {
         tr.t.push(s.t);
         for v in s.x {
             tr.x.push(v.re);
@@ -438,7 +564,7 @@ where
             tr.theta.push(v.eps);
         }
         true
-    });
+    })?;
     match out {
         Outcome::Completed => {}
         Outcome::Diverged(i) | Outcome::Stopped(i) => return Err(Error::Diverged { sample: i }),

@@ -364,17 +364,18 @@ fn sincos_all<S: Scalar, const N: usize>(q: &[S; N]) -> [(S, S); N] {
 // ---------------------------------------------------------------------------------------------
 // Recursive Newton–Euler.
 
-/// RNEA with precomputed `(sin q, cos q)`; `gravity_on` selects `a₀ = −g₀` or `0`.
-#[inline]
-fn rnea_sc<S: Scalar, const N: usize>(
+/// RNEA forward pass with precomputed `(sin q, cos q)`: `data.force[i]` gets the force per
+/// unit mass `a_i + ω̇_i × c_i + ω_i × (ω_i × c_i)` and `data.moment[i]` the moment `N_i`;
+/// `gravity_on` selects `a₀ = −g₀` or `0`.
+#[inline(always)]
+fn rnea_forward<S: Scalar, const N: usize>(
     model: &SerialChain,
     geo: &[Geometry; N],
     data: &mut ChainData<S, N>,
     qd: &[S; N],
     qdd: &[S; N],
-    masses: &[S; N],
     gravity_on: bool,
-) -> [S; N] {
+) {
     let links = &model.links[..N];
     let z = S::zero();
     let mut w = [z; 3];
@@ -400,9 +401,28 @@ fn rnea_sc<S: Scalar, const N: usize>(
         // ω̇ × c + ω × (ω × c), written with constant c on the left: −c × ω̇ etc.
         let wc = cross_cv(l.com, w).map(|v| -v); // ω × c
         let ac = add(add(acc, cross_cv(l.com, wd).map(|v| -v)), cross(w, wc));
-        data.force[i] = scale(ac, masses[i]);
+        data.force[i] = ac;
         let ic = l.inertia_matrix();
         data.moment[i] = add(mat_cv(&ic, wd), cross(w, mat_cv(&ic, w)));
+    }
+}
+
+/// RNEA with precomputed `(sin q, cos q)`; `gravity_on` selects `a₀ = −g₀` or `0`.
+#[inline]
+fn rnea_sc<S: Scalar, const N: usize>(
+    model: &SerialChain,
+    geo: &[Geometry; N],
+    data: &mut ChainData<S, N>,
+    qd: &[S; N],
+    qdd: &[S; N],
+    masses: &[S; N],
+    gravity_on: bool,
+) -> [S; N] {
+    let links = &model.links[..N];
+    let z = S::zero();
+    rnea_forward(model, geo, data, qd, qdd, gravity_on);
+    for i in 0..N {
+        data.force[i] = scale(data.force[i], masses[i]);
     }
     let mut f = [z; 3];
     let mut n = [z; 3];
@@ -445,6 +465,89 @@ pub fn rnea<S: Scalar, const N: usize>(
 ) -> [S; N] {
     data.sincos = sincos_all(q);
     rnea_sc(model, &geometry(model), data, qd, qdd, masses, true)
+}
+
+/// The inverse-dynamics regressor in the link masses, `Y(q, q̇, q̈) = ∂τ/∂m` (`Y[i][j] =
+/// ∂τ_i/∂m_j`): RNEA is affine in the masses (centre of mass and inertia about it fixed), so
+/// column `j` is the backward pass of link `j`'s force per unit mass alone,
+/// `F_j = a_j + ω̇_j × c_j + ω_j × (ω_j × c_j)` with moment `(p_j + c_j) × F_j` about
+/// `o_{j−1}`, carried towards the base (`Y[i][j] = 0` for `i > j`). On `f64`, one forward pass
+/// and `N(N+1)/2` link steps — no dual numbers.
+///
+/// # Panics
+/// If the model has fewer than `N` links.
+pub fn mass_regressor<const N: usize>(
+    model: &SerialChain,
+    data: &mut ChainData<f64, N>,
+    q: &[f64; N],
+    qd: &[f64; N],
+    qdd: &[f64; N],
+) -> [[f64; N]; N] {
+    data.sincos = sincos_all(q);
+    regressor_sc(model, &geometry(model), data, qd, qdd)
+}
+
+#[inline]
+fn regressor_sc<const N: usize>(
+    model: &SerialChain,
+    geo: &[Geometry; N],
+    data: &mut ChainData<f64, N>,
+    qd: &[f64; N],
+    qdd: &[f64; N],
+) -> [[f64; N]; N] {
+    rnea_forward(model, geo, data, qd, qdd, true);
+    let links = &model.links[..N];
+    let mut y = [[0.0; N]; N];
+    for j in 0..N {
+        let g = geo[j];
+        let l = &links[j];
+        let r = [g.p[0] + l.com[0], g.p[1] + l.com[1], g.p[2] + l.com[2]];
+        let mut f = data.force[j];
+        let mut n = cross_cv(r, f);
+        y[j][j] = g.axis_dot(n);
+        for i in (0..j).rev() {
+            let gc = geo[i + 1];
+            let sc = data.sincos[i + 1];
+            f = gc.rot(sc, f);
+            n = add(gc.rot(sc, n), cross_cv(geo[i].p, f));
+            y[i][j] = geo[i].axis_dot(n);
+        }
+    }
+    y
+}
+
+/// `∂q̈/∂m = −M(q, m)⁻¹ Y(q, q̇, q̈)` (DESIGN §9.5): the derivative of the forward dynamics in
+/// the link masses at the acceleration `q̈` it produced, from one CRBA, one [`mass_regressor`]
+/// and one `LDLᵀ` factorisation with `N` right-hand sides, all on `f64`. `None` when `M` is not
+/// positive definite.
+///
+/// # Panics
+/// If the model has fewer than `N` links.
+pub fn forward_dynamics_mass_derivative<const N: usize>(
+    model: &SerialChain,
+    data: &mut ChainData<f64, N>,
+    q: &[f64; N],
+    qd: &[f64; N],
+    qdd: &[f64; N],
+    masses: &[f64; N],
+) -> Option<[[f64; N]; N]> {
+    data.sincos = sincos_all(q);
+    let geo = geometry(model);
+    crba_sc(model, &geo, data, masses);
+    let y = regressor_sc(model, &geo, data, qd, qdd);
+    let mut m = data.mass_matrix;
+    if !ldlt_factor(&mut m) {
+        return None;
+    }
+    let mut out = [[0.0; N]; N];
+    for j in 0..N {
+        let mut col: [f64; N] = std::array::from_fn(|i| -y[i][j]);
+        ldlt_substitute(&m, &mut col);
+        for i in 0..N {
+            out[i][j] = col[i];
+        }
+    }
+    Some(out)
 }
 
 /// Generalised gravity `g(q, m) = rnea(q, 0, 0, m)`.
@@ -602,6 +705,17 @@ pub fn crba<S: Scalar, const N: usize>(
 /// the solution. Returns `false`, with `b` set to NaN, when a pivot is not positive (the
 /// matrix is not positive definite) — so a bad model shows up as a diverged rollout.
 pub fn ldlt_solve<S: Scalar, const N: usize>(a: &mut [[S; N]; N], b: &mut [S; N]) -> bool {
+    if !ldlt_factor(a) {
+        *b = [S::cst(f64::NAN); N];
+        return false;
+    }
+    ldlt_substitute(a, b);
+    true
+}
+
+/// The `LDLᵀ` factorisation of [`ldlt_solve`] in place (`L` strictly below the diagonal, `D`
+/// on it); `false` when a pivot is not positive.
+pub fn ldlt_factor<S: Scalar, const N: usize>(a: &mut [[S; N]; N]) -> bool {
     for j in 0..N {
         // t_k = L_jk D_k, d = A_jj − Σ_k L_jk² D_k, L_ij = (A_ij − Σ_k L_ik t_k) / d.
         let mut t = [S::zero(); N];
@@ -611,7 +725,6 @@ pub fn ldlt_solve<S: Scalar, const N: usize>(a: &mut [[S; N]; N], b: &mut [S; N]
             d -= t[k] * a[j][k];
         }
         if !(d.re() > 0.0 && d.is_finite()) {
-            *b = [S::cst(f64::NAN); N];
             return false;
         }
         a[j][j] = d;
@@ -624,25 +737,26 @@ pub fn ldlt_solve<S: Scalar, const N: usize>(a: &mut [[S; N]; N], b: &mut [S; N]
             a[i][j] = v * inv;
         }
     }
-    // L y = b
+    true
+}
+
+/// Solve with the factors of [`ldlt_factor`]: `L y = b`, `D z = y`, `Lᵀ x = z`, in place.
+pub fn ldlt_substitute<S: Scalar, const N: usize>(a: &[[S; N]; N], b: &mut [S; N]) {
     for i in 0..N {
         for k in 0..i {
             let t = a[i][k] * b[k];
             b[i] -= t;
         }
     }
-    // D z = y
     for i in 0..N {
         b[i] /= a[i][i];
     }
-    // Lᵀ x = z
     for i in (0..N).rev() {
         for k in i + 1..N {
             let t = a[k][i] * b[k];
             b[i] -= t;
         }
     }
-    true
 }
 
 /// Forward dynamics `q̈ = M(q, m)⁻¹ (τ − C(q, q̇, m) q̇ − g(q, m))`: one RNEA for the bias, one

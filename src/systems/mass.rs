@@ -10,7 +10,7 @@
 //! Paper settings (DESIGN §6): `p_n = (10, 5)`, ±25 %, `|u_i| ≤ 16 N`, `z: 0 → (1, 3, −1)` in
 //! 5 s at rest at both ends, superquadric order 50, forward Euler with `t_s = 5 ms`.
 
-use crate::dual::Scalar;
+use crate::dual::{Dual, Scalar};
 use crate::error::Result;
 use crate::problem::{Objective, Problem};
 use crate::reference::{Boundary, CurveFamily, SplineBasis, SplineReference};
@@ -72,6 +72,35 @@ impl ClosedLoop<2> for PointMass {
             let ed = (x[3 + i] - r.dy[i]) * (-self.kd);
             u[i] = x[3 + i] * self.b_n + (e + ed + r.ddy[i]) * self.m_n;
         }
+    }
+    /// DESIGN §9.5: at `p = p_n` the controller cancels the plant, so the closed loop is
+    /// `z̈ = v = z̈_d + K_p (z_d − z) + K_d (ż_d − ż)` with the constant `∂F/∂x` of the error
+    /// dynamics, and `∂f/∂p = (−(u − b ż)/m², −ż/m) = (−v/m_n, −ż/m_n)`.
+    #[inline]
+    fn closed_loop_tangent(
+        &self,
+        t: f64,
+        z: &[Dual<2>],
+        r: &RefPoint<'_>,
+        u: &mut [Dual<2>],
+        dz: &mut [Dual<2>],
+    ) -> bool {
+        self.control(t, &[], z, r, u);
+        let inv_m = 1.0 / self.m_n;
+        for i in 0..3 {
+            let (pos, vel) = (z[i], z[3 + i]);
+            let v = (pos - r.y[i]) * (-self.kp) + (vel - r.dy[i]) * (-self.kd) + r.ddy[i];
+            dz[i] = vel;
+            dz[3 + i] = Dual::new(v.re, [v.eps[0] - v.re * inv_m, v.eps[1] - vel.re * inv_m]);
+        }
+        true
+    }
+    fn has_closed_loop_tangent(&self) -> bool {
+        true
+    }
+    /// Linear error dynamics and `∂f/∂p` linear in `(x, u)`.
+    fn affine_in_reference(&self) -> bool {
+        true
     }
 }
 

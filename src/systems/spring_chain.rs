@@ -85,6 +85,11 @@ impl<const NP: usize> ClosedLoop<NP> for SpringChain<NP> {
             u[i] = v * self.masses[i] + self.spring(z, i) + zd[i] * self.damping;
         }
     }
+    /// Linear springs and dampers with a cancelling controller: at `p = p_n`,
+    /// `∂f/∂m_i = −(u_i − s_i − c ż_i)/m_i²` is linear in `(x, u)`.
+    fn affine_in_reference(&self) -> bool {
+        true
+    }
 }
 
 /// A planning problem on the chain: every mass from 0 to 1 m in `tf` seconds at rest at both

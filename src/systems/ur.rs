@@ -27,7 +27,7 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use crate::dual::Scalar;
+use crate::dual::{Dual, Scalar};
 use crate::error::{Error, Result};
 use crate::problem::{Objective, Problem};
 use crate::reference::{Boundary, CurveFamily, SplineBasis};
@@ -35,7 +35,8 @@ use crate::sensitivity::{ClosedLoop, Dims, Grid, Integrator, RefPoint};
 use crate::tube::{KernelNorm, Uncertainty};
 
 use super::chain::{
-    ChainData, Link, SerialChain, forward_dynamics, forward_dynamics_implicit, rnea,
+    ChainData, Link, SerialChain, forward_dynamics, forward_dynamics_implicit,
+    forward_dynamics_mass_derivative, rnea,
 };
 
 /// The UR10e as published by Universal Robots (see the module docs for the sources).
@@ -253,6 +254,45 @@ impl ClosedLoop<6> for UrArm {
         let mut data = ChainData::<S, 6>::new();
         let tau = rnea(&self.model, &mut data, &q, &qd, &v, &pn);
         u[..6].copy_from_slice(&tau);
+    }
+    /// DESIGN §9.5: at `p = p_n` the computed torque cancels the plant, so `q̈ = v =
+    /// q̈_d + K_p q̃ + K_d q̃̇` for every state, `∂q̈/∂x = (−K_p, −K_d)` is constant and only
+    /// `∂q̈/∂p = −M⁻¹ Y(q, q̇, v)` needs the model (on `f64`,
+    /// [`forward_dynamics_mass_derivative`]). The input `τ` and `Θ` come from the controller's
+    /// RNEA on duals, as on the generic path; the dual forward dynamics of the plant is gone.
+    #[inline]
+    fn closed_loop_tangent(
+        &self,
+        t: f64,
+        z: &[Dual<6>],
+        r: &RefPoint<'_>,
+        u: &mut [Dual<6>],
+        dz: &mut [Dual<6>],
+    ) -> bool {
+        self.control(t, &[], z, r, u);
+        let (q, qd) = split6(z);
+        let re = |a: &[Dual<6>; 6]| -> [f64; 6] { std::array::from_fn(|i| a[i].re) };
+        let v: [Dual<6>; 6] = std::array::from_fn(|i| {
+            (q[i] - r.y[i]) * (-self.kp) + (qd[i] - r.dy[i]) * (-self.kd) + r.ddy[i]
+        });
+        let mut data = ChainData::<f64, 6>::new();
+        let dqdd = forward_dynamics_mass_derivative(
+            &self.model,
+            &mut data,
+            &re(&q),
+            &re(&qd),
+            &re(&v),
+            &self.nominal,
+        )
+        .unwrap_or([[f64::NAN; 6]; 6]);
+        dz[..6].copy_from_slice(&qd);
+        for i in 0..6 {
+            dz[6 + i] = Dual::new(v[i].re, std::array::from_fn(|j| v[i].eps[j] + dqdd[i][j]));
+        }
+        true
+    }
+    fn has_closed_loop_tangent(&self) -> bool {
+        true
     }
 }
 

@@ -1,0 +1,461 @@
+//! Exact scoring by superposition, for closed loops that are **affine in the reference**.
+//!
+//! DESIGN §9.5 taken to its end. When the controller cancels the nominal model, the nominal
+//! closed loop is the linear error dynamics, and when moreover `∂f/∂p` is linear in `(x, u)`
+//! (the point mass: `∂f/∂m = −(u − b ż)/m²`, `∂f/∂b = −ż/m`), the whole discrete nominal
+//! trajectory — `x_i`, `u_i`, `Π_i`, `Θ_i` (eq. 3–5) and so the scaled tube rows
+//! `a_{i,c} = W^½ Θ_iᵀ e_c` (eq. 19) — is an affine function of the free control points `θ`:
+//!
+//! `u_i(θ) = u_i(θ_b) + Σ_j (θ_j − θ_b,j) G^u_{i,j}`, and the same for `a_{i,c}` and `Π(t_f)`,
+//!
+//! with `G_{·,j} = r(θ_b + e_j) − r(θ_b)` from `n + 1` generic (AD) rollouts. Scoring one
+//! candidate then costs a handful of multiply-adds per input and sample instead of an
+//! integration step, with no approximation: the numbers equal the generic path's up to
+//! round-off. [`AffineModel::new`] verifies affinity against the generic path at random
+//! points and refuses ([`Error::NotAffine`]) a system for which it does not hold, so the path
+//! can never silently score a nonlinear closed loop.
+//!
+//! The scoring kernel evaluates [`LANES`] candidates at once in structure-of-arrays form (one
+//! `[f64; LANES]` per coordinate), so every multiply-add runs across candidates in SIMD lanes;
+//! on x86-64 the kernel is compiled for AVX-512 and AVX2+FMA as well and picked at run time.
+
+use crate::dual::Dual;
+use crate::error::{Error, Result};
+use crate::planner::Score;
+use crate::problem::{Objective, Problem};
+use crate::reference::BasisTable;
+use crate::sensitivity::{ClosedLoop, Outcome, Tangent, Workspace, simulate_nominal};
+use crate::tube::TubeShape;
+use rand::SeedableRng;
+use rand_distr::{Distribution, StandardNormal};
+use std::sync::Arc;
+
+/// Candidates scored together by the kernel (one AVX-512 register of `f64`).
+pub const LANES: usize = 8;
+
+/// Relative deviation from superposition above which [`AffineModel::new`] refuses a system.
+pub const AFFINE_TOLERANCE: f64 = 1e-10;
+
+/// One sparse affine row `c₀ + Σ_k coef_k d_{col_k}` (exact zeros dropped).
+#[derive(Debug, Clone, Copy)]
+struct Row {
+    c0: f64,
+    start: u32,
+    end: u32,
+}
+
+/// The affine map from free coordinates to everything the planner's score needs.
+#[derive(Debug, Clone)]
+pub struct AffineModel<const NP: usize> {
+    n: usize,
+    base: Vec<f64>,
+    samples: usize,
+    skip: usize,
+    ns: usize,
+    /// Per sample, per channel (inputs, then limited states): value row, then `ns` scaled rows.
+    rows: Vec<Row>,
+    cols: Vec<u32>,
+    coefs: Vec<f64>,
+    /// Limit of each channel.
+    limits: Vec<f64>,
+    n_inputs: usize,
+    /// `Π(t_f)`, `n_x × NP` dense rows of `n + 1` (constant first).
+    terminal: Vec<f64>,
+    nx: usize,
+    objective: Objective,
+    uncertainty: crate::tube::Uncertainty<NP>,
+}
+
+/// Everything one generic rollout gives the affine model, flattened in the model's row order.
+struct Probe<const NP: usize> {
+    rows: Vec<f64>,
+    terminal: Vec<f64>,
+}
+
+fn probe<Sys: ClosedLoop<NP>, const NP: usize>(
+    problem: &Problem<Sys, NP>,
+    reference: &mut crate::reference::SplineReference,
+    ws: &mut Workspace<Dual<NP>>,
+    free: &[f64],
+    channels: &[usize],
+) -> Result<Probe<NP>> {
+    let unc = &problem.uncertainty;
+    let ns = unc.n_scaled();
+    let nx = problem.system.dims().nx;
+    problem.family.fill(free, reference.control_points_mut());
+    let mut rows = Vec::with_capacity(problem.grid.samples * channels.len() * (1 + ns));
+    let mut a = vec![0.0; ns];
+    let out = simulate_nominal(
+        &problem.system,
+        &*reference,
+        &problem.grid,
+        Tangent::Automatic,
+        ws,
+        |s| {
+            for &c in channels {
+                let v = if c < s.u.len() {
+                    s.u[c]
+                } else {
+                    s.x[c - s.u.len()]
+                };
+                rows.push(v.re);
+                unc.scale_row(&v.eps, &mut a);
+                rows.extend_from_slice(&a);
+            }
+            true
+        },
+    )?;
+    if out != Outcome::Completed {
+        return Err(Error::Diverged {
+            sample: match out {
+                Outcome::Diverged(i) | Outcome::Stopped(i) => i,
+                Outcome::Completed => 0,
+            },
+        });
+    }
+    let terminal = ws.state()[..nx]
+        .iter()
+        .flat_map(|v| v.eps)
+        .collect::<Vec<_>>();
+    Ok(Probe { rows, terminal })
+}
+
+impl<const NP: usize> AffineModel<NP> {
+    /// Build the affine model of `problem` from `n + 1` generic rollouts around the min-norm
+    /// guess and verify it at two random points.
+    ///
+    /// Errors: [`Error::NotAffine`] when the closed loop is not affine in the reference (the
+    /// deviation exceeds [`AFFINE_TOLERANCE`] relative to the largest magnitude of each output
+    /// row); [`Error::Diverged`] when a probe rollout diverges; problem validation errors.
+    pub fn new<Sys: ClosedLoop<NP>>(problem: &Problem<Sys, NP>) -> Result<Self> {
+        problem.validate()?;
+        let n = problem.family.n_free();
+        if n == 0 {
+            return Err(Error::Zero {
+                what: "free coordinates of the reference",
+            });
+        }
+        let d = problem.system.dims();
+        let mut channels: Vec<usize> = (0..d.nu).collect();
+        let mut limits = problem.limits.clone();
+        if let Some(xl) = &problem.state_limits {
+            for (i, &l) in xl.iter().enumerate() {
+                if l.is_finite() {
+                    channels.push(d.nu + i);
+                    limits.push(l);
+                }
+            }
+        }
+        let g = &problem.grid;
+        let table = BasisTable::new(problem.family.basis(), g.tf, 0.5 * g.ts)?;
+        let mut reference = problem
+            .family
+            .curve(&vec![0.0; n])?
+            .with_table(Arc::new(table));
+        let mut ws = Workspace::new(d);
+        let base = problem.family.min_norm_guess()?;
+        let p0 = probe(problem, &mut reference, &mut ws, &base, &channels)?;
+        let nrows = p0.rows.len();
+        // dense columns G_j = r(θ_b + e_j) − r(θ_b)
+        let mut dense_rows = vec![0.0; nrows * n];
+        let mut dense_term = vec![0.0; p0.terminal.len() * n];
+        let mut free = base.clone();
+        for j in 0..n {
+            free[j] = base[j] + 1.0;
+            let pj = probe(problem, &mut reference, &mut ws, &free, &channels)?;
+            free[j] = base[j];
+            for (r, (a, b)) in pj.rows.iter().zip(&p0.rows).enumerate() {
+                dense_rows[r * n + j] = a - b;
+            }
+            for (r, (a, b)) in pj.terminal.iter().zip(&p0.terminal).enumerate() {
+                dense_term[r * n + j] = a - b;
+            }
+        }
+        let mut rows = Vec::with_capacity(nrows);
+        let mut cols = Vec::new();
+        let mut coefs = Vec::new();
+        for (r, &c0) in p0.rows.iter().enumerate() {
+            let start = cols.len() as u32;
+            for j in 0..n {
+                let v = dense_rows[r * n + j];
+                if v != 0.0 {
+                    cols.push(j as u32);
+                    coefs.push(v);
+                }
+            }
+            rows.push(Row {
+                c0,
+                start,
+                end: cols.len() as u32,
+            });
+        }
+        let mut terminal = Vec::with_capacity(p0.terminal.len() * (n + 1));
+        for (r, &c0) in p0.terminal.iter().enumerate() {
+            terminal.push(c0);
+            terminal.extend_from_slice(&dense_term[r * n..(r + 1) * n]);
+        }
+        let model = Self {
+            n,
+            base,
+            samples: g.samples,
+            skip: problem.tube_skip,
+            ns: problem.uncertainty.n_scaled(),
+            rows,
+            cols,
+            coefs,
+            limits,
+            n_inputs: d.nu,
+            terminal,
+            nx: d.nx,
+            objective: problem.objective,
+            uncertainty: problem.uncertainty.clone(),
+        };
+        // verification against the generic path at two random points
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed_af1e);
+        let mut worst = 0.0f64;
+        for _ in 0..2 {
+            let free: Vec<f64> = model
+                .base
+                .iter()
+                .map(|b| {
+                    let z: f64 = StandardNormal.sample(&mut rng);
+                    b + z
+                })
+                .collect();
+            let truth = probe(problem, &mut reference, &mut ws, &free, &channels)?;
+            let (rows_hat, term_hat) = model.outputs(&free);
+            worst = worst.max(deviation(
+                &truth.rows,
+                &rows_hat,
+                channels.len() * (1 + model.ns),
+            ));
+            worst = worst.max(deviation(&truth.terminal, &term_hat, 1));
+        }
+        if worst.is_nan() || worst > AFFINE_TOLERANCE {
+            return Err(Error::NotAffine { deviation: worst });
+        }
+        Ok(model)
+    }
+
+    /// Number of free coordinates.
+    pub fn n_free(&self) -> usize {
+        self.n
+    }
+
+    /// All rows (per sample, per channel: value, then the scaled tube row `a`) and `Π(t_f)`
+    /// (`n_x × NP`, row-major) at `free`, evaluated one at a time (for tests and inspection).
+    pub fn outputs(&self, free: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let d: Vec<f64> = free.iter().zip(&self.base).map(|(f, b)| f - b).collect();
+        let rows = self
+            .rows
+            .iter()
+            .map(|r| {
+                let (s, e) = (r.start as usize, r.end as usize);
+                r.c0 + self.cols[s..e]
+                    .iter()
+                    .zip(&self.coefs[s..e])
+                    .map(|(&j, &g)| g * d[j as usize])
+                    .sum::<f64>()
+            })
+            .collect();
+        let term = self
+            .terminal
+            .chunks(self.n + 1)
+            .map(|r| r[0] + r[1..].iter().zip(&d).map(|(g, v)| g * v).sum::<f64>())
+            .collect();
+        (rows, term)
+    }
+
+    /// Score candidates (`K × n_free`, row-major) exactly as
+    /// [`planner::evaluate`](crate::planner::evaluate) does, [`LANES`] at a time. Errors:
+    /// [`Error::DimensionMismatch`] for a wrongly sized candidate matrix.
+    pub fn score(
+        &self,
+        shape: TubeShape,
+        penalty: f64,
+        candidates: &[f64],
+        scores: &mut [Score],
+    ) -> Result<()> {
+        let n = self.n;
+        if candidates.len() != n * scores.len() {
+            return Err(Error::DimensionMismatch {
+                what: "candidate matrix",
+                expected: n * scores.len(),
+                got: candidates.len(),
+            });
+        }
+        let mut d = vec![[0.0; LANES]; n];
+        let mut a = vec![[0.0; LANES]; self.ns];
+        let mut term = vec![[0.0; NP]; self.nx];
+        for (block, out) in candidates.chunks(n * LANES).zip(scores.chunks_mut(LANES)) {
+            let k = out.len();
+            for l in 0..LANES {
+                // pad a short block with copies of its last candidate
+                let c = &block[l.min(k - 1) * n..][..n];
+                for j in 0..n {
+                    d[j][l] = c[j] - self.base[j];
+                }
+            }
+            let (peak, viol) = self.block(shape, &d, &mut a);
+            for l in 0..k {
+                let c = &block[l * n..][..n];
+                out[l] = if c.iter().any(|v| !v.is_finite()) {
+                    Score::DIVERGED
+                } else {
+                    let objective = match self.objective {
+                        Objective::Kernel(norm) => {
+                            for (r, row) in term.iter_mut().enumerate() {
+                                for (j, v) in row.iter_mut().enumerate() {
+                                    let t = &self.terminal[(r * NP + j) * (n + 1)..][..n + 1];
+                                    *v = t[0] + (0..n).map(|q| t[1 + q] * d[q][l]).sum::<f64>();
+                                }
+                            }
+                            self.uncertainty.kernel_norm(norm, &term)
+                        }
+                        Objective::TubePeak => peak[l],
+                    };
+                    Score::from_parts(objective, viol[l], penalty)
+                };
+            }
+        }
+        Ok(())
+    }
+
+    /// Peak `|u| + α` and summed relative violation of one block of candidates (`d` = offsets
+    /// from the base point, one lane per candidate).
+    #[inline]
+    fn block(
+        &self,
+        shape: TubeShape,
+        d: &[[f64; LANES]],
+        a: &mut [[f64; LANES]],
+    ) -> ([f64; LANES], [f64; LANES]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU supports AVX-512F (checked just above).
+                return unsafe { self.block_avx512(shape, d, a) };
+            }
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+                return unsafe { self.block_avx2(shape, d, a) };
+            }
+        }
+        self.block_portable(shape, d, a)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn block_avx512(
+        &self,
+        shape: TubeShape,
+        d: &[[f64; LANES]],
+        a: &mut [[f64; LANES]],
+    ) -> ([f64; LANES], [f64; LANES]) {
+        self.block_portable(shape, d, a)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn block_avx2(
+        &self,
+        shape: TubeShape,
+        d: &[[f64; LANES]],
+        a: &mut [[f64; LANES]],
+    ) -> ([f64; LANES], [f64; LANES]) {
+        self.block_portable(shape, d, a)
+    }
+
+    #[inline(always)]
+    fn block_portable(
+        &self,
+        shape: TubeShape,
+        d: &[[f64; LANES]],
+        a: &mut [[f64; LANES]],
+    ) -> ([f64; LANES], [f64; LANES]) {
+        let eval = |r: &Row| -> [f64; LANES] {
+            let mut acc = [r.c0; LANES];
+            let (s, e) = (r.start as usize, r.end as usize);
+            for (&j, &g) in self.cols[s..e].iter().zip(&self.coefs[s..e]) {
+                let dj = &d[j as usize];
+                for l in 0..LANES {
+                    acc[l] += g * dj[l];
+                }
+            }
+            acc
+        };
+        let mut peak = [0.0f64; LANES];
+        let mut viol = [0.0f64; LANES];
+        let ns = self.ns;
+        let nch = self.limits.len();
+        let hyperbox = shape == TubeShape::Hyperbox;
+        let mut lane = if hyperbox { Vec::new() } else { vec![0.0; ns] };
+        for i in 0..self.samples {
+            let tube = i >= self.skip;
+            for ch in 0..nch {
+                let base = (i * nch + ch) * (1 + ns);
+                let v = eval(&self.rows[base]);
+                let mut rad = [0.0; LANES];
+                if tube {
+                    if hyperbox {
+                        for s in 0..ns {
+                            let r = eval(&self.rows[base + 1 + s]);
+                            for l in 0..LANES {
+                                rad[l] += r[l].abs();
+                            }
+                        }
+                    } else {
+                        for s in 0..ns {
+                            a[s] = eval(&self.rows[base + 1 + s]);
+                        }
+                        for l in 0..LANES {
+                            for s in 0..ns {
+                                lane[s] = a[s][l];
+                            }
+                            rad[l] = shape.radius(&lane);
+                        }
+                    }
+                }
+                let lim = self.limits[ch];
+                let input = ch < self.n_inputs;
+                for l in 0..LANES {
+                    let b = v[l].abs() + rad[l];
+                    if input {
+                        peak[l] = peak[l].max(b);
+                    }
+                    viol[l] += crate::planner::excess(b, lim);
+                }
+            }
+        }
+        (peak, viol)
+    }
+}
+
+/// Largest `|a − b|` relative to the largest `|a|` of the same row kind (`stride` kinds
+/// interleaved).
+fn deviation(truth: &[f64], approx: &[f64], stride: usize) -> f64 {
+    let mut worst = 0.0f64;
+    for kind in 0..stride {
+        let scale = truth
+            .iter()
+            .skip(kind)
+            .step_by(stride)
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        let err = truth
+            .iter()
+            .zip(approx)
+            .skip(kind)
+            .step_by(stride)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        if err > 0.0 {
+            worst = worst.max(if scale > 0.0 {
+                err / scale
+            } else {
+                f64::INFINITY
+            });
+        }
+    }
+    worst
+}

@@ -1,0 +1,330 @@
+//! Every fast scoring path against the generic AD path (the oracle): Π, Θ, the tube radii and
+//! the score agree to 1e-12 relative, on the mass, the UR10e, the spring chain and a system
+//! without the DESIGN §9.5 structure (the PID pendulum, for which the fast paths refuse).
+
+#![allow(clippy::needless_range_loop)]
+
+mod common;
+
+use common::{PidPendulum, pendulum_grid, pendulum_reference, rel_err};
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+use sensitivity_tubes::affine::AffineModel;
+use sensitivity_tubes::planner::{Path, Score, Scorer};
+use sensitivity_tubes::systems::chain::{
+    ChainData, forward_dynamics, forward_dynamics_mass_derivative, mass_regressor, rnea,
+};
+use sensitivity_tubes::systems::ur::{UrProblem, ur10e};
+use sensitivity_tubes::systems::{mass, spring_chain};
+use sensitivity_tubes::{
+    Boundary, ClosedLoop, CurveFamily, Dual, Error, Integrator, KernelNorm, Objective, Problem,
+    Scalar, SplineBasis, Tangent, Trajectory, TubeShape, Uncertainty, rollout, rollout_with,
+};
+
+const TOL: f64 = 1e-12;
+
+/// `K` candidates around the min-norm guess, spread `sd`.
+fn candidates<Sys: ClosedLoop<NP>, const NP: usize>(
+    pb: &Problem<Sys, NP>,
+    k: usize,
+    sd: f64,
+    seed: u64,
+) -> Vec<f64> {
+    let g = pb.family.min_norm_guess().unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let noise = Normal::new(0.0, sd).unwrap();
+    (0..k)
+        .flat_map(|_| {
+            g.iter()
+                .map(|v| v + noise.sample(&mut rng))
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+fn scores<Sys: ClosedLoop<NP>, const NP: usize>(
+    pb: &Problem<Sys, NP>,
+    path: Path,
+    shape: TubeShape,
+    cands: &[f64],
+) -> Vec<Score> {
+    let scorer = Scorer::new(pb, path).unwrap();
+    assert_eq!(scorer.path(), path);
+    let mut s = vec![Score::DIVERGED; cands.len() / pb.family.n_free()];
+    scorer.score_batch(shape, 1e3, cands, &mut s).unwrap();
+    s
+}
+
+/// Set uniform limits at the median hyperbox peak `max (|u| + α)` of the candidates (by the
+/// generic path), so that about half of them are feasible.
+fn median_limits<Sys: ClosedLoop<NP>, const NP: usize>(pb: &mut Problem<Sys, NP>, c: &[f64]) {
+    let mut peaks: Vec<f64> = c
+        .chunks(pb.family.n_free())
+        .map(|f| {
+            let e = pb
+                .evaluate(&pb.family.curve(f).unwrap(), &[TubeShape::Hyperbox])
+                .unwrap();
+            e.max_abs_u_plus_radius(TubeShape::Hyperbox)
+        })
+        .collect();
+    peaks.sort_by(f64::total_cmp);
+    let nu = pb.limits.len();
+    // midway between two peaks, so no candidate sits on the limit itself
+    let h = peaks.len() / 2;
+    pb.limits = vec![0.5 * (peaks[h - 1] + peaks[h]); nu];
+}
+
+/// Scores agree: the objective to `TOL` relative; the violation, a dimensionless sum of up to
+/// `N n_u` relative excesses `(|u| + α − u_max)₊/u_max`, each a difference of numbers of order
+/// 1, to `TOL` per term; the cost `ln J + μ v` accordingly; feasibility identical.
+fn assert_scores_agree(a: &[Score], b: &[Score], terms: usize, what: &str) {
+    let vtol = TOL * terms as f64;
+    let mut infeasible = 0;
+    for (i, (x, y)) in a.iter().zip(b).enumerate() {
+        assert!(
+            (x.objective - y.objective).abs() <= TOL * y.objective.abs(),
+            "{what} candidate {i}: objective {} vs {}",
+            x.objective,
+            y.objective
+        );
+        assert!(
+            (x.violation - y.violation).abs() <= vtol,
+            "{what} candidate {i}: violation {} vs {}",
+            x.violation,
+            y.violation
+        );
+        assert_eq!(x.feasible(), y.feasible(), "{what} candidate {i}");
+        assert!(
+            (x.cost - y.cost).abs() <= TOL * y.objective.ln().abs() + 1e3 * vtol,
+            "{what} candidate {i}: cost {} vs {}",
+            x.cost,
+            y.cost
+        );
+        infeasible += usize::from(!y.feasible());
+    }
+    // the candidate set exercises the penalty, not only the objective
+    assert!(
+        infeasible > 0 && infeasible < a.len(),
+        "{what}: {infeasible} of {} infeasible",
+        a.len()
+    );
+}
+
+fn flat(rows: &[[f64; 2]]) -> Vec<f64> {
+    rows.iter().flatten().copied().collect()
+}
+
+fn assert_trajectories_agree<const NP: usize>(a: &Trajectory<NP>, b: &Trajectory<NP>) {
+    let f = |r: &[[f64; NP]]| r.iter().flatten().copied().collect::<Vec<f64>>();
+    assert!(rel_err(&a.x, &b.x) <= TOL, "x {}", rel_err(&a.x, &b.x));
+    assert!(rel_err(&a.u, &b.u) <= TOL, "u {}", rel_err(&a.u, &b.u));
+    let (pa, pb) = (f(&a.pi), f(&b.pi));
+    assert!(rel_err(&pa, &pb) <= TOL, "Pi {}", rel_err(&pa, &pb));
+    let (ta, tb) = (f(&a.theta), f(&b.theta));
+    assert!(rel_err(&ta, &tb) <= TOL, "Theta {}", rel_err(&ta, &tb));
+    let (fa, fb) = (f(&a.pi_final), f(&b.pi_final));
+    assert!(rel_err(&fa, &fb) <= TOL, "Pi(tf) {}", rel_err(&fa, &fb));
+}
+
+#[test]
+fn hand_tangent_of_the_mass_equals_ad() {
+    for integ in [Integrator::Euler, Integrator::Rk4] {
+        let pb = mass::paper_problem(integ, 9).unwrap();
+        let r = mass::paper_solution(&mass::RES_SQ).unwrap();
+        let ad = rollout(&pb.system, &r, &pb.grid).unwrap();
+        let hand = rollout_with(&pb.system, &r, &pb.grid, Tangent::Hand).unwrap();
+        assert_trajectories_agree(&hand, &ad);
+        let mut pb = pb;
+        let c = candidates(&pb, 24, 0.6, 1);
+        median_limits(&mut pb, &c);
+        let terms = 3 * pb.grid.samples;
+        for shape in [TubeShape::Hyperbox, TubeShape::Ellipsoid] {
+            let g = scores(&pb, Path::Generic, shape, &c);
+            assert_scores_agree(&scores(&pb, Path::Hand, shape, &c), &g, terms, "mass hand");
+        }
+    }
+}
+
+#[test]
+fn hand_tangent_of_the_ur10e_equals_ad() {
+    for integ in [Integrator::Euler, Integrator::Rk4] {
+        let mut pb = UrProblem::ur10e(integ).unwrap();
+        let c = candidates(&pb, 12, 0.4, 2);
+        median_limits(&mut pb, &c);
+        let free = &c[..pb.family.n_free()];
+        let r = pb.family.curve(free).unwrap();
+        let ad = rollout(&pb.system, &r, &pb.grid).unwrap();
+        let hand = rollout_with(&pb.system, &r, &pb.grid, Tangent::Hand).unwrap();
+        assert_trajectories_agree(&hand, &ad);
+        let g = scores(&pb, Path::Generic, TubeShape::Hyperbox, &c);
+        let h = scores(&pb, Path::Hand, TubeShape::Hyperbox, &c);
+        assert_scores_agree(&h, &g, 6 * pb.grid.samples, "ur hand");
+    }
+}
+
+#[test]
+fn mass_regressor_and_acceleration_derivative_equal_ad() {
+    let model = ur10e();
+    let masses = model.masses::<6>().unwrap();
+    let q = [0.3, -1.7, 1.9, -1.2, -1.4, 0.5];
+    let qd = [0.8, -0.3, 0.6, 1.1, -0.9, 0.4];
+    let qdd = [1.5, -2.0, 0.7, 3.0, -1.0, 2.2];
+    let y = mass_regressor(&model, &mut ChainData::new(), &q, &qd, &qdd);
+    // AD oracle: RNEA with the masses as dual variables
+    let md: [Dual<6>; 6] = std::array::from_fn(|j| Dual::variable(masses[j], j));
+    let c = |a: &[f64; 6]| a.map(Dual::<6>::cst);
+    let tau = rnea(
+        &model,
+        &mut ChainData::new(),
+        &c(&q),
+        &c(&qd),
+        &c(&qdd),
+        &md,
+    );
+    let scale = y.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    for i in 0..6 {
+        for j in 0..6 {
+            assert!(
+                (y[i][j] - tau[i].eps[j]).abs() <= TOL * scale,
+                "Y[{i}][{j}]"
+            );
+        }
+    }
+    // ∂q̈/∂m at the forward dynamics' own acceleration
+    let tau0 = rnea(&model, &mut ChainData::new(), &q, &qd, &qdd, &masses);
+    let acc = forward_dynamics(
+        &model,
+        &mut ChainData::new(),
+        &c(&q),
+        &c(&qd),
+        &c(&tau0),
+        &md,
+    );
+    let d = forward_dynamics_mass_derivative(&model, &mut ChainData::new(), &q, &qd, &qdd, &masses)
+        .unwrap();
+    let scale = d.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    for i in 0..6 {
+        for j in 0..6 {
+            assert!(
+                (d[i][j] - acc[i].eps[j]).abs() <= 1e-10 * scale,
+                "dqdd/dm[{i}][{j}]"
+            );
+        }
+    }
+}
+
+#[test]
+fn superposition_equals_ad_on_the_mass() {
+    for integ in [Integrator::Euler, Integrator::Rk4] {
+        let mut pb = mass::paper_problem(integ, 9).unwrap();
+        let c = candidates(&pb, 37, 0.6, 3); // not a multiple of the lane count
+        median_limits(&mut pb, &c);
+        let terms = 3 * pb.grid.samples;
+        for shape in [TubeShape::Hyperbox, TubeShape::superquadric(50.0).unwrap()] {
+            let g = scores(&pb, Path::Generic, shape, &c);
+            let a = scores(&pb, Path::Affine, shape, &c);
+            assert_scores_agree(&a, &g, terms, "mass affine");
+        }
+        // the input tube itself: u_i and the scaled rows a = W^½ Θᵀ e_c at every sample
+        let model = AffineModel::new(&pb).unwrap();
+        let free = &c[..pb.family.n_free()];
+        let (rows, term) = model.outputs(free);
+        let tr = rollout(&pb.system, &pb.family.curve(free).unwrap(), &pb.grid).unwrap();
+        let hw = pb.uncertainty.half_width();
+        let u: Vec<f64> = rows.iter().step_by(3).copied().collect();
+        let a: Vec<f64> = tr
+            .theta
+            .iter()
+            .flat_map(|t| [t[0] * hw[0], t[1] * hw[1]])
+            .collect();
+        let a_hat: Vec<f64> = rows
+            .chunks(3)
+            .flat_map(|r| [r[1], r[2]])
+            .collect::<Vec<_>>();
+        assert!(rel_err(&u, &tr.u) <= TOL);
+        assert!(rel_err(&a_hat, &a) <= TOL, "{}", rel_err(&a_hat, &a));
+        assert!(rel_err(&term, &flat(&tr.pi_final)) <= TOL);
+    }
+}
+
+#[test]
+fn superposition_equals_ad_on_a_coupled_chain_and_with_state_limits() {
+    let mut pb = spring_chain::problem::<4>(Integrator::Euler, 0.005, 1.0).unwrap();
+    let c = candidates(&pb, 16, 0.5, 4);
+    median_limits(&mut pb, &c);
+    let g = scores(&pb, Path::Generic, TubeShape::Hyperbox, &c);
+    let a = scores(&pb, Path::Affine, TubeShape::Hyperbox, &c);
+    assert_scores_agree(&a, &g, 4 * pb.grid.samples, "chain");
+    // state limits and the tube-peak objective on the mass
+    let mut pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    pb.objective = Objective::TubePeak;
+    let c = candidates(&pb, 16, 0.6, 5);
+    median_limits(&mut pb, &c);
+    pb.limits.iter_mut().for_each(|l| *l *= 1.2);
+    pb.state_limits = Some(vec![f64::INFINITY, 3.1, f64::INFINITY, 1.2, 1.2, 1.2]);
+    let g = scores(&pb, Path::Generic, TubeShape::Hyperbox, &c);
+    let a = scores(&pb, Path::Affine, TubeShape::Hyperbox, &c);
+    assert_scores_agree(&a, &g, 6 * pb.grid.samples, "peak");
+}
+
+#[test]
+fn superposition_equals_ad_for_a_zonotope() {
+    let mut pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    pb.uncertainty =
+        Uncertainty::zonotope([10.0, 5.0], vec![[2.0, 0.5], [-1.0, 1.0], [0.5, 0.2]]).unwrap();
+    pb.objective = Objective::Kernel(KernelNorm::Spectral);
+    let c = candidates(&pb, 16, 0.6, 6);
+    median_limits(&mut pb, &c);
+    for shape in [TubeShape::Hyperbox, TubeShape::Ellipsoid] {
+        let g = scores(&pb, Path::Generic, shape, &c);
+        let a = scores(&pb, Path::Affine, shape, &c);
+        assert_scores_agree(&a, &g, 3 * pb.grid.samples, "zonotope");
+    }
+}
+
+#[test]
+fn fast_paths_refuse_systems_without_their_structure() {
+    // the PID pendulum: nonlinear plant, integral state, no hand tangent
+    let r = pendulum_reference();
+    let grid = pendulum_grid(Integrator::Euler);
+    let fam = CurveFamily::new(
+        SplineBasis::new(8, 9).unwrap(),
+        2.0,
+        &Boundary::rest(&[0.0]),
+        &Boundary::rest(&[1.2]),
+    )
+    .unwrap();
+    let sys = PidPendulum::default();
+    let pb = Problem {
+        uncertainty: Uncertainty::relative(sys.nominal(), 0.2).unwrap(),
+        system: sys,
+        grid,
+        family: fam,
+        limits: vec![40.0],
+        tube_skip: 0,
+        objective: Objective::Kernel(KernelNorm::Frobenius),
+        state_limits: None,
+    };
+    assert!(matches!(
+        AffineModel::new(&pb),
+        Err(Error::NotAffine { deviation }) if deviation > 1e-6
+    ));
+    assert!(matches!(
+        rollout_with(&pb.system, &r, &grid, Tangent::Hand),
+        Err(Error::Unsupported { .. })
+    ));
+    assert!(matches!(
+        Scorer::new(&pb, Path::Hand),
+        Err(Error::Unsupported { .. })
+    ));
+    assert_eq!(Scorer::new(&pb, Path::Auto).unwrap().path(), Path::Generic);
+    // the UR10e is not affine in the reference: refused, and Auto picks its hand tangent
+    let ur = UrProblem::ur10e(Integrator::Euler).unwrap();
+    assert!(matches!(
+        AffineModel::new(&ur),
+        Err(Error::NotAffine { .. })
+    ));
+    assert_eq!(Scorer::new(&ur, Path::Auto).unwrap().path(), Path::Hand);
+    let m = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    assert_eq!(Scorer::new(&m, Path::Auto).unwrap().path(), Path::Affine);
+}
