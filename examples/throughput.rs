@@ -5,17 +5,19 @@
 //!
 //! `cargo run --release --example throughput -- --system all --seconds 2 [--scaling]`
 //!
-//! Implementation paths: `generic` (forward-mode AD through the integrator step) for every
-//! system, and for the UR10e `implicit` (the plant's forward dynamics differentiated by the
-//! implicit-function theorem, `UrArm::implicit_dynamics`); each system in the paper's
-//! discretisation (Euler) and in RK4.
+//! Implementation paths (`planner::Path`), every one a system supports: `generic`
+//! (forward-mode AD through plant and controller), `hand` (the system's hand-written tangent,
+//! DESIGN §9.5) and `affine` (superposition, 8 candidates per SIMD register, for closed loops
+//! affine in the reference); for the UR10e also `implicit` (generic, with the plant's forward
+//! dynamics differentiated by the implicit-function theorem). Each system in the paper's
+//! discretisation (Euler) and in RK4; RK4 keys end in `_rk4`.
 
 mod common;
 
 use clap::Parser;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
-use sensitivity_tubes::planner::{self, Score};
+use sensitivity_tubes::planner::{Path, Score, Scorer};
 use sensitivity_tubes::systems::{mass, spring_chain, ur::UrProblem};
 use sensitivity_tubes::{ClosedLoop, Integrator, Problem, TubeShape};
 use serde_json::{Map, Value, json};
@@ -55,9 +57,10 @@ struct Args {
     summary: String,
 }
 
-/// Rollouts per second of `problem` with `threads` threads for about `seconds`.
+/// Rollouts per second of `problem` on `path` with `threads` threads for about `seconds`.
 fn measure<Sys: ClosedLoop<NP>, const NP: usize>(
     problem: &Problem<Sys, NP>,
+    path: Path,
     batch: usize,
     threads: usize,
     seconds: f64,
@@ -87,12 +90,14 @@ fn measure<Sys: ClosedLoop<NP>, const NP: usize>(
         .num_threads(threads)
         .build()?;
     pool.install(|| -> Result<f64, sensitivity_tubes::Error> {
+        // preparation (basis table, affine model) is done once, as in the planner; then a
         // warm-up batch, then whole batches until the time is up
-        planner::evaluate_batch(problem, TubeShape::Hyperbox, 1e3, &cands, &mut scores)?;
+        let scorer = Scorer::new(problem, path)?;
+        scorer.score_batch(TubeShape::Hyperbox, 1e3, &cands, &mut scores)?;
         let start = Instant::now();
         let mut rollouts = 0usize;
         while start.elapsed() < Duration::from_secs_f64(seconds) {
-            planner::evaluate_batch(problem, TubeShape::Hyperbox, 1e3, &cands, &mut scores)?;
+            scorer.score_batch(TubeShape::Hyperbox, 1e3, &cands, &mut scores)?;
             rollouts += batch;
         }
         Ok(rollouts as f64 / start.elapsed().as_secs_f64())
@@ -100,22 +105,52 @@ fn measure<Sys: ClosedLoop<NP>, const NP: usize>(
     .map_err(Into::into)
 }
 
+/// Measure `problem` on every path it supports, 1 thread and all threads; one JSON object per
+/// path, keyed `<path>` for Euler and `<path>_rk4` for RK4.
+fn report_paths<Sys: ClosedLoop<NP>, const NP: usize>(
+    name: &str,
+    problem: &Problem<Sys, NP>,
+    args: &Args,
+    all: usize,
+    out: &mut Map<String, Value>,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let suffix = match problem.grid.integrator {
+        Integrator::Euler => "",
+        Integrator::Rk4 => "_rk4",
+    };
+    for (key, path) in [
+        ("generic", Path::Generic),
+        ("hand", Path::Hand),
+        ("affine", Path::Affine),
+    ] {
+        match Scorer::new(problem, path) {
+            Ok(_) => {
+                let v = report(name, key, path, problem, args, all)?;
+                out.insert(format!("{key}{suffix}"), v);
+            }
+            Err(e) => println!("{name:<22} {key:<8} not applicable: {e}"),
+        }
+    }
+    Ok(())
+}
+
 fn report<Sys: ClosedLoop<NP>, const NP: usize>(
     name: &str,
-    path: &str,
+    key: &str,
+    path: Path,
     problem: &Problem<Sys, NP>,
     args: &Args,
     all: usize,
 ) -> Result<Value, Box<dyn std::error::Error>> {
-    let one = measure(problem, args.batch, 1, args.seconds)?;
-    let many = measure(problem, args.batch, all, args.seconds)?;
+    let one = measure(problem, path, args.batch, 1, args.seconds)?;
+    let many = measure(problem, path, args.batch, all, args.seconds)?;
     let steps = problem.grid.steps() as f64;
     for (threads, rate) in [(1, one), (all, many)] {
         let ns_step = 1e9 * threads as f64 / (rate * steps);
         println!(
             "{:<22} {:<8} {:>3} thr {:>12.0} rollouts/s {:>10.1} ns/step/core {:>9.1} ns/column",
             name,
-            path,
+            key,
             threads,
             rate,
             ns_step,
@@ -136,8 +171,8 @@ fn chain_row<const NP: usize>(
     all: usize,
 ) -> Result<Value, Box<dyn std::error::Error>> {
     let pb = spring_chain::problem::<NP>(Integrator::Euler, 0.005, 1.0)?;
-    let one = measure(&pb, args.batch, 1, args.seconds)?;
-    let many = measure(&pb, args.batch, all, args.seconds)?;
+    let one = measure(&pb, Path::Generic, args.batch, 1, args.seconds)?;
+    let many = measure(&pb, Path::Generic, args.batch, all, args.seconds)?;
     let ns = 1e9 / (one * pb.grid.steps() as f64);
     println!(
         "  n_p = {NP:>2}: {one:>9.0} rollouts/s 1 thread, {many:>9.0} {all} threads ({:.2}x), {ns:>8.0} ns/step, {:>6.1} ns/column",
@@ -161,7 +196,7 @@ fn scaling(args: &Args, all: usize) -> Result<Value, Box<dyn std::error::Error>>
             &sensitivity_tubes::Boundary::rest(&[0.0; 3]),
             &sensitivity_tubes::Boundary::rest(&mass::MASS_GOAL),
         )?;
-        let rate = measure(&pb, args.batch, all, args.seconds)?;
+        let rate = measure(&pb, Path::Generic, args.batch, all, args.seconds)?;
         println!(
             "  {:>5} samples: {rate:>9.0} rollouts/s, {:>7.1} ns/step",
             pb.grid.samples,
@@ -173,7 +208,7 @@ fn scaling(args: &Args, all: usize) -> Result<Value, Box<dyn std::error::Error>>
     let pb = mass::paper_problem(Integrator::Euler, 9)?;
     let mut batch = Vec::new();
     for k in [16, 64, 256, 1024] {
-        let rate = measure(&pb, k, all, args.seconds)?;
+        let rate = measure(&pb, Path::Generic, k, all, args.seconds)?;
         println!("  K = {k:>4}: {rate:>9.0} rollouts/s");
         batch.push(json!({"k": k, "rollouts_per_s": rate}));
     }
@@ -206,30 +241,29 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let mut out = Map::new();
     if args.system != SystemArg::Ur10e {
         let mut m = Map::new();
-        for (key, integ) in [
-            ("generic", Integrator::Euler),
-            ("generic_rk4", Integrator::Rk4),
-        ] {
+        for integ in [Integrator::Euler, Integrator::Rk4] {
             let pb = mass::paper_problem(integ, 9)?;
             let name = format!("mass {:?} {}", integ, pb.grid.samples);
-            m.insert(key.into(), report(&name, "generic", &pb, &args, all)?);
+            report_paths(&name, &pb, &args, all, &mut m)?;
         }
         out.insert("mass".into(), Value::Object(m));
     }
     if args.system != SystemArg::Mass {
         let mut m = Map::new();
-        for (key, integ, implicit) in [
-            ("generic", Integrator::Euler, false),
-            ("implicit", Integrator::Euler, true),
-            ("generic_rk4", Integrator::Rk4, false),
-            ("implicit_rk4", Integrator::Rk4, true),
-        ] {
+        for integ in [Integrator::Euler, Integrator::Rk4] {
             let mut pb = UrProblem::ur10e(integ)?;
             pb.limits = vec![47.84; 6];
-            pb.system.implicit_dynamics = implicit;
             let name = format!("ur10e {:?} {}", integ, pb.grid.samples);
-            let path = if implicit { "implicit" } else { "generic" };
-            m.insert(key.into(), report(&name, path, &pb, &args, all)?);
+            report_paths(&name, &pb, &args, all, &mut m)?;
+            // the implicit-function forward dynamics on the generic path, for comparison
+            pb.system.implicit_dynamics = true;
+            let key = if integ == Integrator::Euler {
+                "implicit"
+            } else {
+                "implicit_rk4"
+            };
+            let v = report(&name, "implicit", Path::Generic, &pb, &args, all)?;
+            m.insert(key.into(), v);
         }
         out.insert("ur10e".into(), Value::Object(m));
     }

@@ -36,12 +36,18 @@ pub const LANES: usize = 8;
 /// Relative deviation from superposition above which [`AffineModel::new`] refuses a system.
 pub const AFFINE_TOLERANCE: f64 = 1e-10;
 
-/// One sparse affine row `c₀ + Σ_k coef_k d_{col_k}` (exact zeros dropped).
-#[derive(Debug, Clone, Copy)]
-struct Row {
-    c0: f64,
-    start: u32,
-    end: u32,
+/// One output channel (an input, or a limited state) and the free coordinates it depends on.
+#[derive(Debug, Clone)]
+struct Channel {
+    /// Free coordinates with a non-zero coefficient in any of this channel's rows (for the
+    /// mass, the three of its own axis).
+    cols: Vec<usize>,
+    /// Offset of this channel's block within one sample's coefficients.
+    offset: usize,
+    /// Its limit.
+    limit: f64,
+    /// An input (enters the peak) rather than a state.
+    input: bool,
 }
 
 /// The affine map from free coordinates to everything the planner's score needs.
@@ -52,13 +58,12 @@ pub struct AffineModel<const NP: usize> {
     samples: usize,
     skip: usize,
     ns: usize,
-    /// Per sample, per channel (inputs, then limited states): value row, then `ns` scaled rows.
-    rows: Vec<Row>,
-    cols: Vec<u32>,
+    channels: Vec<Channel>,
+    /// Per sample, per channel, `1 + ns` rows (value, then the scaled tube row `a`) of
+    /// `1 + |cols|` coefficients (constant first), contiguous.
     coefs: Vec<f64>,
-    /// Limit of each channel.
-    limits: Vec<f64>,
-    n_inputs: usize,
+    /// Coefficients per sample.
+    stride: usize,
     /// `Π(t_f)`, `n_x × NP` dense rows of `n + 1` (constant first).
     terminal: Vec<f64>,
     nx: usize,
@@ -136,12 +141,12 @@ impl<const NP: usize> AffineModel<NP> {
             });
         }
         let d = problem.system.dims();
-        let mut channels: Vec<usize> = (0..d.nu).collect();
+        let mut channel_ids: Vec<usize> = (0..d.nu).collect();
         let mut limits = problem.limits.clone();
         if let Some(xl) = &problem.state_limits {
             for (i, &l) in xl.iter().enumerate() {
                 if l.is_finite() {
-                    channels.push(d.nu + i);
+                    channel_ids.push(d.nu + i);
                     limits.push(l);
                 }
             }
@@ -154,7 +159,7 @@ impl<const NP: usize> AffineModel<NP> {
             .with_table(Arc::new(table));
         let mut ws = Workspace::new(d);
         let base = problem.family.min_norm_guess()?;
-        let p0 = probe(problem, &mut reference, &mut ws, &base, &channels)?;
+        let p0 = probe(problem, &mut reference, &mut ws, &base, &channel_ids)?;
         let nrows = p0.rows.len();
         // dense columns G_j = r(θ_b + e_j) − r(θ_b)
         let mut dense_rows = vec![0.0; nrows * n];
@@ -162,7 +167,7 @@ impl<const NP: usize> AffineModel<NP> {
         let mut free = base.clone();
         for j in 0..n {
             free[j] = base[j] + 1.0;
-            let pj = probe(problem, &mut reference, &mut ws, &free, &channels)?;
+            let pj = probe(problem, &mut reference, &mut ws, &free, &channel_ids)?;
             free[j] = base[j];
             for (r, (a, b)) in pj.rows.iter().zip(&p0.rows).enumerate() {
                 dense_rows[r * n + j] = a - b;
@@ -171,23 +176,39 @@ impl<const NP: usize> AffineModel<NP> {
                 dense_term[r * n + j] = a - b;
             }
         }
-        let mut rows = Vec::with_capacity(nrows);
-        let mut cols = Vec::new();
-        let mut coefs = Vec::new();
-        for (r, &c0) in p0.rows.iter().enumerate() {
-            let start = cols.len() as u32;
-            for j in 0..n {
-                let v = dense_rows[r * n + j];
-                if v != 0.0 {
-                    cols.push(j as u32);
-                    coefs.push(v);
+        // per channel, the union of the non-zero columns over its rows and samples
+        let ns = problem.uncertainty.n_scaled();
+        let per = 1 + ns;
+        let nch = channel_ids.len();
+        let mut chans = Vec::with_capacity(nch);
+        let mut offset = 0;
+        for (ch, &id) in channel_ids.iter().enumerate() {
+            let cols: Vec<usize> = (0..n)
+                .filter(|&j| {
+                    (0..g.samples).any(|i| {
+                        (0..per).any(|r| dense_rows[((i * nch + ch) * per + r) * n + j] != 0.0)
+                    })
+                })
+                .collect();
+            let width = per * (1 + cols.len());
+            chans.push(Channel {
+                cols,
+                offset,
+                limit: limits[ch],
+                input: id < d.nu,
+            });
+            offset += width;
+        }
+        let stride = offset;
+        let mut coefs = Vec::with_capacity(stride * g.samples);
+        for i in 0..g.samples {
+            for (ch, c) in chans.iter().enumerate() {
+                for r in 0..per {
+                    let row = (i * nch + ch) * per + r;
+                    coefs.push(p0.rows[row]);
+                    coefs.extend(c.cols.iter().map(|&j| dense_rows[row * n + j]));
                 }
             }
-            rows.push(Row {
-                c0,
-                start,
-                end: cols.len() as u32,
-            });
         }
         let mut terminal = Vec::with_capacity(p0.terminal.len() * (n + 1));
         for (r, &c0) in p0.terminal.iter().enumerate() {
@@ -199,12 +220,10 @@ impl<const NP: usize> AffineModel<NP> {
             base,
             samples: g.samples,
             skip: problem.tube_skip,
-            ns: problem.uncertainty.n_scaled(),
-            rows,
-            cols,
+            ns,
+            channels: chans,
             coefs,
-            limits,
-            n_inputs: d.nu,
+            stride,
             terminal,
             nx: d.nx,
             objective: problem.objective,
@@ -222,12 +241,12 @@ impl<const NP: usize> AffineModel<NP> {
                     b + z
                 })
                 .collect();
-            let truth = probe(problem, &mut reference, &mut ws, &free, &channels)?;
+            let truth = probe(problem, &mut reference, &mut ws, &free, &channel_ids)?;
             let (rows_hat, term_hat) = model.outputs(&free);
             worst = worst.max(deviation(
                 &truth.rows,
                 &rows_hat,
-                channels.len() * (1 + model.ns),
+                channel_ids.len() * (1 + model.ns),
             ));
             worst = worst.max(deviation(&truth.terminal, &term_hat, 1));
         }
@@ -246,18 +265,24 @@ impl<const NP: usize> AffineModel<NP> {
     /// (`n_x × NP`, row-major) at `free`, evaluated one at a time (for tests and inspection).
     pub fn outputs(&self, free: &[f64]) -> (Vec<f64>, Vec<f64>) {
         let d: Vec<f64> = free.iter().zip(&self.base).map(|(f, b)| f - b).collect();
-        let rows = self
-            .rows
-            .iter()
-            .map(|r| {
-                let (s, e) = (r.start as usize, r.end as usize);
-                r.c0 + self.cols[s..e]
-                    .iter()
-                    .zip(&self.coefs[s..e])
-                    .map(|(&j, &g)| g * d[j as usize])
-                    .sum::<f64>()
-            })
-            .collect();
+        let per = 1 + self.ns;
+        let mut rows = Vec::with_capacity(self.samples * self.channels.len() * per);
+        for i in 0..self.samples {
+            for c in &self.channels {
+                let w = 1 + c.cols.len();
+                for r in 0..per {
+                    let k = &self.coefs[i * self.stride + c.offset + r * w..][..w];
+                    rows.push(
+                        k[0] + c
+                            .cols
+                            .iter()
+                            .zip(&k[1..])
+                            .map(|(&j, g)| g * d[j])
+                            .sum::<f64>(),
+                    );
+                }
+            }
+        }
         let term = self
             .terminal
             .chunks(self.n + 1)
@@ -287,6 +312,12 @@ impl<const NP: usize> AffineModel<NP> {
         let mut d = vec![[0.0; LANES]; n];
         let mut a = vec![[0.0; LANES]; self.ns];
         let mut term = vec![[0.0; NP]; self.nx];
+        // each channel's coordinates, contiguous, so the kernel's inner loop is dense
+        let mut dc: Vec<Vec<[f64; LANES]>> = self
+            .channels
+            .iter()
+            .map(|c| vec![[0.0; LANES]; c.cols.len()])
+            .collect();
         for (block, out) in candidates.chunks(n * LANES).zip(scores.chunks_mut(LANES)) {
             let k = out.len();
             for l in 0..LANES {
@@ -296,7 +327,12 @@ impl<const NP: usize> AffineModel<NP> {
                     d[j][l] = c[j] - self.base[j];
                 }
             }
-            let (peak, viol) = self.block(shape, &d, &mut a);
+            for (c, dc) in self.channels.iter().zip(dc.iter_mut()) {
+                for (x, &j) in dc.iter_mut().zip(&c.cols) {
+                    *x = d[j];
+                }
+            }
+            let (peak, viol) = self.block(shape, &dc, &mut a);
             for l in 0..k {
                 let c = &block[l * n..][..n];
                 out[l] = if c.iter().any(|v| !v.is_finite()) {
@@ -321,29 +357,29 @@ impl<const NP: usize> AffineModel<NP> {
         Ok(())
     }
 
-    /// Peak `|u| + α` and summed relative violation of one block of candidates (`d` = offsets
-    /// from the base point, one lane per candidate).
+    /// Peak `|u| + α` and summed relative violation of one block of candidates (`dc[ch]` =
+    /// the offsets from the base point of channel `ch`'s coordinates, one lane per candidate).
     #[inline]
     fn block(
         &self,
         shape: TubeShape,
-        d: &[[f64; LANES]],
+        dc: &[Vec<[f64; LANES]>],
         a: &mut [[f64; LANES]],
     ) -> ([f64; LANES], [f64; LANES]) {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx512f") {
                 // SAFETY: the CPU supports AVX-512F (checked just above).
-                return unsafe { self.block_avx512(shape, d, a) };
+                return unsafe { self.block_avx512(shape, dc, a) };
             }
             if std::arch::is_x86_feature_detected!("avx2")
                 && std::arch::is_x86_feature_detected!("fma")
             {
                 // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-                return unsafe { self.block_avx2(shape, d, a) };
+                return unsafe { self.block_avx2(shape, dc, a) };
             }
         }
-        self.block_portable(shape, d, a)
+        self.block_portable(shape, dc, a)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -351,10 +387,10 @@ impl<const NP: usize> AffineModel<NP> {
     fn block_avx512(
         &self,
         shape: TubeShape,
-        d: &[[f64; LANES]],
+        dc: &[Vec<[f64; LANES]>],
         a: &mut [[f64; LANES]],
     ) -> ([f64; LANES], [f64; LANES]) {
-        self.block_portable(shape, d, a)
+        self.block_portable(shape, dc, a)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -362,53 +398,51 @@ impl<const NP: usize> AffineModel<NP> {
     fn block_avx2(
         &self,
         shape: TubeShape,
-        d: &[[f64; LANES]],
+        dc: &[Vec<[f64; LANES]>],
         a: &mut [[f64; LANES]],
     ) -> ([f64; LANES], [f64; LANES]) {
-        self.block_portable(shape, d, a)
+        self.block_portable(shape, dc, a)
     }
 
     #[inline(always)]
     fn block_portable(
         &self,
         shape: TubeShape,
-        d: &[[f64; LANES]],
+        dc: &[Vec<[f64; LANES]>],
         a: &mut [[f64; LANES]],
     ) -> ([f64; LANES], [f64; LANES]) {
-        let eval = |r: &Row| -> [f64; LANES] {
-            let mut acc = [r.c0; LANES];
-            let (s, e) = (r.start as usize, r.end as usize);
-            for (&j, &g) in self.cols[s..e].iter().zip(&self.coefs[s..e]) {
-                let dj = &d[j as usize];
-                for l in 0..LANES {
-                    acc[l] += g * dj[l];
-                }
-            }
-            acc
-        };
         let mut peak = [0.0f64; LANES];
         let mut viol = [0.0f64; LANES];
         let ns = self.ns;
-        let nch = self.limits.len();
         let hyperbox = shape == TubeShape::Hyperbox;
         let mut lane = if hyperbox { Vec::new() } else { vec![0.0; ns] };
-        for i in 0..self.samples {
-            let tube = i >= self.skip;
-            for ch in 0..nch {
-                let base = (i * nch + ch) * (1 + ns);
-                let v = eval(&self.rows[base]);
+        for (c, dc) in self.channels.iter().zip(dc) {
+            let w = 1 + dc.len();
+            let eval = |k: &[f64]| -> [f64; LANES] {
+                let mut acc = [k[0]; LANES];
+                for (g, dj) in k[1..w].iter().zip(dc) {
+                    for l in 0..LANES {
+                        acc[l] += g * dj[l];
+                    }
+                }
+                acc
+            };
+            let (lim, input) = (c.limit, c.input);
+            for i in 0..self.samples {
+                let k = &self.coefs[i * self.stride + c.offset..][..w * (1 + ns)];
+                let v = eval(k);
                 let mut rad = [0.0; LANES];
-                if tube {
+                if i >= self.skip {
                     if hyperbox {
                         for s in 0..ns {
-                            let r = eval(&self.rows[base + 1 + s]);
+                            let r = eval(&k[w * (1 + s)..]);
                             for l in 0..LANES {
                                 rad[l] += r[l].abs();
                             }
                         }
                     } else {
                         for s in 0..ns {
-                            a[s] = eval(&self.rows[base + 1 + s]);
+                            a[s] = eval(&k[w * (1 + s)..]);
                         }
                         for l in 0..LANES {
                             for s in 0..ns {
@@ -418,8 +452,6 @@ impl<const NP: usize> AffineModel<NP> {
                         }
                     }
                 }
-                let lim = self.limits[ch];
-                let input = ch < self.n_inputs;
                 for l in 0..LANES {
                     let b = v[l].abs() + rad[l];
                     if input {

@@ -375,8 +375,8 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Scorer<'p, Sys, NP> {
         }
         shape.validate()?;
         if let Some(model) = &self.affine {
-            // a few SIMD blocks per task keeps both cores busy at K = 64
-            let per_task = LANES * 2;
+            // one block per task: K = 64 keeps both cores busy
+            let per_task = LANES;
             return scores
                 .par_chunks_mut(per_task)
                 .zip(candidates.par_chunks(n * per_task))
