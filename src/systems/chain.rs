@@ -146,7 +146,10 @@ pub struct Frame<S> {
 pub struct ChainData<S, const N: usize> {
     /// `(sin q_i, cos q_i)` of the last evaluation.
     sincos: [(S, S); N],
-    /// Net force `F_i` on each link (frame `i`), from the last RNEA forward pass.
+    /// Force per unit mass `a_i + ω̇_i × c_i + ω_i × (ω_i × c_i)` on each link (frame `i`),
+    /// from the last RNEA forward pass.
+    unit_force: [[S; 3]; N],
+    /// Net force `F_i = m_i` × the unit force on each link (frame `i`).
     force: [[S; 3]; N],
     /// Net moment `N_i` about each centre of mass (frame `i`).
     moment: [[S; 3]; N],
@@ -164,6 +167,7 @@ impl<S: Scalar, const N: usize> ChainData<S, N> {
         let z = S::zero();
         Self {
             sincos: [(z, z); N],
+            unit_force: [[z; 3]; N],
             force: [[z; 3]; N],
             moment: [[z; 3]; N],
             tau: [z; N],
@@ -364,8 +368,8 @@ fn sincos_all<S: Scalar, const N: usize>(q: &[S; N]) -> [(S, S); N] {
 // ---------------------------------------------------------------------------------------------
 // Recursive Newton–Euler.
 
-/// RNEA forward pass with precomputed `(sin q, cos q)`: `data.force[i]` gets the force per
-/// unit mass `a_i + ω̇_i × c_i + ω_i × (ω_i × c_i)` and `data.moment[i]` the moment `N_i`;
+/// RNEA forward pass with precomputed `(sin q, cos q)`: `data.unit_force[i]` gets the force
+/// per unit mass `a_i + ω̇_i × c_i + ω_i × (ω_i × c_i)` and `data.moment[i]` the moment `N_i`;
 /// `gravity_on` selects `a₀ = −g₀` or `0`.
 #[inline(always)]
 fn rnea_forward<S: Scalar, const N: usize>(
@@ -401,7 +405,7 @@ fn rnea_forward<S: Scalar, const N: usize>(
         // ω̇ × c + ω × (ω × c), written with constant c on the left: −c × ω̇ etc.
         let wc = cross_cv(l.com, w).map(|v| -v); // ω × c
         let ac = add(add(acc, cross_cv(l.com, wd).map(|v| -v)), cross(w, wc));
-        data.force[i] = ac;
+        data.unit_force[i] = ac;
         let ic = l.inertia_matrix();
         data.moment[i] = add(mat_cv(&ic, wd), cross(w, mat_cv(&ic, w)));
     }
@@ -422,7 +426,7 @@ fn rnea_sc<S: Scalar, const N: usize>(
     let z = S::zero();
     rnea_forward(model, geo, data, qd, qdd, gravity_on);
     for i in 0..N {
-        data.force[i] = scale(data.force[i], masses[i]);
+        data.force[i] = scale(data.unit_force[i], masses[i]);
     }
     let mut f = [z; 3];
     let mut n = [z; 3];
@@ -496,13 +500,23 @@ fn regressor_sc<const N: usize>(
     qdd: &[f64; N],
 ) -> [[f64; N]; N] {
     rnea_forward(model, geo, data, qd, qdd, true);
+    regressor_backward(model, geo, data)
+}
+
+/// The backward half of [`mass_regressor`], from the unit forces of the last forward pass.
+#[inline]
+fn regressor_backward<const N: usize>(
+    model: &SerialChain,
+    geo: &[Geometry; N],
+    data: &ChainData<f64, N>,
+) -> [[f64; N]; N] {
     let links = &model.links[..N];
     let mut y = [[0.0; N]; N];
     for j in 0..N {
         let g = geo[j];
         let l = &links[j];
         let r = [g.p[0] + l.com[0], g.p[1] + l.com[1], g.p[2] + l.com[2]];
-        let mut f = data.force[j];
+        let mut f = data.unit_force[j];
         let mut n = cross_cv(r, f);
         y[j][j] = g.axis_dot(n);
         for i in (0..j).rev() {
@@ -533,8 +547,40 @@ pub fn forward_dynamics_mass_derivative<const N: usize>(
 ) -> Option<[[f64; N]; N]> {
     data.sincos = sincos_all(q);
     let geo = geometry(model);
-    crba_sc(model, &geo, data, masses);
-    let y = regressor_sc(model, &geo, data, qd, qdd);
+    rnea_forward(model, &geo, data, qd, qdd, true);
+    mass_derivative_sc(model, &geo, data, masses)
+}
+
+/// [`forward_dynamics_mass_derivative`] at the `(q, q̇, q̈)` of the last [`rnea`] call on
+/// `data` (any scalar; its values are used), reusing that call's `sin q`, `cos q` and forward
+/// pass: the hand tangent of a computed-torque loop gets `∂q̈/∂m` for the price of one f64
+/// CRBA, the regressor's backward half and one factorisation.
+///
+/// # Panics
+/// If the model has fewer than `N` links.
+pub fn forward_dynamics_mass_derivative_after_rnea<S: Scalar, const N: usize>(
+    model: &SerialChain,
+    data: &ChainData<S, N>,
+    masses: &[f64; N],
+) -> Option<[[f64; N]; N]> {
+    let mut values = ChainData::<f64, N>::new();
+    for i in 0..N {
+        values.sincos[i] = (data.sincos[i].0.re(), data.sincos[i].1.re());
+        values.unit_force[i] = data.unit_force[i].map(|v| v.re());
+    }
+    mass_derivative_sc(model, &geometry(model), &mut values, masses)
+}
+
+/// `−M⁻¹Y` from the sines, cosines and unit forces in `data`.
+#[inline]
+fn mass_derivative_sc<const N: usize>(
+    model: &SerialChain,
+    geo: &[Geometry; N],
+    data: &mut ChainData<f64, N>,
+    masses: &[f64; N],
+) -> Option<[[f64; N]; N]> {
+    crba_sc(model, geo, data, masses);
+    let y = regressor_backward(model, geo, data);
     let mut m = data.mass_matrix;
     if !ldlt_factor(&mut m) {
         return None;

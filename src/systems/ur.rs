@@ -36,7 +36,7 @@ use crate::tube::{KernelNorm, Uncertainty};
 
 use super::chain::{
     ChainData, Link, SerialChain, forward_dynamics, forward_dynamics_implicit,
-    forward_dynamics_mass_derivative, rnea,
+    forward_dynamics_mass_derivative_after_rnea, rnea,
 };
 
 /// The UR10e as published by Universal Robots (see the module docs for the sources).
@@ -207,6 +207,25 @@ impl UrArm {
     }
 }
 
+impl UrArm {
+    /// The computed torque (eq. 50) as one inverse-dynamics call,
+    /// `τ = rnea(q, q̇, v, p_n)` with `v = q̈_d + K_p (q_d − q) + K_d (q̇_d − q̇)`; returns `(τ, v)`.
+    #[inline]
+    fn computed_torque<S: Scalar>(
+        &self,
+        x: &[S],
+        r: &RefPoint<'_>,
+        data: &mut ChainData<S, 6>,
+    ) -> ([S; 6], [S; 6]) {
+        let (q, qd) = split6(x);
+        let v: [S; 6] = std::array::from_fn(|i| {
+            (q[i] - r.y[i]) * (-self.kp) + (qd[i] - r.dy[i]) * (-self.kd) + r.ddy[i]
+        });
+        let pn = self.nominal.map(S::cst);
+        (rnea(&self.model, data, &q, &qd, &v, &pn), v)
+    }
+}
+
 #[inline(always)]
 fn split6<S: Scalar>(x: &[S]) -> ([S; 6], [S; 6]) {
     (
@@ -246,46 +265,32 @@ impl ClosedLoop<6> for UrArm {
     }
     #[inline]
     fn control<S: Scalar>(&self, _t: f64, _xi: &[S], x: &[S], r: &RefPoint<'_>, u: &mut [S]) {
-        let (q, qd) = split6(x);
-        let v: [S; 6] = std::array::from_fn(|i| {
-            (q[i] - r.y[i]) * (-self.kp) + (qd[i] - r.dy[i]) * (-self.kd) + r.ddy[i]
-        });
-        let pn = self.nominal.map(S::cst);
         let mut data = ChainData::<S, 6>::new();
-        let tau = rnea(&self.model, &mut data, &q, &qd, &v, &pn);
+        let (tau, _) = self.computed_torque(x, r, &mut data);
         u[..6].copy_from_slice(&tau);
     }
     /// DESIGN §9.5: at `p = p_n` the computed torque cancels the plant, so `q̈ = v =
     /// q̈_d + K_p q̃ + K_d q̃̇` for every state, `∂q̈/∂x = (−K_p, −K_d)` is constant and only
     /// `∂q̈/∂p = −M⁻¹ Y(q, q̇, v)` needs the model (on `f64`,
-    /// [`forward_dynamics_mass_derivative`]). The input `τ` and `Θ` come from the controller's
+    /// [`forward_dynamics_mass_derivative_after_rnea`], reusing the controller's RNEA). The input `τ` and `Θ` come from the controller's
     /// RNEA on duals, as on the generic path; the dual forward dynamics of the plant is gone.
     #[inline]
     fn closed_loop_tangent(
         &self,
-        t: f64,
+        _t: f64,
         z: &[Dual<6>],
         r: &RefPoint<'_>,
         u: &mut [Dual<6>],
         dz: &mut [Dual<6>],
     ) -> bool {
-        self.control(t, &[], z, r, u);
-        let (q, qd) = split6(z);
-        let re = |a: &[Dual<6>; 6]| -> [f64; 6] { std::array::from_fn(|i| a[i].re) };
-        let v: [Dual<6>; 6] = std::array::from_fn(|i| {
-            (q[i] - r.y[i]) * (-self.kp) + (qd[i] - r.dy[i]) * (-self.kd) + r.ddy[i]
-        });
-        let mut data = ChainData::<f64, 6>::new();
-        let dqdd = forward_dynamics_mass_derivative(
-            &self.model,
-            &mut data,
-            &re(&q),
-            &re(&qd),
-            &re(&v),
-            &self.nominal,
-        )
-        .unwrap_or([[f64::NAN; 6]; 6]);
-        dz[..6].copy_from_slice(&qd);
+        // the controller's RNEA on duals gives τ and Θ (as `control` does) ...
+        let mut data = ChainData::<Dual<6>, 6>::new();
+        let (tau, v) = self.computed_torque(z, r, &mut data);
+        u[..6].copy_from_slice(&tau);
+        // ... and its forward pass, on f64, the plant's ∂q̈/∂m = −M⁻¹Y(q, q̇, v)
+        let dqdd = forward_dynamics_mass_derivative_after_rnea(&self.model, &data, &self.nominal)
+            .unwrap_or([[f64::NAN; 6]; 6]);
+        dz[..6].copy_from_slice(&z[6..12]);
         for i in 0..6 {
             dz[6 + i] = Dual::new(v[i].re, std::array::from_fn(|j| v[i].eps[j] + dqdd[i][j]));
         }
