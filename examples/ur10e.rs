@@ -43,9 +43,16 @@ struct Args {
     /// Candidates per iteration K.
     #[arg(long, default_value_t = 64)]
     samples: usize,
-    /// Iteration budget.
+    /// Iteration budget (warm-up and paper grid together).
     #[arg(long, default_value_t = 700)]
     iterations: usize,
+    /// Coarse-to-fine: the first --warmup iterations score candidates on a time grid this many
+    /// times coarser than the paper's (1: off); the rest, and the plan, on the paper's grid.
+    #[arg(long, default_value_t = 4)]
+    coarse: usize,
+    /// Iterations on the coarse grid (at most --iterations).
+    #[arg(long, default_value_t = 550)]
+    warmup: usize,
     /// Wall-time budget in seconds (0: none).
     #[arg(long, default_value_t = 0.0)]
     time_budget: f64,
@@ -151,7 +158,20 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         seed: args.seed,
         ..PlannerConfig::default()
     };
-    let mut planner = Planner::new(&pb, cfg)?;
+    let coarse = pb.coarsened(args.coarse.max(1))?;
+    let warmup = if args.coarse > 1 {
+        args.warmup.min(args.iterations)
+    } else {
+        0
+    };
+    if warmup > 0 {
+        println!(
+            "coarse-to-fine: {warmup} iterations on a {}-sample grid (ts = {} ms), then the paper's",
+            coarse.grid.samples,
+            coarse.grid.ts * 1e3
+        );
+    }
+    let mut planner = Planner::with_warmup(&pb, &coarse, warmup, cfg)?;
     let mut rec = common::recorder(&args.out, args.no_log)?;
     let arm = pb.system.clone();
     let plan = common::optimise(&mut planner, &pb, args.iterations, rec.as_mut(), |q| {

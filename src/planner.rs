@@ -493,6 +493,8 @@ pub struct PlanResult {
 pub struct Planner<'p, Sys, const NP: usize> {
     problem: &'p Problem<Sys, NP>,
     scorer: Scorer<'p, Sys, NP>,
+    /// A cheaper problem for the first iterations, and how many.
+    warmup: Option<(Scorer<'p, Sys, NP>, usize)>,
     /// The best feasible candidates of the fast path, re-checked on the generic path at the end.
     archive: Vec<(Vec<f64>, Score)>,
     cfg: PlannerConfig,
@@ -538,6 +540,7 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
         let mut me = Self {
             problem,
             scorer: Scorer::new(problem, cfg.path)?,
+            warmup: None,
             archive: Vec::new(),
             n,
             mean: DVector::zeros(n),
@@ -558,6 +561,40 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
         };
         me.reset(&problem.family.min_norm_guess()?)?;
         Ok(me)
+    }
+
+    /// A planner that spends its first `iterations` on `warmup` — typically
+    /// [`problem.coarsened(f)`](Problem::coarsened), the same problem on a coarser time grid,
+    /// `f` times cheaper per rollout — and then continues on `problem` with the search
+    /// distribution it has learnt (mean, covariance, step size). Candidates found on the warm-up
+    /// problem are never returned: the best-so-far, the archive and the stall counter restart
+    /// when the switch happens, so the plan is always scored on `problem`'s own grid.
+    ///
+    /// Errors: as [`Planner::new`], and [`Error::DimensionMismatch`] when the two problems'
+    /// references have different numbers of free coordinates.
+    pub fn with_warmup(
+        problem: &'p Problem<Sys, NP>,
+        warmup: &'p Problem<Sys, NP>,
+        iterations: usize,
+        cfg: PlannerConfig,
+    ) -> Result<Self> {
+        let mut me = Self::new(problem, cfg)?;
+        crate::error::check_len(
+            "free coordinates of the warm-up problem",
+            me.n,
+            warmup.family.n_free(),
+        )?;
+        if iterations > 0 {
+            me.warmup = Some((Scorer::new(warmup, me.cfg.path)?, iterations));
+        }
+        Ok(me)
+    }
+
+    /// True while the iterations run on the warm-up problem.
+    pub fn warming_up(&self) -> bool {
+        self.warmup
+            .as_ref()
+            .is_some_and(|(_, n)| self.iteration < *n)
     }
 
     /// Restart from the free coordinates `initial` with the initial exploration.
@@ -631,14 +668,18 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
             }
         }
         let mut scores = vec![Score::DIVERGED; k];
-        self.scorer
-            .score_batch(self.cfg.shape, self.cfg.penalty, &cand, &mut scores)?;
+        let warming = self.warming_up();
+        let scorer = match &self.warmup {
+            Some((w, _)) if warming => w,
+            _ => &self.scorer,
+        };
+        scorer.score_batch(self.cfg.shape, self.cfg.penalty, &cand, &mut scores)?;
         self.rollouts += k;
 
         // bookkeeping: best feasible and least violation
         for (c, s) in scores.iter().enumerate() {
             let row = &cand[c * n..(c + 1) * n];
-            if s.feasible() && self.scorer.path() != Path::Generic {
+            if s.feasible() && !warming && self.scorer.path() != Path::Generic {
                 archive_insert(&mut self.archive, row, *s);
             }
             if s.cost.is_finite() || s.feasible() {
@@ -685,6 +726,12 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
             self.sigma *= 0.5;
         }
         self.iteration += 1;
+        if warming && !self.warming_up() {
+            // switch to the real problem: what was found on the warm-up grid is not a plan
+            self.best = None;
+            self.least_violation = None;
+            self.archive.clear();
+        }
 
         let finite: Vec<&Score> = scores.iter().filter(|s| s.cost.is_finite()).collect();
         let stats = IterationStats {
@@ -807,8 +854,15 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
             {
                 break StopReason::Interrupted;
             }
+            let warming = self.warming_up();
             let st = self.step(start, observer)?;
             history.push(st);
+            if warming && !self.warming_up() {
+                // on the real problem now: its costs are not comparable with the warm-up's
+                last_best = f64::INFINITY;
+                stall = 0;
+                continue;
+            }
             let b = st.best_cost;
             if b < last_best && (last_best.is_infinite() || last_best - b > 1e-12 * last_best.abs())
             {

@@ -81,6 +81,28 @@ impl<const NP: usize> Evaluation<NP> {
     }
 }
 
+impl<Sys: ClosedLoop<NP> + Clone, const NP: usize> Problem<Sys, NP> {
+    /// The same problem on a time grid `factor` times coarser (same horizon and integrator;
+    /// `tube_skip` scaled to cover the same time), for the cheap first iterations of a
+    /// coarse-to-fine plan ([`Planner::with_warmup`](crate::planner::Planner::with_warmup)).
+    ///
+    /// Errors: [`Error::Zero`] for `factor = 0`, [`Error::StepDoesNotDivideHorizon`] when the
+    /// coarse step does not divide the horizon.
+    pub fn coarsened(&self, factor: usize) -> Result<Self> {
+        if factor == 0 {
+            return Err(Error::Zero {
+                what: "grid coarsening factor",
+            });
+        }
+        let g = self.grid;
+        Ok(Self {
+            grid: Grid::new(g.integrator, g.ts * factor as f64, g.tf)?,
+            tube_skip: self.tube_skip.div_ceil(factor),
+            ..self.clone()
+        })
+    }
+}
+
 impl<Sys: ClosedLoop<NP>, const NP: usize> Problem<Sys, NP> {
     /// Checks sizes and limits.
     pub fn validate(&self) -> Result<()> {

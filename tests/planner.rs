@@ -293,3 +293,74 @@ fn an_interrupt_stops_at_the_next_iteration_with_the_best_plan_so_far() {
     assert_eq!(plan.history.len(), 5);
     assert!(plan.score.objective.is_finite());
 }
+
+#[test]
+fn a_coarse_warm_up_hands_over_its_search_and_the_plan_is_scored_on_the_fine_grid() {
+    let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    let coarse = pb.coarsened(4).unwrap();
+    assert_eq!(coarse.grid.samples, 251);
+    assert_eq!(coarse.tube_skip, 1);
+    let mut p = Planner::with_warmup(&pb, &coarse, 30, small_cfg()).unwrap();
+    let mut phases = Vec::new();
+    let plan = {
+        let mut obs = |v: &IterationView<'_>| phases.push(v.stats.best_objective);
+        p.optimise(&mut obs).unwrap()
+    };
+    assert_eq!(plan.iterations, 60);
+    assert!(plan.feasible);
+    // the returned plan is re-evaluated independently on the paper's grid
+    let ev = pb
+        .evaluate(&plan.reference, &[TubeShape::Hyperbox])
+        .unwrap();
+    assert!(ev.margin_of(TubeShape::Hyperbox).unwrap() >= 0.0);
+    assert!((ev.cost - plan.score.objective).abs() <= 1e-12 * ev.cost);
+    // the warm-up's best is forgotten at the switch (iteration 29 -> 30)
+    assert!(phases[28].is_finite());
+    assert!(phases[29].is_infinite() || phases[29] != phases[28]);
+    // and the warm-up moved the search: better than 30 fine iterations alone
+    let alone = Planner::new(
+        &pb,
+        PlannerConfig {
+            max_iterations: 30,
+            ..small_cfg()
+        },
+    )
+    .unwrap()
+    .optimise(&mut NoObserver)
+    .unwrap();
+    assert!(plan.score.objective < alone.score.objective);
+    // typed errors
+    assert!(matches!(pb.coarsened(0), Err(Error::Zero { .. })));
+    assert!(matches!(
+        pb.coarsened(3),
+        Err(Error::StepDoesNotDivideHorizon { .. })
+    ));
+    let other = mass::paper_problem(Integrator::Euler, 12).unwrap();
+    assert!(matches!(
+        Planner::with_warmup(&pb, &other, 10, small_cfg()),
+        Err(Error::DimensionMismatch { .. })
+    ));
+}
+
+#[test]
+fn the_ur10e_hand_path_plan_is_bit_identical_for_one_and_two_threads() {
+    let pb = sensitivity_tubes::systems::ur::UrProblem::ur10e(Integrator::Euler).unwrap();
+    let run = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                let cfg = PlannerConfig {
+                    samples: 8,
+                    max_iterations: 6,
+                    ..small_cfg()
+                };
+                let mut p = Planner::new(&pb, cfg).unwrap();
+                p.optimise(&mut NoObserver).unwrap()
+            })
+    };
+    let (a, b) = (run(1), run(2));
+    assert_eq!(a.free, b.free);
+    assert_eq!(a.score, b.score);
+}
