@@ -47,11 +47,13 @@ struct Args {
     #[arg(long, default_value_t = 700)]
     iterations: usize,
     /// Coarse-to-fine: the first --warmup iterations score candidates on a time grid this many
-    /// times coarser than the paper's (1: off); the rest, and the plan, on the paper's grid.
-    #[arg(long, default_value_t = 4)]
+    /// times coarser than the paper's (1: off, the default; 2, 4, 5, 8, 10 divide the
+    /// horizon); the rest, and the plan, on the paper's grid. Measured in README: it helps
+    /// the UR10e a little and hurts the UR5e-paper.
+    #[arg(long, default_value_t = 1)]
     coarse: usize,
     /// Iterations on the coarse grid (at most --iterations).
-    #[arg(long, default_value_t = 550)]
+    #[arg(long, default_value_t = 200)]
     warmup: usize,
     /// Wall-time budget in seconds (0: none).
     #[arg(long, default_value_t = 0.0)]

@@ -11,8 +11,14 @@
 //! * [`sensitivity`]: the closed-loop rollout engine with exact discrete sensitivity;
 //! * [`tube`]: hyperbox, ellipsoid and superquadric radii, envelopes, volume ratio;
 //! * [`mod@reference`]: Bézier / clamped B-spline references with pinned boundaries;
-//! * [`systems`]: the 3D point mass of the paper;
-//! * [`montecarlo`]: validation of the tubes by perturbed simulations.
+//! * [`problem`] and [`planner`]: the robust planning problem (eq. 46) and the gradient-free
+//!   sampling planner, which scores candidates on the fastest exact [`planner::Path`]:
+//!   automatic differentiation, a system's hand-written tangent (DESIGN §9.5), or
+//!   superposition for closed loops affine in the reference ([`affine`]);
+//! * [`systems`]: the 3D point mass of the paper, the UR arms on a rigid-body dynamics core,
+//!   a synthetic spring chain;
+//! * [`montecarlo`]: validation of the tubes by perturbed simulations;
+//! * [`record`]: MCAP logs for Foxglove.
 #![warn(missing_docs)]
 #![allow(clippy::needless_range_loop, clippy::too_many_arguments)]
 

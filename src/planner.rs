@@ -21,6 +21,12 @@
 //!
 //! Every random draw comes from a generator seeded by `(seed, iteration, candidate)` and
 //! reductions run in candidate order, so the plan is bit-identical for any thread count.
+//!
+//! Candidates are scored by a [`Scorer`] on one of the exact [`Path`]s (AD, the system's
+//! hand-written tangent, or superposition); whatever the path, the returned plan's score is
+//! re-computed on the generic AD path. [`Planner::with_warmup`] runs the first iterations on
+//! a cheaper problem (a coarser time grid, [`Problem::coarsened`]) and hands the learnt
+//! search distribution over to the real one.
 
 use crate::affine::{AffineModel, LANES};
 use crate::dual::Dual;
@@ -80,7 +86,7 @@ pub enum Path {
     /// A rollout with the system's hand-written tangent (DESIGN §9.5,
     /// [`ClosedLoop::closed_loop_tangent`]).
     Hand,
-    /// Superposition of precomputed responses, [`LANES`](crate::affine::LANES) candidates per
+    /// Superposition of precomputed responses, [`LANES`] candidates per
     /// SIMD register ([`crate::affine`]); only for closed loops affine in the reference.
     Affine,
 }

@@ -172,7 +172,7 @@ pub struct UrArm {
     /// Initial configuration `q(0)` (the arm starts at rest).
     pub q0: [f64; 6],
     /// Differentiate the plant's forward dynamics by the implicit-function theorem
-    /// ([`forward_dynamics_implicit`](super::chain::forward_dynamics_implicit)) instead of
+    /// ([`forward_dynamics_implicit`]) instead of
     /// through the factorisation: same sensitivities up to round-off, fewer dual operations.
     /// Off by default (the generic path is the reference).
     pub implicit_dynamics: bool,
