@@ -174,12 +174,15 @@ fn chain_row<const NP: usize>(
     let one = measure(&pb, Path::Generic, args.batch, 1, args.seconds)?;
     let many = measure(&pb, Path::Generic, args.batch, all, args.seconds)?;
     let ns = 1e9 / (one * pb.grid.steps() as f64);
+    let affine = measure(&pb, Path::Affine, args.batch, all, args.seconds)?;
     println!(
-        "  n_p = {NP:>2}: {one:>9.0} rollouts/s 1 thread, {many:>9.0} {all} threads ({:.2}x), {ns:>8.0} ns/step, {:>6.1} ns/column",
+        "  n_p = {NP:>2}: generic {one:>9.0} rollouts/s 1 thread, {many:>9.0} {all} threads ({:.2}x), {ns:>8.0} ns/step, {:>6.1} ns/column; affine {affine:>9.0} {all} threads",
         many / one,
         ns / NP as f64
     );
-    Ok(json!({"n_p": NP, "threads_1": one, "threads_all": many, "ns_per_step": ns}))
+    Ok(
+        json!({"n_p": NP, "threads_1": one, "threads_all": many, "ns_per_step": ns, "affine_threads_all": affine}),
+    )
 }
 
 /// Rollouts per second against horizon, batch size and number of parameters.
@@ -197,20 +200,22 @@ fn scaling(args: &Args, all: usize) -> Result<Value, Box<dyn std::error::Error>>
             &sensitivity_tubes::Boundary::rest(&mass::MASS_GOAL),
         )?;
         let rate = measure(&pb, Path::Generic, args.batch, all, args.seconds)?;
+        let affine = measure(&pb, Path::Affine, args.batch, all, args.seconds)?;
         println!(
-            "  {:>5} samples: {rate:>9.0} rollouts/s, {:>7.1} ns/step",
+            "  {:>5} samples: generic {rate:>9.0} rollouts/s, {:>7.1} ns/step; affine {affine:>9.0} rollouts/s",
             pb.grid.samples,
             1e9 * all as f64 / (rate * pb.grid.steps() as f64)
         );
-        horizon.push(json!({"samples": pb.grid.samples, "rollouts_per_s": rate}));
+        horizon.push(json!({"samples": pb.grid.samples, "rollouts_per_s": rate, "affine_rollouts_per_s": affine}));
     }
     println!("batch size K (mass, paper discretisation, {all} threads):");
     let pb = mass::paper_problem(Integrator::Euler, 9)?;
     let mut batch = Vec::new();
     for k in [16, 64, 256, 1024] {
         let rate = measure(&pb, Path::Generic, k, all, args.seconds)?;
-        println!("  K = {k:>4}: {rate:>9.0} rollouts/s");
-        batch.push(json!({"k": k, "rollouts_per_s": rate}));
+        let affine = measure(&pb, Path::Affine, k, all, args.seconds)?;
+        println!("  K = {k:>4}: generic {rate:>9.0} rollouts/s, affine {affine:>9.0}");
+        batch.push(json!({"k": k, "rollouts_per_s": rate, "affine_rollouts_per_s": affine}));
     }
     println!("uncertain parameters (spring chain, n_p masses, Euler 5 ms, 201 samples):");
     let chain = vec![
