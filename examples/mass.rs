@@ -6,7 +6,7 @@
 mod common;
 
 use clap::Parser;
-use common::{IntegratorArg, TubeArg};
+use common::{IntegratorArg, PathArg, TubeArg};
 use sensitivity_tubes::TubeShape;
 use sensitivity_tubes::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::planner::{Planner, PlannerConfig};
@@ -48,6 +48,10 @@ struct Args {
     /// Worker threads (0: all cores).
     #[arg(long, default_value_t = 0)]
     threads: usize,
+    /// How candidates are scored (every path is exact; the plan's score is always re-checked
+    /// on the generic path).
+    #[arg(long, value_enum, default_value_t = PathArg::Auto)]
+    path: PathArg,
     /// Initial exploration scale (m).
     #[arg(long, default_value_t = 0.3)]
     sigma0: f64,
@@ -78,9 +82,11 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         sigma0: args.sigma0,
         shape,
         seed: args.seed,
+        path: args.path.into(),
         ..PlannerConfig::default()
     };
     let mut planner = Planner::new(&pb, cfg)?;
+    println!("scoring path: {:?}", planner.path());
     let mut rec = common::recorder(&args.out, args.no_log)?;
     let plan = common::optimise(&mut planner, &pb, args.iterations, rec.as_mut(), |y| {
         [y[0], y[1], y[2]]

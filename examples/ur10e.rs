@@ -7,7 +7,7 @@
 mod common;
 
 use clap::Parser;
-use common::{IntegratorArg, TubeArg};
+use common::{IntegratorArg, PathArg, TubeArg};
 use sensitivity_tubes::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::planner::{Planner, PlannerConfig};
 use sensitivity_tubes::record::{record_montecarlo, record_plan};
@@ -76,6 +76,10 @@ struct Args {
     /// Worker threads (0: all cores).
     #[arg(long, default_value_t = 0)]
     threads: usize,
+    /// How candidates are scored (every path is exact; the plan's score is always re-checked
+    /// on the generic path).
+    #[arg(long, value_enum, default_value_t = PathArg::Auto)]
+    path: PathArg,
     /// Initial exploration scale in rad (default 0.5, or 1.0 with --min-bound: the minimax
     /// problem needs a wider first search; measured in README).
     #[arg(long)]
@@ -158,6 +162,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             .unwrap_or(if args.min_bound { 1.0 } else { 0.5 }),
         shape,
         seed: args.seed,
+        path: args.path.into(),
         ..PlannerConfig::default()
     };
     let coarse = pb.coarsened(args.coarse.max(1))?;
@@ -174,6 +179,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         );
     }
     let mut planner = Planner::with_warmup(&pb, &coarse, warmup, cfg)?;
+    println!("scoring path: {:?}", planner.path());
     let mut rec = common::recorder(&args.out, args.no_log)?;
     let arm = pb.system.clone();
     let plan = common::optimise(&mut planner, &pb, args.iterations, rec.as_mut(), |q| {

@@ -596,6 +596,11 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
         Ok(me)
     }
 
+    /// The scoring path in use on the problem (never [`Path::Auto`]).
+    pub fn path(&self) -> Path {
+        self.scorer.path()
+    }
+
     /// True while the iterations run on the warm-up problem.
     pub fn warming_up(&self) -> bool {
         self.warmup

@@ -50,6 +50,31 @@ impl From<IntegratorArg> for Integrator {
     }
 }
 
+/// `--path` values: how candidates are scored (`planner::Path`; all exact).
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum PathArg {
+    /// The fastest path the problem supports.
+    Auto,
+    /// Forward-mode AD rollouts (the oracle).
+    Generic,
+    /// The system's hand-written tangent (DESIGN §9.5).
+    Hand,
+    /// Superposition (closed loops affine in the reference).
+    Affine,
+}
+
+impl From<PathArg> for sensitivity_tubes::planner::Path {
+    fn from(a: PathArg) -> Self {
+        use sensitivity_tubes::planner::Path;
+        match a {
+            PathArg::Auto => Path::Auto,
+            PathArg::Generic => Path::Generic,
+            PathArg::Hand => Path::Hand,
+            PathArg::Affine => Path::Affine,
+        }
+    }
+}
+
 /// `--model` values of the arm examples.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum ModelArg {
