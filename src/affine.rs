@@ -23,12 +23,10 @@ use crate::dual::Dual;
 use crate::error::{Error, Result};
 use crate::planner::Score;
 use crate::problem::{Objective, Problem};
-use crate::reference::BasisTable;
 use crate::sensitivity::{ClosedLoop, Outcome, Tangent, Workspace, simulate_nominal};
 use crate::tube::TubeShape;
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
-use std::sync::Arc;
 
 /// Candidates scored together by the kernel (one AVX-512 register of `f64`).
 pub const LANES: usize = 8;
@@ -152,11 +150,7 @@ impl<const NP: usize> AffineModel<NP> {
             }
         }
         let g = &problem.grid;
-        let table = BasisTable::new(problem.family.basis(), g.tf, 0.5 * g.ts)?;
-        let mut reference = problem
-            .family
-            .curve(&vec![0.0; n])?
-            .with_table(Arc::new(table));
+        let mut reference = problem.scoring_reference()?;
         let mut ws = Workspace::new(d);
         let base = problem.family.min_norm_guess()?;
         let p0 = probe(problem, &mut reference, &mut ws, &base, &channel_ids)?;

@@ -33,7 +33,7 @@ use crate::dual::Dual;
 use crate::error::{Error, Result};
 use crate::montecarlo::mix;
 use crate::problem::{Objective, Problem};
-use crate::reference::{BasisTable, SplineReference};
+use crate::reference::SplineReference;
 use crate::sensitivity::{ClosedLoop, Outcome, Tangent, Workspace, simulate_nominal};
 use crate::tube::TubeShape;
 use nalgebra::{DMatrix, DVector};
@@ -223,13 +223,7 @@ impl<const NP: usize> Scratch<NP> {
                 what: "a hand-written closed-loop tangent",
             });
         }
-        // the basis at every sample and RK4 half step, shared by all candidates
-        let g = &problem.grid;
-        let table = BasisTable::new(problem.family.basis(), g.tf, 0.5 * g.ts)?;
-        let reference = problem
-            .family
-            .curve(&vec![0.0; problem.family.n_free()])?
-            .with_table(Arc::new(table));
+        let reference = problem.scoring_reference()?;
         let d = problem.system.dims();
         Ok(Self {
             reference,

@@ -5,7 +5,7 @@
 //! `−u_max + α_Θ(a) ≤ u(a) ≤ u_max − α_Θ(a)`, i.e. `|u_i| + α_i ≤ u_max,i` at every sample.
 
 use crate::error::{Error, Result, check_len};
-use crate::reference::{CurveFamily, Reference};
+use crate::reference::{BasisTable, CurveFamily, Reference, SplineReference};
 use crate::sensitivity::{ClosedLoop, Grid, Trajectory, rollout};
 use crate::tube::{Envelope, KernelNorm, TubeShape, Uncertainty};
 
@@ -104,6 +104,18 @@ impl<Sys: ClosedLoop<NP> + Clone, const NP: usize> Problem<Sys, NP> {
 }
 
 impl<Sys: ClosedLoop<NP>, const NP: usize> Problem<Sys, NP> {
+    /// A reference of the family for scoring candidates on this grid (fill its control points
+    /// per candidate), with the basis tabulated at every sample and RK4 half step once, shared
+    /// by every copy.
+    pub(crate) fn scoring_reference(&self) -> Result<SplineReference> {
+        let g = &self.grid;
+        let table = BasisTable::new(self.family.basis(), g.tf, 0.5 * g.ts)?;
+        Ok(self
+            .family
+            .curve(&vec![0.0; self.family.n_free()])?
+            .with_table(std::sync::Arc::new(table)))
+    }
+
     /// Checks sizes and limits.
     pub fn validate(&self) -> Result<()> {
         let d = self.system.dims();
