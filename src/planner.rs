@@ -77,8 +77,9 @@ pub struct PlannerConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Path {
     /// The fastest exact path the problem supports: [`Path::Affine`] when the system says it
-    /// is affine in the reference ([`ClosedLoop::affine_in_reference`]) and that verifies, else [`Path::Hand`] when the system has a hand-written
-    /// tangent, else [`Path::Generic`].
+    /// is affine in the reference ([`ClosedLoop::affine_in_reference`]) and that verifies,
+    /// else [`Path::Hand`] when the system has a hand-written tangent, else
+    /// [`Path::Generic`].
     #[default]
     Auto,
     /// A rollout with forward-mode AD through plant and controller (the oracle).
@@ -86,8 +87,8 @@ pub enum Path {
     /// A rollout with the system's hand-written tangent (DESIGN §9.5,
     /// [`ClosedLoop::closed_loop_tangent`]).
     Hand,
-    /// Superposition of precomputed responses, [`LANES`] candidates per
-    /// SIMD register ([`crate::affine`]); only for closed loops affine in the reference.
+    /// Superposition of precomputed responses, [`LANES`] candidates per SIMD register
+    /// ([`crate::affine`]); only for closed loops affine in the reference.
     Affine,
 }
 
