@@ -328,3 +328,23 @@ fn fast_paths_refuse_systems_without_their_structure() {
     let m = mass::paper_problem(Integrator::Euler, 9).unwrap();
     assert_eq!(Scorer::new(&m, Path::Auto).unwrap().path(), Path::Affine);
 }
+
+#[test]
+fn a_non_finite_candidate_scores_as_diverged_and_leaves_its_block_alone() {
+    let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    let n = pb.family.n_free();
+    let mut c = candidates(&pb, 8, 0.3, 7);
+    c[3 * n + 2] = f64::NAN;
+    c[5 * n] = f64::INFINITY;
+    let a = scores(&pb, Path::Affine, TubeShape::Hyperbox, &c);
+    let g = scores(&pb, Path::Generic, TubeShape::Hyperbox, &c);
+    for (i, (x, y)) in a.iter().zip(&g).enumerate() {
+        if i == 3 || i == 5 {
+            assert_eq!(*x, Score::DIVERGED);
+            assert_eq!(*y, Score::DIVERGED);
+        } else {
+            assert!(x.cost.is_finite());
+            assert!((x.objective - y.objective).abs() <= TOL * y.objective);
+        }
+    }
+}
