@@ -48,6 +48,16 @@ struct Channel {
     input: bool,
 }
 
+/// Per-thread scratch of [`AffineModel::score_with`]: one block of candidates' coordinates
+/// (all, and per channel), tube rows and terminal sensitivity.
+#[derive(Debug, Clone)]
+pub struct AffineScratch<const NP: usize> {
+    d: Vec<[f64; LANES]>,
+    a: Vec<[f64; LANES]>,
+    term: Vec<[f64; NP]>,
+    dc: Vec<Vec<[f64; LANES]>>,
+}
+
 /// The affine map from free coordinates to everything the planner's score needs.
 #[derive(Debug, Clone)]
 pub struct AffineModel<const NP: usize> {
@@ -295,6 +305,33 @@ impl<const NP: usize> AffineModel<NP> {
         candidates: &[f64],
         scores: &mut [Score],
     ) -> Result<()> {
+        self.score_with(&mut self.scratch(), shape, penalty, candidates, scores)
+    }
+
+    /// Scratch memory for [`score_with`](Self::score_with), reused across calls so scoring
+    /// allocates nothing.
+    pub fn scratch(&self) -> AffineScratch<NP> {
+        AffineScratch {
+            d: vec![[0.0; LANES]; self.n],
+            a: vec![[0.0; LANES]; self.ns],
+            term: vec![[0.0; NP]; self.nx],
+            dc: self
+                .channels
+                .iter()
+                .map(|c| vec![[0.0; LANES]; c.cols.len()])
+                .collect(),
+        }
+    }
+
+    /// [`score`](Self::score) with caller-provided scratch (from [`scratch`](Self::scratch)).
+    pub fn score_with(
+        &self,
+        scratch: &mut AffineScratch<NP>,
+        shape: TubeShape,
+        penalty: f64,
+        candidates: &[f64],
+        scores: &mut [Score],
+    ) -> Result<()> {
         let n = self.n;
         if candidates.len() != n * scores.len() {
             return Err(Error::DimensionMismatch {
@@ -303,15 +340,7 @@ impl<const NP: usize> AffineModel<NP> {
                 got: candidates.len(),
             });
         }
-        let mut d = vec![[0.0; LANES]; n];
-        let mut a = vec![[0.0; LANES]; self.ns];
-        let mut term = vec![[0.0; NP]; self.nx];
-        // each channel's coordinates, contiguous, so the kernel's inner loop is dense
-        let mut dc: Vec<Vec<[f64; LANES]>> = self
-            .channels
-            .iter()
-            .map(|c| vec![[0.0; LANES]; c.cols.len()])
-            .collect();
+        let AffineScratch { d, a, term, dc } = scratch;
         for (block, out) in candidates.chunks(n * LANES).zip(scores.chunks_mut(LANES)) {
             let k = out.len();
             for l in 0..LANES {
@@ -326,7 +355,7 @@ impl<const NP: usize> AffineModel<NP> {
                     *x = d[j];
                 }
             }
-            let (peak, viol) = self.block(shape, &dc, &mut a);
+            let (peak, viol) = self.block(shape, dc, a);
             for l in 0..k {
                 let c = &block[l * n..][..n];
                 out[l] = if c.iter().any(|v| !v.is_finite()) {
@@ -340,7 +369,7 @@ impl<const NP: usize> AffineModel<NP> {
                                     *v = t[0] + (0..n).map(|q| t[1 + q] * d[q][l]).sum::<f64>();
                                 }
                             }
-                            self.uncertainty.kernel_norm(norm, &term)
+                            self.uncertainty.kernel_norm(norm, term.iter())
                         }
                         Objective::TubePeak => peak[l],
                     };

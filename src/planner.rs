@@ -381,7 +381,10 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Scorer<'p, Sys, NP> {
             return scores
                 .par_chunks_mut(per_task)
                 .zip(candidates.par_chunks(n * per_task))
-                .try_for_each(|(s, c)| model.score(shape, penalty, c, s));
+                .try_for_each_init(
+                    || model.scratch(),
+                    |scratch, (s, c)| model.score_with(scratch, shape, penalty, c, s),
+                );
         }
         scores
             .par_iter_mut()
