@@ -25,7 +25,7 @@ use sensitivity_tubes::systems::chain::{
 use sensitivity_tubes::systems::mass;
 use sensitivity_tubes::systems::ur::{UrProblem, ur10e};
 use sensitivity_tubes::{
-    ClosedLoop, Dual, Integrator, Problem, Reference, Scalar, Tangent, TubeShape, rollout,
+    ClosedLoop, Dual, Integrator, Problem, Real, Reference, Tangent, TubeShape, rollout,
 };
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -50,12 +50,13 @@ fn score_benches<Sys: ClosedLoop<NP>, const NP: usize>(
     for (name, path) in [
         ("generic", Path::Generic),
         ("hand", Path::Hand),
+        ("lanes", Path::Lanes),
         ("affine", Path::Affine),
     ] {
         let Ok(scorer) = Scorer::new(pb, path) else {
             continue;
         };
-        if path == Path::Affine {
+        if matches!(path, Path::Affine | Path::Lanes) {
             let (cands, mut scores) = batch(guess, 8);
             let one = rayon::ThreadPoolBuilder::new()
                 .num_threads(1)

@@ -121,6 +121,7 @@ fn report_paths<Sys: ClosedLoop<NP>, const NP: usize>(
     for (key, path) in [
         ("generic", Path::Generic),
         ("hand", Path::Hand),
+        ("lanes", Path::Lanes),
         ("affine", Path::Affine),
     ] {
         match Scorer::new(problem, path) {

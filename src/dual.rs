@@ -15,16 +15,18 @@
 use std::fmt::Debug;
 use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
 
-/// A real scalar the dynamics can be evaluated on: `f64` or a dual number.
+/// The arithmetic the dynamics is written in: `f64`, a batch of [`Lanes`], or a dual number
+/// over either.
 ///
 /// Only smooth operations are offered on purpose (no `abs`, no `max`): the closed loop must be
-/// differentiable for its sensitivity to exist.
-pub trait Scalar:
+/// differentiable for its sensitivity to exist. Rigid-body algorithms
+/// ([`crate::systems::chain`]) are written against this trait, so the same code runs on one
+/// candidate or on [`LANES`] candidates at once.
+pub trait Real:
     Copy
     + Send
     + Sync
     + Debug
-    + PartialEq
     + 'static
     + Add<Output = Self>
     + Sub<Output = Self>
@@ -43,12 +45,14 @@ pub trait Scalar:
     + SubAssign<f64>
     + MulAssign<f64>
 {
-    /// Number of tangents carried (0 for `f64`), so generic code can skip derivative-only work.
-    const TANGENTS: usize;
-    /// A constant (zero tangent).
+    /// The type of the value (real part): `f64`, or [`Lanes`] for batched types.
+    type Re: Real<Re = Self::Re>;
+    /// A constant (zero tangent, the same in every lane).
     fn cst(v: f64) -> Self;
+    /// A value with zero tangent.
+    fn from_re(v: Self::Re) -> Self;
     /// The value (real part).
-    fn re(self) -> f64;
+    fn real(self) -> Self::Re;
     /// `0`.
     #[inline]
     fn zero() -> Self {
@@ -75,19 +79,50 @@ pub trait Scalar:
     fn recip(self) -> Self {
         Self::one() / self
     }
-    /// True when the value and every tangent are finite.
+    /// `self + v` for a value `v` (a dual number's tangents are untouched).
+    fn add_re(self, v: Self::Re) -> Self;
+    /// `self − v` for a value `v` (a dual number's tangents are untouched).
+    fn sub_re(self, v: Self::Re) -> Self;
+    /// True when the value and every tangent are finite (for [`Lanes`]: in every lane).
     fn is_finite(self) -> bool;
+    /// The guard of a factorisation pivot: `Some(self)` when the value is positive and
+    /// everything is finite, else `None`. Batched types never give `None`: each failing lane
+    /// is set to NaN instead, so only that lane's result is lost.
+    fn checked_pivot(self) -> Option<Self>;
 }
 
-impl Scalar for f64 {
-    const TANGENTS: usize = 0;
+/// A real scalar of one evaluation: `f64` or a dual number over `f64` ([`Dual<N>`]).
+pub trait Scalar: Real<Re = f64> + PartialEq {
+    /// Number of tangents carried (0 for `f64`), so generic code can skip derivative-only work.
+    const TANGENTS: usize;
+    /// The value (real part).
+    #[inline(always)]
+    fn re(self) -> f64 {
+        self.real()
+    }
+}
+
+impl Real for f64 {
+    type Re = f64;
     #[inline(always)]
     fn cst(v: f64) -> Self {
         v
     }
     #[inline(always)]
-    fn re(self) -> f64 {
+    fn from_re(v: f64) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn real(self) -> f64 {
         self
+    }
+    #[inline(always)]
+    fn add_re(self, v: f64) -> Self {
+        self + v
+    }
+    #[inline(always)]
+    fn sub_re(self, v: f64) -> Self {
+        self - v
     }
     #[inline(always)]
     fn sin(self) -> Self {
@@ -113,35 +148,185 @@ impl Scalar for f64 {
     fn is_finite(self) -> bool {
         f64::is_finite(self)
     }
+    #[inline(always)]
+    fn checked_pivot(self) -> Option<Self> {
+        (self > 0.0 && self.is_finite()).then_some(self)
+    }
 }
 
-/// Dual number `re + Σ_j eps_j ε_j` with `N` independent infinitesimals (`ε_i ε_j = 0`).
+impl Scalar for f64 {
+    const TANGENTS: usize = 0;
+}
+
+/// Candidates scored together in one batch of [`Lanes`]: 4 `f64` (one AVX2 register) when the
+/// build targets AVX2 (this repository's `.cargo/config.toml` builds for the host CPU), else 2
+/// (one SSE2 register). Measured on the UR10e hand tangent (README): 8 lanes are slower than
+/// one candidate at a time, since a dual number of 8-lane values no longer fits the registers.
+#[cfg(target_feature = "avx2")]
+pub const LANES: usize = 4;
+/// Candidates scored together in one batch of [`Lanes`] (see the AVX2 build's documentation).
+#[cfg(not(target_feature = "avx2"))]
+pub const LANES: usize = 2;
+
+/// [`LANES`] independent values, one per candidate, with element-wise arithmetic that the
+/// compiler turns into SIMD instructions. Every lane sees exactly the `f64` operations a
+/// single evaluation would do (same order, same rounding; `sin`/`cos` per lane by the same
+/// functions), so a batch reproduces the one-by-one results bit for bit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(32))]
+pub struct Lanes(pub [f64; LANES]);
+
+impl Lanes {
+    /// The same value in every lane.
+    #[inline(always)]
+    pub const fn splat(v: f64) -> Self {
+        Self([v; LANES])
+    }
+    #[inline(always)]
+    fn map(self, f: impl Fn(f64) -> f64) -> Self {
+        Self(self.0.map(f))
+    }
+    #[inline(always)]
+    fn zip(self, o: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        Self(std::array::from_fn(|l| f(self.0[l], o.0[l])))
+    }
+}
+
+impl Real for Lanes {
+    type Re = Lanes;
+    #[inline(always)]
+    fn cst(v: f64) -> Self {
+        Self::splat(v)
+    }
+    #[inline(always)]
+    fn from_re(v: Lanes) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn real(self) -> Lanes {
+        self
+    }
+    #[inline(always)]
+    fn add_re(self, v: Lanes) -> Self {
+        self + v
+    }
+    #[inline(always)]
+    fn sub_re(self, v: Lanes) -> Self {
+        self - v
+    }
+    #[inline]
+    fn sin(self) -> Self {
+        self.map(f64::sin)
+    }
+    #[inline]
+    fn cos(self) -> Self {
+        self.map(f64::cos)
+    }
+    #[inline]
+    fn sin_cos(self) -> (Self, Self) {
+        let mut s = [0.0; LANES];
+        let mut c = [0.0; LANES];
+        for l in 0..LANES {
+            (s[l], c[l]) = self.0[l].sin_cos();
+        }
+        (Self(s), Self(c))
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        self.map(f64::sqrt)
+    }
+    #[inline(always)]
+    fn recip(self) -> Self {
+        self.map(|v| 1.0 / v)
+    }
+    #[inline]
+    fn is_finite(self) -> bool {
+        self.0.iter().all(|v| v.is_finite())
+    }
+    #[inline]
+    fn checked_pivot(self) -> Option<Self> {
+        Some(self.map(|v| {
+            if v > 0.0 && v.is_finite() {
+                v
+            } else {
+                f64::NAN
+            }
+        }))
+    }
+}
+
+macro_rules! lane_ops {
+    ($($tr:ident $m:ident $atr:ident $am:ident $op:tt;)*) => {$(
+        impl $tr for Lanes {
+            type Output = Self;
+            #[inline(always)]
+            fn $m(self, o: Self) -> Self {
+                self.zip(o, |a, b| a $op b)
+            }
+        }
+        impl $tr<f64> for Lanes {
+            type Output = Self;
+            #[inline(always)]
+            fn $m(self, o: f64) -> Self {
+                self.map(|a| a $op o)
+            }
+        }
+        impl $atr for Lanes {
+            #[inline(always)]
+            fn $am(&mut self, o: Self) {
+                *self = *self $op o;
+            }
+        }
+        impl $atr<f64> for Lanes {
+            #[inline(always)]
+            fn $am(&mut self, o: f64) {
+                *self = *self $op o;
+            }
+        }
+    )*};
+}
+lane_ops! {
+    Add add AddAssign add_assign +;
+    Sub sub SubAssign sub_assign -;
+    Mul mul MulAssign mul_assign *;
+    Div div DivAssign div_assign /;
+}
+impl Neg for Lanes {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        self.map(|a| -a)
+    }
+}
+
+/// Dual number `re + Σ_j eps_j ε_j` with `N` independent infinitesimals (`ε_i ε_j = 0`), over
+/// `f64` (the default) or over a batch of [`Lanes`].
 ///
 /// `eps[j]` carries the derivative with respect to the `j`-th uncertain parameter.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Dual<const N: usize> {
+pub struct Dual<const N: usize, T = f64> {
     /// Value.
-    pub re: f64,
+    pub re: T,
     /// Tangents: one partial derivative per uncertain parameter.
-    pub eps: [f64; N],
+    pub eps: [T; N],
 }
 
-impl<const N: usize> Dual<N> {
+impl<const N: usize, T: Real> Dual<N, T> {
     /// A value with the given tangents.
     #[inline(always)]
-    pub const fn new(re: f64, eps: [f64; N]) -> Self {
+    pub const fn new(re: T, eps: [T; N]) -> Self {
         Self { re, eps }
     }
     /// The independent variable number `j`: value `re`, tangent `e_j`.
     #[inline]
-    pub fn variable(re: f64, j: usize) -> Self {
-        let mut eps = [0.0; N];
-        eps[j] = 1.0;
+    pub fn variable(re: T, j: usize) -> Self {
+        let mut eps = [T::zero(); N];
+        eps[j] = T::one();
         Self { re, eps }
     }
     /// `f(re) + f'(re)·eps`: the chain rule for a scalar function.
     #[inline(always)]
-    fn chain(self, value: f64, derivative: f64) -> Self {
+    fn chain(self, value: T, derivative: T) -> Self {
         let mut eps = self.eps;
         for e in eps.iter_mut() {
             *e *= derivative;
@@ -150,18 +335,32 @@ impl<const N: usize> Dual<N> {
     }
 }
 
-impl<const N: usize> Scalar for Dual<N> {
-    const TANGENTS: usize = N;
+impl<const N: usize, T: Real<Re = T>> Real for Dual<N, T> {
+    type Re = T;
     #[inline(always)]
     fn cst(v: f64) -> Self {
+        Self::from_re(T::cst(v))
+    }
+    #[inline(always)]
+    fn from_re(v: T) -> Self {
         Self {
             re: v,
-            eps: [0.0; N],
+            eps: [T::zero(); N],
         }
     }
     #[inline(always)]
-    fn re(self) -> f64 {
+    fn real(self) -> T {
         self.re
+    }
+    #[inline(always)]
+    fn add_re(mut self, v: T) -> Self {
+        self.re += v;
+        self
+    }
+    #[inline(always)]
+    fn sub_re(mut self, v: T) -> Self {
+        self.re -= v;
+        self
     }
     #[inline]
     fn sin(self) -> Self {
@@ -181,20 +380,32 @@ impl<const N: usize> Scalar for Dual<N> {
     #[inline]
     fn sqrt(self) -> Self {
         let r = self.re.sqrt();
-        self.chain(r, 0.5 / r)
+        self.chain(r, T::cst(0.5) / r)
     }
     #[inline]
     fn recip(self) -> Self {
-        let r = 1.0 / self.re;
-        self.chain(r, -r * r)
+        let r = self.re.recip();
+        self.chain(r, -(r * r))
     }
     #[inline]
     fn is_finite(self) -> bool {
         self.re.is_finite() && self.eps.iter().all(|e| e.is_finite())
     }
+    #[inline]
+    fn checked_pivot(self) -> Option<Self> {
+        let re = self.re.checked_pivot()?;
+        self.eps
+            .iter()
+            .all(|e| e.is_finite())
+            .then_some(Self { re, eps: self.eps })
+    }
 }
 
-impl<const N: usize> Add for Dual<N> {
+impl<const N: usize> Scalar for Dual<N> {
+    const TANGENTS: usize = N;
+}
+
+impl<const N: usize, T: Real> Add for Dual<N, T> {
     type Output = Self;
     #[inline(always)]
     fn add(mut self, o: Self) -> Self {
@@ -205,7 +416,7 @@ impl<const N: usize> Add for Dual<N> {
         self
     }
 }
-impl<const N: usize> Sub for Dual<N> {
+impl<const N: usize, T: Real> Sub for Dual<N, T> {
     type Output = Self;
     #[inline(always)]
     fn sub(mut self, o: Self) -> Self {
@@ -216,11 +427,11 @@ impl<const N: usize> Sub for Dual<N> {
         self
     }
 }
-impl<const N: usize> Mul for Dual<N> {
+impl<const N: usize, T: Real> Mul for Dual<N, T> {
     type Output = Self;
     #[inline(always)]
     fn mul(self, o: Self) -> Self {
-        let mut eps = [0.0; N];
+        let mut eps = self.eps;
         for j in 0..N {
             eps[j] = self.eps[j] * o.re + self.re * o.eps[j];
         }
@@ -230,20 +441,20 @@ impl<const N: usize> Mul for Dual<N> {
         }
     }
 }
-impl<const N: usize> Div for Dual<N> {
+impl<const N: usize, T: Real> Div for Dual<N, T> {
     type Output = Self;
     #[inline(always)]
     fn div(self, o: Self) -> Self {
-        let inv = 1.0 / o.re;
+        let inv = T::one() / o.re;
         let re = self.re * inv;
-        let mut eps = [0.0; N];
+        let mut eps = self.eps;
         for j in 0..N {
             eps[j] = (self.eps[j] - re * o.eps[j]) * inv;
         }
         Self { re, eps }
     }
 }
-impl<const N: usize> Neg for Dual<N> {
+impl<const N: usize, T: Real> Neg for Dual<N, T> {
     type Output = Self;
     #[inline(always)]
     fn neg(mut self) -> Self {
@@ -254,7 +465,7 @@ impl<const N: usize> Neg for Dual<N> {
         self
     }
 }
-impl<const N: usize> Add<f64> for Dual<N> {
+impl<const N: usize, T: Real> Add<f64> for Dual<N, T> {
     type Output = Self;
     #[inline(always)]
     fn add(mut self, o: f64) -> Self {
@@ -262,7 +473,7 @@ impl<const N: usize> Add<f64> for Dual<N> {
         self
     }
 }
-impl<const N: usize> Sub<f64> for Dual<N> {
+impl<const N: usize, T: Real> Sub<f64> for Dual<N, T> {
     type Output = Self;
     #[inline(always)]
     fn sub(mut self, o: f64) -> Self {
@@ -270,7 +481,7 @@ impl<const N: usize> Sub<f64> for Dual<N> {
         self
     }
 }
-impl<const N: usize> Mul<f64> for Dual<N> {
+impl<const N: usize, T: Real> Mul<f64> for Dual<N, T> {
     type Output = Self;
     #[inline(always)]
     fn mul(mut self, o: f64) -> Self {
@@ -281,7 +492,7 @@ impl<const N: usize> Mul<f64> for Dual<N> {
         self
     }
 }
-impl<const N: usize> Div<f64> for Dual<N> {
+impl<const N: usize, T: Real> Div<f64> for Dual<N, T> {
     type Output = Self;
     #[inline(always)]
     fn div(self, o: f64) -> Self {
@@ -291,7 +502,7 @@ impl<const N: usize> Div<f64> for Dual<N> {
 
 macro_rules! assign_ops {
     ($($tr:ident $m:ident $op:tt $rhs:ty;)*) => {$(
-        impl<const N: usize> $tr<$rhs> for Dual<N> {
+        impl<const N: usize, T: Real> $tr<$rhs> for Dual<N, T> {
             #[inline(always)]
             fn $m(&mut self, o: $rhs) {
                 *self = *self $op o;
@@ -300,10 +511,10 @@ macro_rules! assign_ops {
     )*};
 }
 assign_ops! {
-    AddAssign add_assign + Dual<N>;
-    SubAssign sub_assign - Dual<N>;
-    MulAssign mul_assign * Dual<N>;
-    DivAssign div_assign / Dual<N>;
+    AddAssign add_assign + Dual<N, T>;
+    SubAssign sub_assign - Dual<N, T>;
+    MulAssign mul_assign * Dual<N, T>;
+    DivAssign div_assign / Dual<N, T>;
     AddAssign add_assign + f64;
     SubAssign sub_assign - f64;
     MulAssign mul_assign * f64;

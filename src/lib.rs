@@ -35,10 +35,12 @@ pub mod sensitivity;
 pub mod systems;
 pub mod tube;
 
-pub use dual::{Dual, Scalar};
+pub use dual::{Dual, LANES, Lanes, Real, Scalar};
 pub use error::{Error, Result};
 pub use problem::{Evaluation, Objective, Problem};
-pub use reference::{Boundary, CurveFamily, Reference, SplineBasis, SplineReference};
+pub use reference::{
+    Boundary, CurveFamily, LaneReference, Reference, SplineBasis, SplineReference,
+};
 pub use sensitivity::{
     ClosedLoop, Dims, Grid, Integrator, RefPoint, Tangent, Trajectory, rollout, rollout_with,
 };

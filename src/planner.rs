@@ -28,14 +28,19 @@
 //! a cheaper problem (a coarser time grid, [`Problem::coarsened`]) and hands the learnt
 //! search distribution over to the real one.
 
-use crate::affine::{AffineModel, LANES};
+use crate::affine::{AffineModel, LANES as AFFINE_LANES};
 use crate::dual::Dual;
+use crate::dual::{LANES, Lanes};
 use crate::error::{Error, Result};
 use crate::montecarlo::mix;
 use crate::problem::{Objective, Problem};
+use crate::reference::LaneReference;
 use crate::reference::SplineReference;
-use crate::sensitivity::{ClosedLoop, Outcome, Tangent, Workspace, simulate_nominal};
+use crate::sensitivity::{
+    ClosedLoop, Outcome, Tangent, Workspace, simulate_nominal, simulate_nominal_lanes,
+};
 use crate::tube::TubeShape;
+use crate::tube::Uncertainty;
 use nalgebra::{DMatrix, DVector};
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
@@ -78,16 +83,19 @@ pub struct PlannerConfig {
 pub enum Path {
     /// The fastest exact path the problem supports: [`Path::Affine`] when the system says it
     /// is affine in the reference ([`ClosedLoop::affine_in_reference`]) and that verifies,
-    /// else [`Path::Hand`] when the system has a hand-written tangent, else
+    /// else [`Path::Lanes`] when the system has a hand-written tangent, else
     /// [`Path::Generic`].
     #[default]
     Auto,
     /// A rollout with forward-mode AD through plant and controller (the oracle).
     Generic,
     /// A rollout with the system's hand-written tangent (DESIGN §9.5,
-    /// [`ClosedLoop::closed_loop_tangent`]).
+    /// [`ClosedLoop::closed_loop_tangent`]), one candidate at a time.
     Hand,
-    /// Superposition of precomputed responses, [`LANES`] candidates per SIMD register
+    /// The hand-written tangent on [`LANES`] candidates at once, one per SIMD lane
+    /// ([`simulate_nominal_lanes`]); the same numbers as [`Path::Hand`], bit for bit.
+    Lanes,
+    /// Superposition of precomputed responses, [`affine::LANES`](crate::affine::LANES) candidates per SIMD register
     /// ([`crate::affine`]); only for closed loops affine in the reference.
     Affine,
 }
@@ -254,12 +262,7 @@ pub fn evaluate<Sys: ClosedLoop<NP>, const NP: usize>(
     } = scratch;
     problem.family.fill(free, reference.control_points_mut());
     let d = problem.system.dims();
-    let unc = &problem.uncertainty;
-    let limits = &problem.limits;
-    let xl = problem.state_limits.as_deref();
-    let skip = problem.tube_skip;
-    let mut peak = 0.0f64;
-    let mut integral = 0.0f64;
+    let mut tally = Tally::new(problem, shape);
     let out = simulate_nominal(
         &problem.system,
         &*reference,
@@ -267,32 +270,192 @@ pub fn evaluate<Sys: ClosedLoop<NP>, const NP: usize>(
         *tangent,
         ws,
         |s| {
-            let tube = s.i >= skip;
-            for (i, u) in s.u.iter().enumerate() {
-                let a = if tube { unc.radius(shape, &u.eps) } else { 0.0 };
-                let b = u.re.abs() + a;
-                peak = peak.max(b);
-                integral += excess(b, limits[i]);
-            }
-            if let Some(xl) = xl {
-                for (i, x) in s.x.iter().enumerate() {
-                    if xl[i].is_finite() {
-                        let a = if tube { unc.radius(shape, &x.eps) } else { 0.0 };
-                        integral += excess(x.re.abs() + a, xl[i]);
-                    }
-                }
-            }
+            tally.sample(s.i, s.u.iter().copied(), || s.x.iter().copied());
             true
         },
     );
     if out != Ok(Outcome::Completed) {
         return Score::DIVERGED;
     }
-    let objective = match problem.objective {
-        Objective::Kernel(norm) => unc.kernel_norm(norm, ws.state()[..d.nx].iter().map(|v| &v.eps)),
-        Objective::TubePeak => peak,
-    };
-    Score::from_parts(objective, integral, penalty)
+    tally.score(problem, penalty, ws.state()[..d.nx].iter().map(|v| &v.eps))
+}
+
+/// The per-sample part of a score: the tube bound `|u_i| + α_i` of every input (and limited
+/// state), its peak and the summed relative excess over the limits.
+struct Tally<'p, const NP: usize> {
+    unc: &'p Uncertainty<NP>,
+    shape: TubeShape,
+    limits: &'p [f64],
+    state_limits: Option<&'p [f64]>,
+    skip: usize,
+    peak: f64,
+    integral: f64,
+}
+
+impl<'p, const NP: usize> Tally<'p, NP> {
+    fn new<Sys>(problem: &'p Problem<Sys, NP>, shape: TubeShape) -> Self {
+        Self {
+            unc: &problem.uncertainty,
+            shape,
+            limits: &problem.limits,
+            state_limits: problem.state_limits.as_deref(),
+            skip: problem.tube_skip,
+            peak: 0.0,
+            integral: 0.0,
+        }
+    }
+    /// Sample `i` with inputs `u` and (only read when states are limited) states `x`.
+    #[inline(always)]
+    fn sample<U, X>(&mut self, i: usize, u: U, x: impl FnOnce() -> X)
+    where
+        U: Iterator<Item = Dual<NP>>,
+        X: Iterator<Item = Dual<NP>>,
+    {
+        let tube = i >= self.skip;
+        for (k, u) in u.enumerate() {
+            let a = if tube {
+                self.unc.radius(self.shape, &u.eps)
+            } else {
+                0.0
+            };
+            let b = u.re.abs() + a;
+            self.peak = self.peak.max(b);
+            self.integral += excess(b, self.limits[k]);
+        }
+        if let Some(xl) = self.state_limits {
+            for (k, x) in x().enumerate() {
+                if xl[k].is_finite() {
+                    let a = if tube {
+                        self.unc.radius(self.shape, &x.eps)
+                    } else {
+                        0.0
+                    };
+                    self.integral += excess(x.re.abs() + a, xl[k]);
+                }
+            }
+        }
+    }
+    /// The score, with the terminal sensitivity rows `pi_final`.
+    fn score<'a, Sys>(
+        &self,
+        problem: &Problem<Sys, NP>,
+        penalty: f64,
+        pi_final: impl IntoIterator<Item = &'a [f64; NP]>,
+    ) -> Score {
+        let objective = match problem.objective {
+            Objective::Kernel(norm) => self.unc.kernel_norm(norm, pi_final),
+            Objective::TubePeak => self.peak,
+        };
+        Score::from_parts(objective, self.integral, penalty)
+    }
+}
+
+/// Per-thread scratch of [`evaluate_lanes`]: the [`LANES`] references, the rollout workspace
+/// and one candidate's control points.
+#[derive(Clone)]
+pub struct LaneScratch<const NP: usize> {
+    reference: LaneReference,
+    ws: Workspace<Dual<NP, Lanes>>,
+    ctrl: Vec<f64>,
+    pi: Vec<[f64; NP]>,
+}
+
+impl<const NP: usize> LaneScratch<NP> {
+    /// Scratch for `problem`.
+    pub fn new<Sys: ClosedLoop<NP>>(problem: &Problem<Sys, NP>) -> Result<Self> {
+        let curve = problem.scoring_reference()?;
+        let ctrl = curve.control_points().to_vec();
+        let d = problem.system.dims();
+        Ok(Self {
+            reference: LaneReference::new(curve),
+            ws: Workspace::new(d),
+            ctrl,
+            pi: vec![[0.0; NP]; d.nx],
+        })
+    }
+}
+
+/// Lane `l` of a batched dual number.
+#[inline(always)]
+fn lane<const NP: usize>(v: &Dual<NP, Lanes>, l: usize) -> Dual<NP> {
+    Dual::new(v.re.0[l], std::array::from_fn(|j| v.eps[j].0[l]))
+}
+
+/// Accumulates `0 · v` over a batch: a lane stays exactly 0 while all its values are finite
+/// and turns NaN at its first infinity or NaN.
+#[inline(always)]
+fn poison<const NP: usize>(acc: &mut Lanes, vs: &[Dual<NP, Lanes>]) {
+    for v in vs {
+        *acc += v.re * 0.0;
+        for e in &v.eps {
+            *acc += *e * 0.0;
+        }
+    }
+}
+
+/// Score up to [`LANES`] candidates (`candidates`: `m × n_free`, row-major, `1 ≤ m ≤ LANES`)
+/// in one batched rollout on the system's hand-written tangent ([`Path::Lanes`]): each
+/// candidate gets exactly the score [`evaluate`] gives it on [`Tangent::Hand`]. A diverging
+/// candidate scores [`Score::DIVERGED`] without touching the others.
+///
+/// Errors: [`Error::Unsupported`] for a system without a hand-written tangent,
+/// [`Error::DimensionMismatch`] for a bad candidate matrix.
+pub fn evaluate_lanes<Sys: ClosedLoop<NP>, const NP: usize>(
+    problem: &Problem<Sys, NP>,
+    shape: TubeShape,
+    penalty: f64,
+    candidates: &[f64],
+    scratch: &mut LaneScratch<NP>,
+    scores: &mut [Score],
+) -> Result<()> {
+    let n = problem.family.n_free();
+    let m = scores.len();
+    if !(1..=LANES).contains(&m) || candidates.len() != m * n {
+        return Err(Error::DimensionMismatch {
+            what: "candidate block (1 to LANES rows of free coordinates)",
+            expected: n * m.clamp(1, LANES),
+            got: candidates.len(),
+        });
+    }
+    let LaneScratch {
+        reference,
+        ws,
+        ctrl,
+        pi,
+    } = scratch;
+    for l in 0..LANES {
+        // the unused lanes repeat the last candidate
+        let row = &candidates[l.min(m - 1) * n..][..n];
+        problem.family.fill(row, ctrl);
+        reference.set_lane(l, ctrl);
+    }
+    let d = problem.system.dims();
+    let mut tallies: [Tally<'_, NP>; LANES] = std::array::from_fn(|_| Tally::new(problem, shape));
+    let mut bad = Lanes::splat(0.0);
+    simulate_nominal_lanes(&problem.system, reference, &problem.grid, ws, |s| {
+        poison(&mut bad, s.x);
+        poison(&mut bad, s.xi);
+        poison(&mut bad, s.u);
+        for (l, tally) in tallies.iter_mut().enumerate().take(m) {
+            tally.sample(s.i, s.u.iter().map(|v| lane(v, l)), || {
+                s.x.iter().map(move |v| lane(v, l))
+            });
+        }
+        true
+    })?;
+    poison(&mut bad, ws.state());
+    for (l, score) in scores.iter_mut().enumerate() {
+        let row = &candidates[l * n..][..n];
+        *score = if bad.0[l] != 0.0 || row.iter().any(|v| !v.is_finite()) {
+            Score::DIVERGED
+        } else {
+            for (row, v) in pi.iter_mut().zip(&ws.state()[..d.nx]) {
+                *row = lane(v, l).eps;
+            }
+            tallies[l].score(problem, penalty, pi.iter())
+        };
+    }
+    Ok(())
 }
 
 /// Score many candidates in parallel on the generic (AD) path; see [`Scorer`] for the others.
@@ -315,6 +478,7 @@ pub struct Scorer<'p, Sys, const NP: usize> {
     problem: &'p Problem<Sys, NP>,
     path: Path,
     template: Scratch<NP>,
+    lanes: Option<LaneScratch<NP>>,
     affine: Option<AffineModel<NP>>,
 }
 
@@ -332,14 +496,14 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Scorer<'p, Sys, NP> {
             Path::Auto if problem.system.affine_in_reference() => match AffineModel::new(problem) {
                 Ok(m) => (Path::Affine, Some(m)),
                 Err(Error::NotAffine { .. } | Error::Diverged { .. }) => {
-                    (if hand { Path::Hand } else { Path::Generic }, None)
+                    (if hand { Path::Lanes } else { Path::Generic }, None)
                 }
                 Err(e) => return Err(e),
             },
-            Path::Auto => (if hand { Path::Hand } else { Path::Generic }, None),
+            Path::Auto => (if hand { Path::Lanes } else { Path::Generic }, None),
             p => (p, None),
         };
-        let tangent = if path == Path::Hand {
+        let tangent = if matches!(path, Path::Hand | Path::Lanes) {
             Tangent::Hand
         } else {
             Tangent::Automatic
@@ -348,6 +512,9 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Scorer<'p, Sys, NP> {
             problem,
             path,
             template: Scratch::with_tangent(problem, tangent)?,
+            lanes: (path == Path::Lanes)
+                .then(|| LaneScratch::new(problem))
+                .transpose()?,
             affine,
         })
     }
@@ -377,13 +544,22 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Scorer<'p, Sys, NP> {
         shape.validate()?;
         if let Some(model) = &self.affine {
             // one block per task: K = 64 keeps both cores busy
-            let per_task = LANES;
+            let per_task = AFFINE_LANES;
             return scores
                 .par_chunks_mut(per_task)
                 .zip(candidates.par_chunks(n * per_task))
                 .try_for_each_init(
                     || model.scratch(),
                     |scratch, (s, c)| model.score_with(scratch, shape, penalty, c, s),
+                );
+        }
+        if let Some(template) = &self.lanes {
+            return scores
+                .par_chunks_mut(LANES)
+                .zip(candidates.par_chunks(n * LANES))
+                .try_for_each_init(
+                    || template.clone(),
+                    |scratch, (s, c)| evaluate_lanes(self.problem, shape, penalty, c, scratch, s),
                 );
         }
         scores

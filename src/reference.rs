@@ -8,6 +8,7 @@
 //! by the boundary conditions and the remaining `n − 6` are the **free coordinates** a planner
 //! samples (3 per output for degree-8 Bézier curves: 9 for the mass, as in the paper).
 
+use crate::dual::Lanes;
 use crate::error::{Error, Result, check_finite, check_len};
 use nalgebra::{DMatrix, DVector};
 
@@ -411,6 +412,77 @@ impl SplineReference {
             let c = &self.ctrl[o * n + first..o * n + first + p + 1];
             let (mut a, mut b, mut e) = (0.0, 0.0, 0.0);
             for (cj, v) in c.iter().zip(vals) {
+                a += cj * v[0];
+                b += cj * v[1];
+                e += cj * v[2];
+            }
+            y[o] = a;
+            dy[o] = b * s1;
+            ddy[o] = e * s2;
+        }
+    }
+}
+
+/// [`LANES`](crate::LANES) references of one [`SplineReference`] shape (same basis, horizon and basis
+/// table), one per lane, evaluated together: lane `l` gets exactly the numbers
+/// [`SplineReference::eval`] gives for its own control points (same operations in the same
+/// order), so a batch of candidates sees the references the one-by-one path sees.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LaneReference {
+    curve: SplineReference,
+    /// Control points, output-major, one lane per candidate.
+    ctrl: Vec<Lanes>,
+}
+
+impl LaneReference {
+    /// Every lane set to `curve` (whose basis table, if any, is shared).
+    pub fn new(curve: SplineReference) -> Self {
+        let ctrl = curve.ctrl.iter().map(|&c| Lanes::splat(c)).collect();
+        Self { curve, ctrl }
+    }
+    /// Number of outputs.
+    pub fn ny(&self) -> usize {
+        self.curve.ny
+    }
+    /// Set lane `lane` to the control points `ctrl` (output-major, as
+    /// [`SplineReference::control_points`]). Panics if `lane ≥ LANES` or on a length mismatch.
+    pub fn set_lane(&mut self, lane: usize, ctrl: &[f64]) {
+        assert_eq!(ctrl.len(), self.ctrl.len(), "control points of a lane");
+        for (c, &v) in self.ctrl.iter_mut().zip(ctrl) {
+            c.0[lane] = v;
+        }
+    }
+    /// Position, velocity and acceleration of every output at time `t`, per lane.
+    #[inline]
+    pub fn eval(&self, t: f64, y: &mut [Lanes], dy: &mut [Lanes], ddy: &mut [Lanes]) {
+        let c = &self.curve;
+        if let Some((first, vals)) = c.table.as_ref().and_then(|tb| tb.lookup(t)) {
+            self.combine(first, vals, y, dy, ddy);
+        } else {
+            let mut buf = [[0.0; 3]; 16];
+            let first = c.basis.eval_nonzero(t / c.tf, &mut buf);
+            self.combine(first, &buf, y, dy, ddy);
+        }
+    }
+    /// [`SplineReference::combine`] on lanes.
+    #[inline(always)]
+    fn combine(
+        &self,
+        first: usize,
+        vals: &[[f64; 3]],
+        y: &mut [Lanes],
+        dy: &mut [Lanes],
+        ddy: &mut [Lanes],
+    ) {
+        let c = &self.curve;
+        let (s1, s2) = (1.0 / c.tf, 1.0 / (c.tf * c.tf));
+        let n = c.basis.n;
+        let p = c.basis.degree;
+        let z = Lanes::splat(0.0);
+        for o in 0..c.ny {
+            let cp = &self.ctrl[o * n + first..o * n + first + p + 1];
+            let (mut a, mut b, mut e) = (z, z, z);
+            for (&cj, v) in cp.iter().zip(vals) {
                 a += cj * v[0];
                 b += cj * v[1];
                 e += cj * v[2];

@@ -10,9 +10,9 @@
 //! the sensitivity ODE (eq. 5). The same code on `f64` is the plain (perturbed) simulator used
 //! by the Monte Carlo validation.
 
-use crate::dual::{Dual, Scalar};
+use crate::dual::{Dual, Lanes, Real, Scalar};
 use crate::error::{Error, Result, check_finite, check_len};
-use crate::reference::Reference;
+use crate::reference::{LaneReference, Reference};
 
 /// Sizes of a closed-loop system.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -27,15 +27,16 @@ pub struct Dims {
     pub ny: usize,
 }
 
-/// The desired output and its first two time derivatives at one instant.
+/// The desired output and its first two time derivatives at one instant, for one candidate
+/// (`T = f64`) or for a batch ([`Lanes`]).
 #[derive(Debug, Clone, Copy)]
-pub struct RefPoint<'a> {
+pub struct RefPoint<'a, T = f64> {
     /// `y_d(t)`.
-    pub y: &'a [f64],
+    pub y: &'a [T],
     /// `ẏ_d(t)`.
-    pub dy: &'a [f64],
+    pub dy: &'a [T],
     /// `ÿ_d(t)`.
-    pub ddy: &'a [f64],
+    pub ddy: &'a [T],
 }
 
 /// A plant with its tracking controller, written once for any [`Scalar`].
@@ -75,13 +76,16 @@ pub trait ClosedLoop<const NP: usize>: Sync {
     /// them with `p` seeded at `p_n`, and return `true`. The default returns `false`: no hand
     /// tangent, the engine differentiates [`plant`](Self::plant) and
     /// [`control`](Self::control) instead. Selected by [`Tangent::Hand`].
-    fn closed_loop_tangent(
+    ///
+    /// Generic over the value type `T`: `f64` for one candidate, [`Lanes`] for a batch of
+    /// candidates scored together (each lane must see the operations of the `f64` case).
+    fn closed_loop_tangent<T: Real<Re = T>>(
         &self,
         _t: f64,
-        _z: &[Dual<NP>],
-        _r: &RefPoint<'_>,
-        _u: &mut [Dual<NP>],
-        _dz: &mut [Dual<NP>],
+        _z: &[Dual<NP, T>],
+        _r: &RefPoint<'_, T>,
+        _u: &mut [Dual<NP, T>],
+        _dz: &mut [Dual<NP, T>],
     ) -> bool {
         false
     }
@@ -174,33 +178,34 @@ impl Grid {
 
 /// Scratch memory of one rollout, reused so the hot loop allocates nothing.
 #[derive(Debug, Clone)]
-pub struct Workspace<S> {
+pub struct Workspace<S: Real> {
     dims: Dims,
     z: Vec<S>,
     zs: Vec<S>,
     k: [Vec<S>; 4],
     u: Vec<S>,
-    y: Vec<f64>,
-    dy: Vec<f64>,
-    ddy: Vec<f64>,
+    y: Vec<S::Re>,
+    dy: Vec<S::Re>,
+    ddy: Vec<S::Re>,
     x0: Vec<f64>,
     xi0: Vec<f64>,
 }
 
-impl<S: Scalar> Workspace<S> {
+impl<S: Real> Workspace<S> {
     /// A workspace for a system of the given sizes.
     pub fn new(dims: Dims) -> Self {
         let nz = dims.nx + dims.nxi;
         let zero = S::zero();
+        let re = S::Re::zero();
         Self {
             dims,
             z: vec![zero; nz],
             zs: vec![zero; nz],
             k: std::array::from_fn(|_| vec![zero; nz]),
             u: vec![zero; dims.nu],
-            y: vec![0.0; dims.ny],
-            dy: vec![0.0; dims.ny],
-            ddy: vec![0.0; dims.ny],
+            y: vec![re; dims.ny],
+            dy: vec![re; dims.ny],
+            ddy: vec![re; dims.ny],
             x0: vec![0.0; dims.nx],
             xi0: vec![0.0; dims.nxi],
         }
@@ -278,21 +283,25 @@ fn rhs<const NP: usize, S: Scalar, Sys: ClosedLoop<NP> + ?Sized>(
     sys.controller_state(t, xi, x, r, dxi);
 }
 
-/// The integrator loop shared by every rollout: `rhs(t, z, r, u, dz)` writes the input and the
-/// closed-loop right-hand side at `(t, z)`; `z` is initialised from `sys.initial_state`.
-fn integrate<const NP: usize, S, Sys, R, F, V>(
+/// The integrator loop shared by every rollout: `eval(t, y, ẏ, ÿ)` evaluates the reference,
+/// `rhs(t, z, r, u, dz)` writes the input and the closed-loop right-hand side at `(t, z)`; `z`
+/// is initialised from `sys.initial_state`. With `stop_nonfinite` a non-finite state or input
+/// ends the rollout ([`Outcome::Diverged`]); a batch of lanes runs on instead (one lane's
+/// NaN never touches the others) and its visitor tracks finiteness per lane.
+fn integrate<const NP: usize, S, Sys, E, F, V>(
     sys: &Sys,
-    reference: &R,
+    mut eval: E,
     grid: &Grid,
     ws: &mut Workspace<S>,
+    stop_nonfinite: bool,
     mut rhs: F,
     mut visit: V,
 ) -> Outcome
 where
-    S: Scalar,
+    S: Real,
     Sys: ClosedLoop<NP> + ?Sized,
-    R: Reference + ?Sized,
-    F: FnMut(f64, &[S], &RefPoint<'_>, &mut [S], &mut [S]),
+    E: FnMut(f64, &mut [S::Re], &mut [S::Re], &mut [S::Re]),
+    F: FnMut(f64, &[S], &RefPoint<'_, S::Re>, &mut [S], &mut [S]),
     V: FnMut(&Sample<'_, S>) -> bool,
 {
     let Dims { nx, .. } = ws.dims;
@@ -316,12 +325,12 @@ where
     let n = grid.samples;
     for i in 0..n {
         let t = grid.time(i);
-        reference.eval(t, y, dy, ddy);
+        eval(t, y, dy, ddy);
         let r = RefPoint { y, dy, ddy };
         // u_i = H(z_i): recorded before the update (paper ordering for Euler).
         let [k1, k2, k3, k4] = k;
         rhs(t, z, &r, u, k1);
-        if !(z.iter().all(|v| v.is_finite()) && u.iter().all(|v| v.is_finite())) {
+        if stop_nonfinite && !(z.iter().all(|v| v.is_finite()) && u.iter().all(|v| v.is_finite())) {
             return Outcome::Diverged(i);
         }
         let (x, xi) = z.split_at(nx);
@@ -339,7 +348,7 @@ where
                     break;
                 }
                 let h = 0.5 * ts;
-                reference.eval(t + h, y, dy, ddy);
+                eval(t + h, y, dy, ddy);
                 let r = RefPoint { y, dy, ddy };
                 for j in 0..z.len() {
                     zs[j] = z[j] + k1[j] * h;
@@ -349,7 +358,7 @@ where
                     zs[j] = z[j] + k2[j] * h;
                 }
                 rhs(t + h, zs, &r, u, k3);
-                reference.eval(t + ts, y, dy, ddy);
+                eval(t + ts, y, dy, ddy);
                 let r = RefPoint { y, dy, ddy };
                 for j in 0..z.len() {
                     zs[j] = z[j] + k3[j] * ts;
@@ -362,7 +371,7 @@ where
             }
         }
     }
-    if z.iter().all(|v| v.is_finite()) {
+    if !stop_nonfinite || z.iter().all(|v| v.is_finite()) {
         Outcome::Completed
     } else {
         Outcome::Diverged(n)
@@ -391,9 +400,10 @@ where
 {
     integrate(
         sys,
-        reference,
+        |t, y: &mut [f64], dy: &mut [f64], ddy: &mut [f64]| reference.eval(t, y, dy, ddy),
         grid,
         ws,
+        true,
         |t, z, r, u, dz| rhs(sys, t, z, p, r, saturation, u, dz),
         visit,
     )
@@ -431,9 +441,10 @@ where
             }
             integrate(
                 sys,
-                reference,
+                |t, y: &mut [f64], dy: &mut [f64], ddy: &mut [f64]| reference.eval(t, y, dy, ddy),
                 grid,
                 ws,
+                true,
                 |t, z, r, u, dz| {
                     sys.closed_loop_tangent(t, z, r, u, dz);
                 },
@@ -441,6 +452,46 @@ where
             )
         }
     })
+}
+
+/// The nominal rollout with sensitivity of [`LANES`](crate::dual::LANES) candidates at once,
+/// one per lane of `reference`, on the system's hand-written tangent
+/// ([`ClosedLoop::closed_loop_tangent`] with `T = Lanes`): every lane computes what
+/// [`simulate_nominal`] with [`Tangent::Hand`] computes for its candidate, bit for bit, with
+/// the arithmetic running across candidates in SIMD registers.
+///
+/// A non-finite lane does not stop the batch (nor touch the other lanes): the rollout always
+/// runs to the end and the visitor sees every sample, so it must check finiteness per lane.
+///
+/// Errors: [`Error::Unsupported`] for a system without a hand-written tangent.
+pub fn simulate_nominal_lanes<const NP: usize, Sys, V>(
+    sys: &Sys,
+    reference: &LaneReference,
+    grid: &Grid,
+    ws: &mut Workspace<Dual<NP, Lanes>>,
+    visit: V,
+) -> Result<Outcome>
+where
+    Sys: ClosedLoop<NP> + ?Sized,
+    V: FnMut(&Sample<'_, Dual<NP, Lanes>>) -> bool,
+{
+    if !sys.has_closed_loop_tangent() {
+        return Err(Error::Unsupported {
+            what: "a hand-written closed-loop tangent",
+        });
+    }
+    check_len("reference outputs", sys.dims().ny, reference.ny())?;
+    Ok(integrate(
+        sys,
+        |t, y: &mut [Lanes], dy: &mut [Lanes], ddy: &mut [Lanes]| reference.eval(t, y, dy, ddy),
+        grid,
+        ws,
+        false,
+        |t, z, r, u, dz| {
+            sys.closed_loop_tangent(t, z, r, u, dz);
+        },
+        visit,
+    ))
 }
 
 /// The parameters `p_n` as dual variables: value `p_n,j`, tangent `e_j` (the seed `∂p/∂p = I`).

@@ -18,7 +18,7 @@ use sensitivity_tubes::systems::ur::{UrProblem, ur10e};
 use sensitivity_tubes::systems::{mass, spring_chain};
 use sensitivity_tubes::{
     Boundary, ClosedLoop, CurveFamily, Dual, Error, Integrator, KernelNorm, Objective, Problem,
-    Scalar, SplineBasis, Tangent, Trajectory, TubeShape, Uncertainty, rollout, rollout_with,
+    Real, SplineBasis, Tangent, Trajectory, TubeShape, Uncertainty, rollout, rollout_with,
 };
 
 const TOL: f64 = 1e-12;
@@ -140,7 +140,10 @@ fn hand_tangent_of_the_mass_equals_ad() {
         let terms = 3 * pb.grid.samples;
         for shape in [TubeShape::Hyperbox, TubeShape::Ellipsoid] {
             let g = scores(&pb, Path::Generic, shape, &c);
-            assert_scores_agree(&scores(&pb, Path::Hand, shape, &c), &g, terms, "mass hand");
+            let h = scores(&pb, Path::Hand, shape, &c);
+            assert_scores_agree(&h, &g, terms, "mass hand");
+            // the batched hand tangent does each lane's arithmetic exactly as one at a time
+            assert_eq!(scores(&pb, Path::Lanes, shape, &c), h, "mass lanes");
         }
     }
 }
@@ -159,6 +162,33 @@ fn hand_tangent_of_the_ur10e_equals_ad() {
         let g = scores(&pb, Path::Generic, TubeShape::Hyperbox, &c);
         let h = scores(&pb, Path::Hand, TubeShape::Hyperbox, &c);
         assert_scores_agree(&h, &g, 6 * pb.grid.samples, "ur hand");
+        // 12 candidates: full batches of lanes (2 or 4) and, with 5 per batch, a partial one
+        let l = scores(&pb, Path::Lanes, TubeShape::Hyperbox, &c);
+        assert_scores_agree(&l, &g, 6 * pb.grid.samples, "ur lanes");
+        assert_eq!(l, h, "ur lanes bit for bit");
+    }
+}
+
+#[test]
+fn a_diverging_lane_scores_as_diverged_and_leaves_its_batch_alone() {
+    let mut pb = UrProblem::ur10e(Integrator::Euler).unwrap();
+    let n = pb.family.n_free();
+    let mut c = candidates(&pb, 10, 0.4, 5);
+    median_limits(&mut pb, &c);
+    c[2 * n + 1] = 1e200; // finite, but the rollout overflows
+    c[6 * n + 4] = f64::NAN;
+    let l = scores(&pb, Path::Lanes, TubeShape::Hyperbox, &c);
+    let g = scores(&pb, Path::Generic, TubeShape::Hyperbox, &c);
+    let h = scores(&pb, Path::Hand, TubeShape::Hyperbox, &c);
+    for (i, ((x, y), z)) in l.iter().zip(&g).zip(&h).enumerate() {
+        if i == 2 || i == 6 {
+            assert_eq!(*x, Score::DIVERGED, "candidate {i}");
+            assert_eq!(*y, Score::DIVERGED, "candidate {i}");
+        } else {
+            assert!(x.cost.is_finite(), "candidate {i}");
+            assert_eq!(x, z, "candidate {i}");
+            assert!((x.objective - y.objective).abs() <= TOL * y.objective);
+        }
     }
 }
 
@@ -318,13 +348,14 @@ fn fast_paths_refuse_systems_without_their_structure() {
         Err(Error::Unsupported { .. })
     ));
     assert_eq!(Scorer::new(&pb, Path::Auto).unwrap().path(), Path::Generic);
-    // the UR10e is not affine in the reference: refused, and Auto picks its hand tangent
+    // the UR10e is not affine in the reference: refused, and Auto picks its hand tangent on
+    // lanes
     let ur = UrProblem::ur10e(Integrator::Euler).unwrap();
     assert!(matches!(
         AffineModel::new(&ur),
         Err(Error::NotAffine { .. })
     ));
-    assert_eq!(Scorer::new(&ur, Path::Auto).unwrap().path(), Path::Hand);
+    assert_eq!(Scorer::new(&ur, Path::Auto).unwrap().path(), Path::Lanes);
     let m = mass::paper_problem(Integrator::Euler, 9).unwrap();
     assert_eq!(Scorer::new(&m, Path::Auto).unwrap().path(), Path::Affine);
 }

@@ -343,7 +343,7 @@ fn a_coarse_warm_up_hands_over_its_search_and_the_plan_is_scored_on_the_fine_gri
 }
 
 #[test]
-fn the_ur10e_hand_path_plan_is_bit_identical_for_one_and_two_threads() {
+fn the_ur10e_default_path_plan_is_bit_identical_for_one_and_two_threads() {
     let pb = sensitivity_tubes::systems::ur::UrProblem::ur10e(Integrator::Euler).unwrap();
     let run = |threads| {
         rayon::ThreadPoolBuilder::new()
@@ -357,6 +357,8 @@ fn the_ur10e_hand_path_plan_is_bit_identical_for_one_and_two_threads() {
                     ..small_cfg()
                 };
                 let mut p = Planner::new(&pb, cfg).unwrap();
+                // the hand tangent on batches of lanes
+                assert_eq!(p.path(), sensitivity_tubes::planner::Path::Lanes);
                 p.optimise(&mut NoObserver).unwrap()
             })
     };

@@ -57,8 +57,10 @@ pub enum PathArg {
     Auto,
     /// Forward-mode AD rollouts (the oracle).
     Generic,
-    /// The system's hand-written tangent (DESIGN §9.5).
+    /// The system's hand-written tangent (DESIGN §9.5), one candidate at a time.
     Hand,
+    /// The hand-written tangent on 8 candidates at once (SIMD lanes).
+    Lanes,
     /// Superposition (closed loops affine in the reference).
     Affine,
 }
@@ -70,6 +72,7 @@ impl From<PathArg> for sensitivity_tubes::planner::Path {
             PathArg::Auto => Path::Auto,
             PathArg::Generic => Path::Generic,
             PathArg::Hand => Path::Hand,
+            PathArg::Lanes => Path::Lanes,
             PathArg::Affine => Path::Affine,
         }
     }
@@ -304,7 +307,8 @@ impl<A: Observer, B: Observer> Observer for Both<'_, A, B> {
 
 /// The `"plan"` part of a summary shared by the planning examples: `cost` is the plan's
 /// objective re-evaluated in `ev` (the kernel norm), with margins, budget spent and the plan
-/// as absolute-time monomials (highest power first; `null` for B-splines with interior knots).
+/// as absolute-time monomials (highest power first; `null` for B-splines with interior knots)
+/// and the convergence curve (per iteration: rollouts, best feasible objective, wall time).
 #[allow(clippy::too_many_arguments)]
 pub fn plan_json<const NP: usize>(
     plan: &sensitivity_tubes::planner::PlanResult,
@@ -341,6 +345,12 @@ pub fn plan_json<const NP: usize>(
         "coefficients": plan.reference.to_monomials(),
         "control_points": plan.reference.control_points(),
         "knots": plan.reference.basis().knots(),
+        // the convergence curve: [rollouts, best feasible objective (null: none yet), wall s]
+        "convergence": plan
+            .history
+            .iter()
+            .map(|h| json!([h.rollouts, h.best_objective.is_finite().then_some(h.best_objective), h.elapsed_s]))
+            .collect::<Vec<_>>(),
     })
 }
 

@@ -49,7 +49,7 @@
 //! other twist takes the general formulas. On `Dual<6>` one forward-dynamics call costs about
 //! 3 µs (one RNEA ≈ 1.3 µs, one CRBA ≈ 1.3 µs, the `LDLᵀ` solve the rest).
 
-use crate::dual::Scalar;
+use crate::dual::{Real, Scalar};
 use crate::error::{Error, Result, check_finite, check_len};
 
 /// Standard gravity in the base frame, `(0, 0, −9.81)` m/s².
@@ -161,7 +161,7 @@ pub struct ChainData<S, const N: usize> {
     pub ddq: [S; N],
 }
 
-impl<S: Scalar, const N: usize> ChainData<S, N> {
+impl<S: Real, const N: usize> ChainData<S, N> {
     /// A zeroed workspace.
     pub fn new() -> Self {
         let z = S::zero();
@@ -177,7 +177,7 @@ impl<S: Scalar, const N: usize> ChainData<S, N> {
     }
 }
 
-impl<S: Scalar, const N: usize> Default for ChainData<S, N> {
+impl<S: Real, const N: usize> Default for ChainData<S, N> {
     fn default() -> Self {
         Self::new()
     }
@@ -187,7 +187,7 @@ impl<S: Scalar, const N: usize> Default for ChainData<S, N> {
 // Small fixed-size helpers.
 
 #[inline(always)]
-fn cross<S: Scalar>(a: [S; 3], b: [S; 3]) -> [S; 3] {
+fn cross<S: Real>(a: [S; 3], b: [S; 3]) -> [S; 3] {
     [
         a[1] * b[2] - a[2] * b[1],
         a[2] * b[0] - a[0] * b[2],
@@ -197,7 +197,7 @@ fn cross<S: Scalar>(a: [S; 3], b: [S; 3]) -> [S; 3] {
 
 /// `c × v` with a constant `c`.
 #[inline(always)]
-fn cross_cv<S: Scalar>(c: [f64; 3], v: [S; 3]) -> [S; 3] {
+fn cross_cv<S: Real>(c: [f64; 3], v: [S; 3]) -> [S; 3] {
     [
         v[2] * c[1] - v[1] * c[2],
         v[0] * c[2] - v[2] * c[0],
@@ -206,23 +206,23 @@ fn cross_cv<S: Scalar>(c: [f64; 3], v: [S; 3]) -> [S; 3] {
 }
 
 #[inline(always)]
-fn add<S: Scalar>(a: [S; 3], b: [S; 3]) -> [S; 3] {
+fn add<S: Real>(a: [S; 3], b: [S; 3]) -> [S; 3] {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 
 #[inline(always)]
-fn scale<S: Scalar>(a: [S; 3], s: S) -> [S; 3] {
+fn scale<S: Real>(a: [S; 3], s: S) -> [S; 3] {
     [a[0] * s, a[1] * s, a[2] * s]
 }
 
 /// `I v` with a constant symmetric matrix `I`.
 #[inline(always)]
-fn mat_cv<S: Scalar>(m: &[[f64; 3]; 3], v: [S; 3]) -> [S; 3] {
+fn mat_cv<S: Real>(m: &[[f64; 3]; 3], v: [S; 3]) -> [S; 3] {
     std::array::from_fn(|r| v[0] * m[r][0] + v[1] * m[r][1] + v[2] * m[r][2])
 }
 
 #[inline(always)]
-fn mat_v<S: Scalar>(m: &[[S; 3]; 3], v: [S; 3]) -> [S; 3] {
+fn mat_v<S: Real>(m: &[[S; 3]; 3], v: [S; 3]) -> [S; 3] {
     std::array::from_fn(|r| m[r][0] * v[0] + m[r][1] * v[1] + m[r][2] * v[2])
 }
 
@@ -248,7 +248,7 @@ struct Geometry {
 }
 
 #[inline(always)]
-fn sgn<S: Scalar>(v: S, positive: bool) -> S {
+fn sgn<S: Real>(v: S, positive: bool) -> S {
     if positive { v } else { -v }
 }
 
@@ -274,7 +274,7 @@ impl Geometry {
     }
     /// `z_i · v` with `z_i = (0, sin α, cos α)`.
     #[inline(always)]
-    fn axis_dot<S: Scalar>(&self, v: [S; 3]) -> S {
+    fn axis_dot<S: Real>(&self, v: [S; 3]) -> S {
         match self.twist {
             Twist::Zero => v[2],
             Twist::Quarter(pos) => sgn(v[1], pos),
@@ -283,7 +283,7 @@ impl Geometry {
     }
     /// `z_i s`.
     #[inline(always)]
-    fn axis_times<S: Scalar>(&self, s: S) -> [S; 3] {
+    fn axis_times<S: Real>(&self, s: S) -> [S; 3] {
         let z = S::zero();
         match self.twist {
             Twist::Zero => [z, z, s],
@@ -293,7 +293,7 @@ impl Geometry {
     }
     /// `R_iᵀ v` (parent axes to child axes), `R_i = Rz(q)Rx(α)`.
     #[inline(always)]
-    fn rot_t<S: Scalar>(&self, (s, c): (S, S), v: [S; 3]) -> [S; 3] {
+    fn rot_t<S: Real>(&self, (s, c): (S, S), v: [S; 3]) -> [S; 3] {
         let w0 = c * v[0] + s * v[1];
         let w1 = c * v[1] - s * v[0];
         match self.twist {
@@ -308,7 +308,7 @@ impl Geometry {
     }
     /// `R_i v` (child axes to parent axes).
     #[inline(always)]
-    fn rot<S: Scalar>(&self, (s, c): (S, S), v: [S; 3]) -> [S; 3] {
+    fn rot<S: Real>(&self, (s, c): (S, S), v: [S; 3]) -> [S; 3] {
         let (w1, w2) = match self.twist {
             Twist::Zero => (v[1], v[2]),
             Twist::Quarter(pos) => (sgn(v[2], !pos), sgn(v[1], pos)),
@@ -323,7 +323,7 @@ impl Geometry {
     /// then `Rz(q)` with `Z₀₀ = c²Y₀₀ − 2csY₀₁ + s²Y₁₁`, `Z₁₁ = s²Y₀₀ + 2csY₀₁ + c²Y₁₁`,
     /// `Z₀₁ = cs(Y₀₀ − Y₁₁) + (c² − s²)Y₀₁`, `Z₀₂ = cY₀₂ − sY₁₂`, `Z₁₂ = sY₀₂ + cY₁₂`.
     #[inline(always)]
-    fn rotate_inertia<S: Scalar>(&self, (s, c): (S, S), x: &[S; 6]) -> [S; 6] {
+    fn rotate_inertia<S: Real>(&self, (s, c): (S, S), x: &[S; 6]) -> [S; 6] {
         let [xx, xy, xz, yy, yz, zz] = *x;
         let y = match self.twist {
             Twist::Zero => *x,
@@ -361,7 +361,7 @@ fn geometry<const N: usize>(model: &SerialChain) -> [Geometry; N] {
 }
 
 #[inline(always)]
-fn sincos_all<S: Scalar, const N: usize>(q: &[S; N]) -> [(S, S); N] {
+fn sincos_all<S: Real, const N: usize>(q: &[S; N]) -> [(S, S); N] {
     std::array::from_fn(|i| q[i].sin_cos())
 }
 
@@ -372,7 +372,7 @@ fn sincos_all<S: Scalar, const N: usize>(q: &[S; N]) -> [(S, S); N] {
 /// per unit mass `a_i + ω̇_i × c_i + ω_i × (ω_i × c_i)` and `data.moment[i]` the moment `N_i`;
 /// `gravity_on` selects `a₀ = −g₀` or `0`.
 #[inline(always)]
-fn rnea_forward<S: Scalar, const N: usize>(
+fn rnea_forward<S: Real, const N: usize>(
     model: &SerialChain,
     geo: &[Geometry; N],
     data: &mut ChainData<S, N>,
@@ -413,7 +413,7 @@ fn rnea_forward<S: Scalar, const N: usize>(
 
 /// RNEA with precomputed `(sin q, cos q)`; `gravity_on` selects `a₀ = −g₀` or `0`.
 #[inline]
-fn rnea_sc<S: Scalar, const N: usize>(
+fn rnea_sc<S: Real, const N: usize>(
     model: &SerialChain,
     geo: &[Geometry; N],
     data: &mut ChainData<S, N>,
@@ -459,7 +459,7 @@ fn rnea_sc<S: Scalar, const N: usize>(
 ///
 /// # Panics
 /// If the model has fewer than `N` links (see [`SerialChain::validate`]).
-pub fn rnea<S: Scalar, const N: usize>(
+pub fn rnea<S: Real, const N: usize>(
     model: &SerialChain,
     data: &mut ChainData<S, N>,
     q: &[S; N],
@@ -505,13 +505,13 @@ fn regressor_sc<const N: usize>(
 
 /// The backward half of [`mass_regressor`], from the unit forces of the last forward pass.
 #[inline]
-fn regressor_backward<const N: usize>(
+fn regressor_backward<R: Real, const N: usize>(
     model: &SerialChain,
     geo: &[Geometry; N],
-    data: &ChainData<f64, N>,
-) -> [[f64; N]; N] {
+    data: &ChainData<R, N>,
+) -> [[R; N]; N] {
     let links = &model.links[..N];
-    let mut y = [[0.0; N]; N];
+    let mut y = [[R::zero(); N]; N];
     for j in 0..N {
         let g = geo[j];
         let l = &links[j];
@@ -558,36 +558,36 @@ pub fn forward_dynamics_mass_derivative<const N: usize>(
 ///
 /// # Panics
 /// If the model has fewer than `N` links.
-pub fn forward_dynamics_mass_derivative_after_rnea<S: Scalar, const N: usize>(
+pub fn forward_dynamics_mass_derivative_after_rnea<S: Real, const N: usize>(
     model: &SerialChain,
     data: &ChainData<S, N>,
     masses: &[f64; N],
-) -> Option<[[f64; N]; N]> {
-    let mut values = ChainData::<f64, N>::new();
+) -> Option<[[S::Re; N]; N]> {
+    let mut values = ChainData::<S::Re, N>::new();
     for i in 0..N {
-        values.sincos[i] = (data.sincos[i].0.re(), data.sincos[i].1.re());
-        values.unit_force[i] = data.unit_force[i].map(|v| v.re());
+        values.sincos[i] = (data.sincos[i].0.real(), data.sincos[i].1.real());
+        values.unit_force[i] = data.unit_force[i].map(|v| v.real());
     }
     mass_derivative_sc(model, &geometry(model), &mut values, masses)
 }
 
 /// `−M⁻¹Y` from the sines, cosines and unit forces in `data`.
 #[inline]
-fn mass_derivative_sc<const N: usize>(
+fn mass_derivative_sc<R: Real, const N: usize>(
     model: &SerialChain,
     geo: &[Geometry; N],
-    data: &mut ChainData<f64, N>,
+    data: &mut ChainData<R, N>,
     masses: &[f64; N],
-) -> Option<[[f64; N]; N]> {
-    crba_sc(model, geo, data, masses);
+) -> Option<[[R; N]; N]> {
+    crba_sc(model, geo, data, &masses.map(R::cst));
     let y = regressor_backward(model, geo, data);
     let mut m = data.mass_matrix;
     if !ldlt_factor(&mut m) {
         return None;
     }
-    let mut out = [[0.0; N]; N];
+    let mut out = [[R::zero(); N]; N];
     for j in 0..N {
-        let mut col: [f64; N] = std::array::from_fn(|i| -y[i][j]);
+        let mut col: [R; N] = std::array::from_fn(|i| -y[i][j]);
         ldlt_substitute(&m, &mut col);
         for i in 0..N {
             out[i][j] = col[i];
@@ -600,7 +600,7 @@ fn mass_derivative_sc<const N: usize>(
 ///
 /// # Panics
 /// If the model has fewer than `N` links.
-pub fn gravity<S: Scalar, const N: usize>(
+pub fn gravity<S: Real, const N: usize>(
     model: &SerialChain,
     data: &mut ChainData<S, N>,
     q: &[S; N],
@@ -614,7 +614,7 @@ pub fn gravity<S: Scalar, const N: usize>(
 ///
 /// # Panics
 /// If the model has fewer than `N` links.
-pub fn nonlinear_effects<S: Scalar, const N: usize>(
+pub fn nonlinear_effects<S: Real, const N: usize>(
     model: &SerialChain,
     data: &mut ChainData<S, N>,
     q: &[S; N],
@@ -630,7 +630,7 @@ pub fn nonlinear_effects<S: Scalar, const N: usize>(
 ///
 /// # Panics
 /// If the model has fewer than `N` links.
-pub fn coriolis_times_qdot<S: Scalar, const N: usize>(
+pub fn coriolis_times_qdot<S: Real, const N: usize>(
     model: &SerialChain,
     data: &mut ChainData<S, N>,
     q: &[S; N],
@@ -646,7 +646,7 @@ pub fn coriolis_times_qdot<S: Scalar, const N: usize>(
 // Composite rigid bodies.
 
 #[inline]
-fn crba_sc<S: Scalar, const N: usize>(
+fn crba_sc<S: Real, const N: usize>(
     model: &SerialChain,
     geo: &[Geometry; N],
     data: &mut ChainData<S, N>,
@@ -734,7 +734,7 @@ fn crba_sc<S: Scalar, const N: usize>(
 ///
 /// # Panics
 /// If the model has fewer than `N` links.
-pub fn crba<S: Scalar, const N: usize>(
+pub fn crba<S: Real, const N: usize>(
     model: &SerialChain,
     data: &mut ChainData<S, N>,
     q: &[S; N],
@@ -750,7 +750,7 @@ pub fn crba<S: Scalar, const N: usize>(
 /// `a` is overwritten by the factors (`L` strictly below the diagonal, `D` on it) and `b` by
 /// the solution. Returns `false`, with `b` set to NaN, when a pivot is not positive (the
 /// matrix is not positive definite) — so a bad model shows up as a diverged rollout.
-pub fn ldlt_solve<S: Scalar, const N: usize>(a: &mut [[S; N]; N], b: &mut [S; N]) -> bool {
+pub fn ldlt_solve<S: Real, const N: usize>(a: &mut [[S; N]; N], b: &mut [S; N]) -> bool {
     if !ldlt_factor(a) {
         *b = [S::cst(f64::NAN); N];
         return false;
@@ -761,7 +761,7 @@ pub fn ldlt_solve<S: Scalar, const N: usize>(a: &mut [[S; N]; N], b: &mut [S; N]
 
 /// The `LDLᵀ` factorisation of [`ldlt_solve`] in place (`L` strictly below the diagonal, `D`
 /// on it); `false` when a pivot is not positive.
-pub fn ldlt_factor<S: Scalar, const N: usize>(a: &mut [[S; N]; N]) -> bool {
+pub fn ldlt_factor<S: Real, const N: usize>(a: &mut [[S; N]; N]) -> bool {
     for j in 0..N {
         // t_k = L_jk D_k, d = A_jj − Σ_k L_jk² D_k, L_ij = (A_ij − Σ_k L_ik t_k) / d.
         let mut t = [S::zero(); N];
@@ -770,9 +770,9 @@ pub fn ldlt_factor<S: Scalar, const N: usize>(a: &mut [[S; N]; N]) -> bool {
             t[k] = a[j][k] * a[k][k];
             d -= t[k] * a[j][k];
         }
-        if !(d.re() > 0.0 && d.is_finite()) {
+        let Some(d) = d.checked_pivot() else {
             return false;
-        }
+        };
         a[j][j] = d;
         let inv = d.recip();
         for i in j + 1..N {
@@ -787,7 +787,7 @@ pub fn ldlt_factor<S: Scalar, const N: usize>(a: &mut [[S; N]; N]) -> bool {
 }
 
 /// Solve with the factors of [`ldlt_factor`]: `L y = b`, `D z = y`, `Lᵀ x = z`, in place.
-pub fn ldlt_substitute<S: Scalar, const N: usize>(a: &[[S; N]; N], b: &mut [S; N]) {
+pub fn ldlt_substitute<S: Real, const N: usize>(a: &[[S; N]; N], b: &mut [S; N]) {
     for i in 0..N {
         for k in 0..i {
             let t = a[i][k] * b[k];
@@ -811,7 +811,7 @@ pub fn ldlt_substitute<S: Scalar, const N: usize>(a: &[[S; N]; N], b: &mut [S; N
 ///
 /// # Panics
 /// If the model has fewer than `N` links.
-pub fn forward_dynamics<S: Scalar, const N: usize>(
+pub fn forward_dynamics<S: Real, const N: usize>(
     model: &SerialChain,
     data: &mut ChainData<S, N>,
     q: &[S; N],
@@ -870,7 +870,7 @@ pub fn forward_dynamics_implicit<S: Scalar, const N: usize>(
 ///
 /// # Panics
 /// If the model has fewer than `N` links.
-pub fn forward_kinematics<S: Scalar, const N: usize>(
+pub fn forward_kinematics<S: Real, const N: usize>(
     model: &SerialChain,
     q: &[S; N],
 ) -> [Frame<S>; N] {

@@ -10,7 +10,7 @@
 //! Paper settings (DESIGN §6): `p_n = (10, 5)`, ±25 %, `|u_i| ≤ 16 N`, `z: 0 → (1, 3, −1)` in
 //! 5 s at rest at both ends, superquadric order 50, forward Euler with `t_s = 5 ms`.
 
-use crate::dual::{Dual, Scalar};
+use crate::dual::{Dual, Real, Scalar};
 use crate::error::Result;
 use crate::problem::{Objective, Problem};
 use crate::reference::{Boundary, CurveFamily, SplineBasis, SplineReference};
@@ -42,6 +42,19 @@ impl Default for PointMass {
     }
 }
 
+impl PointMass {
+    /// The tracking controller (eq. 47) on any arithmetic:
+    /// `u = b_n ż + m_n (z̈_d + K_p (z_d − z) + K_d (ż_d − ż))`.
+    #[inline(always)]
+    fn control_law<S: Real>(&self, x: &[S], r: &RefPoint<'_, S::Re>, u: &mut [S]) {
+        for i in 0..3 {
+            let e = x[i].sub_re(r.y[i]) * (-self.kp);
+            let ed = x[3 + i].sub_re(r.dy[i]) * (-self.kd);
+            u[i] = x[3 + i] * self.b_n + (e + ed).add_re(r.ddy[i]) * self.m_n;
+        }
+    }
+}
+
 impl ClosedLoop<2> for PointMass {
     fn dims(&self) -> Dims {
         Dims {
@@ -67,29 +80,26 @@ impl ClosedLoop<2> for PointMass {
     }
     #[inline]
     fn control<S: Scalar>(&self, _t: f64, _xi: &[S], x: &[S], r: &RefPoint<'_>, u: &mut [S]) {
-        for i in 0..3 {
-            let e = (x[i] - r.y[i]) * (-self.kp);
-            let ed = (x[3 + i] - r.dy[i]) * (-self.kd);
-            u[i] = x[3 + i] * self.b_n + (e + ed + r.ddy[i]) * self.m_n;
-        }
+        self.control_law(x, r, u);
     }
     /// DESIGN §9.5: at `p = p_n` the controller cancels the plant, so the closed loop is
     /// `z̈ = v = z̈_d + K_p (z_d − z) + K_d (ż_d − ż)` with the constant `∂F/∂x` of the error
     /// dynamics, and `∂f/∂p = (−(u − b ż)/m², −ż/m) = (−v/m_n, −ż/m_n)`.
     #[inline]
-    fn closed_loop_tangent(
+    fn closed_loop_tangent<T: Real<Re = T>>(
         &self,
-        t: f64,
-        z: &[Dual<2>],
-        r: &RefPoint<'_>,
-        u: &mut [Dual<2>],
-        dz: &mut [Dual<2>],
+        _t: f64,
+        z: &[Dual<2, T>],
+        r: &RefPoint<'_, T>,
+        u: &mut [Dual<2, T>],
+        dz: &mut [Dual<2, T>],
     ) -> bool {
-        self.control(t, &[], z, r, u);
+        self.control_law(z, r, u);
         let inv_m = 1.0 / self.m_n;
         for i in 0..3 {
             let (pos, vel) = (z[i], z[3 + i]);
-            let v = (pos - r.y[i]) * (-self.kp) + (vel - r.dy[i]) * (-self.kd) + r.ddy[i];
+            let v = (pos.sub_re(r.y[i]) * (-self.kp) + vel.sub_re(r.dy[i]) * (-self.kd))
+                .add_re(r.ddy[i]);
             dz[i] = vel;
             dz[3 + i] = Dual::new(v.re, [v.eps[0] - v.re * inv_m, v.eps[1] - vel.re * inv_m]);
         }

@@ -27,7 +27,7 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use crate::dual::{Dual, Scalar};
+use crate::dual::{Dual, Real, Scalar};
 use crate::error::{Error, Result};
 use crate::problem::{Objective, Problem};
 use crate::reference::{Boundary, CurveFamily, SplineBasis};
@@ -211,15 +211,15 @@ impl UrArm {
     /// The computed torque (eq. 50) as one inverse-dynamics call,
     /// `τ = rnea(q, q̇, v, p_n)` with `v = q̈_d + K_p (q_d − q) + K_d (q̇_d − q̇)`; returns `(τ, v)`.
     #[inline]
-    fn computed_torque<S: Scalar>(
+    fn computed_torque<S: Real>(
         &self,
         x: &[S],
-        r: &RefPoint<'_>,
+        r: &RefPoint<'_, S::Re>,
         data: &mut ChainData<S, 6>,
     ) -> ([S; 6], [S; 6]) {
         let (q, qd) = split6(x);
         let v: [S; 6] = std::array::from_fn(|i| {
-            (q[i] - r.y[i]) * (-self.kp) + (qd[i] - r.dy[i]) * (-self.kd) + r.ddy[i]
+            (q[i].sub_re(r.y[i]) * (-self.kp) + qd[i].sub_re(r.dy[i]) * (-self.kd)).add_re(r.ddy[i])
         });
         let pn = self.nominal.map(S::cst);
         (rnea(&self.model, data, &q, &qd, &v, &pn), v)
@@ -227,7 +227,7 @@ impl UrArm {
 }
 
 #[inline(always)]
-fn split6<S: Scalar>(x: &[S]) -> ([S; 6], [S; 6]) {
+fn split6<S: Real>(x: &[S]) -> ([S; 6], [S; 6]) {
     (
         std::array::from_fn(|i| x[i]),
         std::array::from_fn(|i| x[6 + i]),
@@ -275,21 +275,21 @@ impl ClosedLoop<6> for UrArm {
     /// [`forward_dynamics_mass_derivative_after_rnea`], reusing the controller's RNEA). The input `τ` and `Θ` come from the controller's
     /// RNEA on duals, as on the generic path; the dual forward dynamics of the plant is gone.
     #[inline]
-    fn closed_loop_tangent(
+    fn closed_loop_tangent<T: Real<Re = T>>(
         &self,
         _t: f64,
-        z: &[Dual<6>],
-        r: &RefPoint<'_>,
-        u: &mut [Dual<6>],
-        dz: &mut [Dual<6>],
+        z: &[Dual<6, T>],
+        r: &RefPoint<'_, T>,
+        u: &mut [Dual<6, T>],
+        dz: &mut [Dual<6, T>],
     ) -> bool {
         // the controller's RNEA on duals gives τ and Θ (as `control` does) ...
-        let mut data = ChainData::<Dual<6>, 6>::new();
+        let mut data = ChainData::<Dual<6, T>, 6>::new();
         let (tau, v) = self.computed_torque(z, r, &mut data);
         u[..6].copy_from_slice(&tau);
-        // ... and its forward pass, on f64, the plant's ∂q̈/∂m = −M⁻¹Y(q, q̇, v)
+        // ... and its forward pass, on values, the plant's ∂q̈/∂m = −M⁻¹Y(q, q̇, v)
         let dqdd = forward_dynamics_mass_derivative_after_rnea(&self.model, &data, &self.nominal)
-            .unwrap_or([[f64::NAN; 6]; 6]);
+            .unwrap_or([[T::cst(f64::NAN); 6]; 6]);
         dz[..6].copy_from_slice(&z[6..12]);
         for i in 0..6 {
             dz[6 + i] = Dual::new(v[i].re, std::array::from_fn(|j| v[i].eps[j] + dqdd[i][j]));
