@@ -69,12 +69,17 @@ pub struct PlannerConfig {
     /// Stop when `σ · sqrt(λ_max(C))` falls below this (convergence in θ).
     pub x_tol: f64,
     /// Stop after this many iterations without a relative improvement of the best cost
-    /// above `1e-12` (0: never).
+    /// above `1e-12` (0: never), counted once the best has improved on the first
+    /// iteration's.
     pub stall_iterations: usize,
     /// Seed of all random draws.
     pub seed: u64,
     /// How candidates are scored (all paths are exact; [`Path::Auto`] picks the fastest).
     pub path: Path,
+    /// Active covariance adaptation: the worse half of the candidates gets negative weights
+    /// in the covariance update (never in the mean), so directions that fail are shrunk
+    /// instead of only unused (Hansen 2016, "The CMA Evolution Strategy: A Tutorial", §A).
+    pub active_covariance: bool,
 }
 
 /// How a candidate is scored. Every path computes the same numbers up to round-off (the tests
@@ -114,6 +119,7 @@ impl Default for PlannerConfig {
             stall_iterations: 60,
             seed: 0,
             path: Path::Auto,
+            active_covariance: true,
         }
     }
 }
@@ -904,8 +910,27 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
             0.0
         };
 
+        // active covariance update (Hansen 2016, eq. 53): the worse half gets negative
+        // weights w'_r = ln((m + 1)/2) − ln(r + 1), normalised to sum −1, in the covariance
+        // only (never in the mean)
+        let mut negative = Vec::new();
+        if self.cfg.active_covariance && m > 2 {
+            let mu = m.div_ceil(2);
+            let half = ((m + 1) as f64 / 2.0).ln();
+            let raw: Vec<(usize, f64)> = order
+                .iter()
+                .enumerate()
+                .skip(mu)
+                .map(|(r, &c)| (c, half - ((r + 1) as f64).ln()))
+                .filter(|&(_, w)| w < 0.0)
+                .collect();
+            let total: f64 = raw.iter().map(|(_, w)| -w).sum();
+            if total > 0.0 {
+                negative = raw.into_iter().map(|(c, w)| (c, w / total)).collect();
+            }
+        }
         if m > 0 {
-            self.update(&cand, &weights, ess);
+            self.update(&cand, &weights, ess, &negative);
         } else {
             // every candidate diverged: shrink the exploration around the mean
             self.sigma *= 0.5;
@@ -950,7 +975,7 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
     }
 
     /// CMA-style update of mean, covariance and step size from the weighted candidates.
-    fn update(&mut self, cand: &[f64], weights: &[f64], mu_eff: f64) {
+    fn update(&mut self, cand: &[f64], weights: &[f64], mu_eff: f64, negative: &[(usize, f64)]) {
         let n = self.n;
         let nf = n as f64;
         let old = self.mean.clone();
@@ -1002,8 +1027,25 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
         for (w, y) in &ys {
             rank_mu += y * y.transpose() * *w;
         }
+        // negative weights, scaled so the update stays positive definite (Hansen 2016,
+        // eq. 50-53), each step normalised to the Mahalanobis length sqrt(n)
+        let mut weight_sum = 1.0;
+        if !negative.is_empty() {
+            let mu_neg = 1.0 / negative.iter().map(|(_, w)| w * w).sum::<f64>();
+            let alpha = (1.0 + c_1 / c_mu)
+                .min(1.0 + 2.0 * mu_neg / (mu_eff + 2.0))
+                .min((1.0 - c_1 - c_mu) / (nf * c_mu));
+            for &(c, w) in negative {
+                let y = (DVector::from_column_slice(&cand[c * n..(c + 1) * n]) - &old) / self.sigma;
+                let m2 = (&inv_sqrt * &y).norm_squared();
+                if m2 > 0.0 && m2.is_finite() {
+                    rank_mu += &y * y.transpose() * (alpha * w * nf / m2);
+                    weight_sum += alpha * w;
+                }
+            }
+        }
         let delta = (1.0 - h_sigma) * c_c * (2.0 - c_c);
-        self.cov = &self.cov * (1.0 - c_1 - c_mu)
+        self.cov = &self.cov * (1.0 - c_1 - c_mu * weight_sum)
             + (&self.p_c * self.p_c.transpose() + &self.cov * delta) * c_1
             + rank_mu * c_mu;
         self.sigma *= ((c_sigma / d_sigma) * (ps_norm / chi_n - 1.0))
@@ -1025,6 +1067,7 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
         let mut history = Vec::new();
         let mut last_best = f64::INFINITY;
         let mut stall = 0usize;
+        let mut moved = false;
         let stop = loop {
             if self.cfg.max_iterations > 0 && self.iteration >= self.cfg.max_iterations {
                 break StopReason::Iterations;
@@ -1046,14 +1089,18 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
                 // on the real problem now: its costs are not comparable with the warm-up's
                 last_best = f64::INFINITY;
                 stall = 0;
+                moved = false;
                 continue;
             }
             let b = st.best_cost;
             if b < last_best && (last_best.is_infinite() || last_best - b > 1e-12 * last_best.abs())
             {
+                moved |= last_best.is_finite();
                 last_best = b;
                 stall = 0;
-            } else {
+            } else if moved {
+                // a search that has not yet beaten its first iteration is still exploring
+                // (measured: a min-bound UR run stopped at the initial guess after 60)
                 stall += 1;
             }
             if self.cfg.stall_iterations > 0 && stall >= self.cfg.stall_iterations {

@@ -366,3 +366,38 @@ fn the_ur10e_default_path_plan_is_bit_identical_for_one_and_two_threads() {
     assert_eq!(a.free, b.free);
     assert_eq!(a.score, b.score);
 }
+
+#[test]
+fn active_covariance_reaches_the_certified_mass_optimum_with_fewer_rollouts() {
+    // the certified optimum of issue 3 (independent tools): 3.4265917e-9
+    let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    let run = |active, seed| {
+        let cfg = PlannerConfig {
+            active_covariance: active,
+            seed,
+            ..PlannerConfig::default()
+        };
+        Planner::new(&pb, cfg)
+            .unwrap()
+            .optimise(&mut NoObserver)
+            .unwrap()
+    };
+    let (mut active, mut passive) = (0, 0);
+    for seed in [0, 1] {
+        for (on, total) in [(true, &mut active), (false, &mut passive)] {
+            let plan = run(on, seed);
+            assert!(plan.feasible);
+            assert!(
+                (plan.score.objective - 3.4265917e-9).abs() <= 1e-7 * 3.4265917e-9,
+                "active {on}, seed {seed}: {}",
+                plan.score.objective
+            );
+            assert_eq!(plan.stop, planner::StopReason::Stalled);
+            *total += plan.rollouts;
+        }
+    }
+    assert!(
+        active < passive,
+        "active {active} vs passive {passive} rollouts"
+    );
+}
