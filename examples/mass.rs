@@ -64,6 +64,9 @@ struct Args {
     /// Do not write the MCAP log.
     #[arg(long)]
     no_log: bool,
+    /// Turn off the active covariance update (negative weights for the worse half).
+    #[arg(long)]
+    passive: bool,
 }
 
 fn main() -> std::process::ExitCode {
@@ -83,6 +86,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         shape,
         seed: args.seed,
         path: args.path.into(),
+        active_covariance: !args.passive,
         ..PlannerConfig::default()
     };
     let mut planner = Planner::new(&pb, cfg)?;

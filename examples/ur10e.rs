@@ -41,10 +41,10 @@ struct Args {
     #[arg(long)]
     min_bound: bool,
     /// Candidates per iteration K.
-    #[arg(long, default_value_t = 64)]
+    #[arg(long, default_value_t = 32)]
     samples: usize,
     /// Iteration budget (warm-up and paper grid together).
-    #[arg(long, default_value_t = 700)]
+    #[arg(long, default_value_t = 1400)]
     iterations: usize,
     /// Coarse-to-fine: the first --warmup iterations score candidates on a time grid this many
     /// times coarser than the paper's (1: off, the default; 2, 4, 5, 8, 10 divide the
@@ -55,6 +55,13 @@ struct Args {
     /// Iterations on the coarse grid (at most --iterations).
     #[arg(long, default_value_t = 200)]
     warmup: usize,
+    /// Turn off the active covariance update (negative weights for the worse half).
+    #[arg(long)]
+    passive: bool,
+    /// Restart the search from the initial guess when the current run's best has improved by
+    /// less than 0.1 % over this many iterations (0: never).
+    #[arg(long, default_value_t = 100)]
+    restart_window: usize,
     /// Wall-time budget in seconds (0: none).
     #[arg(long, default_value_t = 0.0)]
     time_budget: f64,
@@ -163,6 +170,8 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         shape,
         seed: args.seed,
         path: args.path.into(),
+        active_covariance: !args.passive,
+        restart_window: args.restart_window,
         ..PlannerConfig::default()
     };
     let coarse = pb.coarsened(args.coarse.max(1))?;

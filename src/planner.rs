@@ -80,6 +80,14 @@ pub struct PlannerConfig {
     /// in the covariance update (never in the mean), so directions that fail are shrunk
     /// instead of only unused (Hansen 2016, "The CMA Evolution Strategy: A Tutorial", §A).
     pub active_covariance: bool,
+    /// Restarts (0: never): when the best of the current run has improved by less than
+    /// `restart_tolerance` (relative) over the last `restart_window` iterations, the search
+    /// starts again from the initial guess with the initial exploration and fresh draws,
+    /// keeping the best plan found so far. A restart strategy against the several basins of
+    /// the arm problems (Auger & Hansen 2005 restart their CMA-ES the same way).
+    pub restart_window: usize,
+    /// Relative improvement over `restart_window` iterations below which the run restarts.
+    pub restart_tolerance: f64,
 }
 
 /// How a candidate is scored. Every path computes the same numbers up to round-off (the tests
@@ -120,6 +128,8 @@ impl Default for PlannerConfig {
             seed: 0,
             path: Path::Auto,
             active_covariance: true,
+            restart_window: 0,
+            restart_tolerance: 1e-3,
         }
     }
 }
@@ -153,6 +163,12 @@ impl PlannerConfig {
             return Err(Error::OutOfRange {
                 what: "ESS fraction (must be in (0, 1])",
                 value: self.ess_fraction,
+            });
+        }
+        if !(self.restart_tolerance.is_finite() && self.restart_tolerance >= 0.0) {
+            return Err(Error::OutOfRange {
+                what: "restart_tolerance (must be >= 0 and finite)",
+                value: self.restart_tolerance,
             });
         }
         if self.x_tol.is_nan() || self.x_tol < 0.0 {
@@ -671,6 +687,8 @@ pub struct PlanResult {
     pub wall: Duration,
     /// Why it stopped.
     pub stop: StopReason,
+    /// Restarts made ([`PlannerConfig::restart_window`]).
+    pub restarts: usize,
     /// Per-iteration statistics.
     pub history: Vec<IterationStats>,
 }
@@ -695,6 +713,11 @@ pub struct Planner<'p, Sys, const NP: usize> {
     rank_weights: Vec<f64>,
     temperature: f64,
     best: Option<(Vec<f64>, Score)>,
+    /// The best candidate of the current run (since the last restart): injected into each
+    /// iteration, and what the stall and restart tests watch.
+    run_best: Option<(Vec<f64>, Score)>,
+    initial: Vec<f64>,
+    restarts: usize,
     least_violation: Option<(Vec<f64>, Score)>,
     iteration: usize,
     rollouts: usize,
@@ -739,6 +762,9 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
             rank_weights,
             temperature,
             best: None,
+            run_best: None,
+            initial: Vec::new(),
+            restarts: 0,
             least_violation: None,
             iteration: 0,
             rollouts: 0,
@@ -792,20 +818,28 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
     pub fn reset(&mut self, initial: &[f64]) -> Result<()> {
         crate::error::check_len("initial free coordinates", self.n, initial.len())?;
         crate::error::check_finite("initial free coordinates", initial)?;
+        self.initial = initial.to_vec();
+        self.restart_search();
+        self.best = None;
+        self.least_violation = None;
+        self.archive.clear();
+        self.iteration = 0;
+        self.rollouts = 0;
+        self.restarts = 0;
+        Ok(())
+    }
+
+    /// A fresh search distribution at the initial guess (the best so far is kept).
+    fn restart_search(&mut self) {
         let n = self.n;
-        self.mean = DVector::from_column_slice(initial);
+        self.mean = DVector::from_column_slice(&self.initial);
         self.sigma = self.cfg.sigma0;
         self.cov = DMatrix::identity(n, n);
         self.b = DMatrix::identity(n, n);
         self.d = DVector::from_element(n, 1.0);
         self.p_sigma = DVector::zeros(n);
         self.p_c = DVector::zeros(n);
-        self.best = None;
-        self.least_violation = None;
-        self.archive.clear();
-        self.iteration = 0;
-        self.rollouts = 0;
-        Ok(())
+        self.run_best = None;
     }
 
     /// Stop [`optimise`](Self::optimise) at the next iteration boundary once `flag` is set
@@ -833,7 +867,7 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
         let it = self.iteration;
         // candidates: 0 = unperturbed mean, 1 = best so far (if any), the rest perturbed; with
         // fewer than 3 candidates all are perturbed
-        let inject = match (k >= 3, &self.best) {
+        let inject = match (k >= 3, &self.run_best) {
             (false, _) => 0,
             (true, None) => 1,
             (true, Some(_)) => 2,
@@ -842,7 +876,7 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
         let bd = &self.b * DMatrix::from_diagonal(&self.d);
         for c in 0..k {
             let row = &mut cand[c * n..(c + 1) * n];
-            match (c < inject, c, &self.best) {
+            match (c < inject, c, &self.run_best) {
                 (true, 0, _) => row.copy_from_slice(self.mean.as_slice()),
                 (true, _, Some(best)) => row.copy_from_slice(&best.0),
                 _ => {
@@ -876,6 +910,9 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
             if s.cost.is_finite() || s.feasible() {
                 if self.best.as_ref().is_none_or(|b| better(s, &b.1)) {
                     self.best = Some((row.to_vec(), *s));
+                }
+                if self.run_best.as_ref().is_none_or(|b| better(s, &b.1)) {
+                    self.run_best = Some((row.to_vec(), *s));
                 }
                 if self
                     .least_violation
@@ -939,6 +976,7 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
         if warming && !self.warming_up() {
             // switch to the real problem: what was found on the warm-up grid is not a plan
             self.best = None;
+            self.run_best = None;
             self.least_violation = None;
             self.archive.clear();
         }
@@ -1068,6 +1106,7 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
         let mut last_best = f64::INFINITY;
         let mut stall = 0usize;
         let mut moved = false;
+        let mut run_history: Vec<f64> = Vec::new();
         let stop = loop {
             if self.cfg.max_iterations > 0 && self.iteration >= self.cfg.max_iterations {
                 break StopReason::Iterations;
@@ -1090,9 +1129,37 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
                 last_best = f64::INFINITY;
                 stall = 0;
                 moved = false;
+                run_history.clear();
                 continue;
             }
-            let b = st.best_cost;
+            // the current run's best (the same as the overall best until a restart)
+            let (b, run_objective) =
+                self.run_best
+                    .as_ref()
+                    .map_or((f64::INFINITY, f64::INFINITY), |(_, s)| {
+                        (
+                            s.cost,
+                            if s.feasible() {
+                                s.objective
+                            } else {
+                                f64::INFINITY
+                            },
+                        )
+                    });
+            run_history.push(run_objective);
+            let w = self.cfg.restart_window;
+            if w > 0 && run_history.len() > w && run_objective.is_finite() {
+                let before = run_history[run_history.len() - 1 - w];
+                if before - run_objective <= self.cfg.restart_tolerance * run_objective {
+                    self.restart_search();
+                    self.restarts += 1;
+                    run_history.clear();
+                    last_best = f64::INFINITY;
+                    stall = 0;
+                    moved = false;
+                    continue;
+                }
+            }
             if b < last_best && (last_best.is_infinite() || last_best - b > 1e-12 * last_best.abs())
             {
                 moved |= last_best.is_finite();
@@ -1144,6 +1211,7 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
             rollouts: self.rollouts,
             wall: start.elapsed(),
             stop,
+            restarts: self.restarts,
             history,
         })
     }

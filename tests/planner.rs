@@ -401,3 +401,41 @@ fn active_covariance_reaches_the_certified_mass_optimum_with_fewer_rollouts() {
         "active {active} vs passive {passive} rollouts"
     );
 }
+
+#[test]
+fn a_restart_starts_again_at_the_initial_guess_and_keeps_the_best_plan() {
+    let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    let guess = pb.family.min_norm_guess().unwrap();
+    let n = guess.len();
+    let cfg = PlannerConfig {
+        // restart whenever the run has a feasible best and 5 iterations have passed
+        restart_window: 5,
+        restart_tolerance: 1e9,
+        ..small_cfg()
+    };
+    let mut p = Planner::new(&pb, cfg).unwrap();
+    let (mut at_guess, mut best_seen) = (0, f64::INFINITY);
+    let mut obs = |v: &IterationView<'_>| {
+        // candidate 0 is the unperturbed mean of the search distribution
+        if v.candidates[..n] == guess[..] {
+            at_guess += 1;
+        }
+        for s in v.scores.iter().filter(|s| s.feasible()) {
+            best_seen = best_seen.min(s.objective);
+        }
+    };
+    let plan = p.optimise(&mut obs).unwrap();
+    assert!(plan.restarts >= 2, "{} restarts", plan.restarts);
+    assert_eq!(at_guess, 1 + plan.restarts);
+    assert!(plan.feasible);
+    // the plan is re-scored on the generic path: the same up to round-off
+    assert!((plan.score.objective - best_seen).abs() <= 1e-12 * best_seen);
+    let bad = PlannerConfig {
+        restart_tolerance: -1.0,
+        ..small_cfg()
+    };
+    assert!(matches!(
+        Planner::new(&pb, bad),
+        Err(Error::OutOfRange { .. })
+    ));
+}

@@ -342,6 +342,7 @@ pub fn plan_json<const NP: usize>(
         "integrator": format!("{integrator:?}"),
         "seed": seed,
         "stop": format!("{:?}", plan.stop),
+        "restarts": plan.restarts,
         "coefficients": plan.reference.to_monomials(),
         "control_points": plan.reference.control_points(),
         "knots": plan.reference.basis().knots(),
