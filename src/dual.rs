@@ -182,13 +182,21 @@ impl Lanes {
     pub const fn splat(v: f64) -> Self {
         Self([v; LANES])
     }
+    // plain loops over the lanes (not `array::from_fn`, which is not always inlined and then
+    // costs a call per operation)
     #[inline(always)]
-    fn map(self, f: impl Fn(f64) -> f64) -> Self {
-        Self(self.0.map(f))
+    fn map(mut self, f: impl Fn(f64) -> f64) -> Self {
+        for v in &mut self.0 {
+            *v = f(*v);
+        }
+        self
     }
     #[inline(always)]
-    fn zip(self, o: Self, f: impl Fn(f64, f64) -> f64) -> Self {
-        Self(std::array::from_fn(|l| f(self.0[l], o.0[l])))
+    fn zip(mut self, o: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        for (v, &w) in self.0.iter_mut().zip(&o.0) {
+            *v = f(*v, w);
+        }
+        self
     }
 }
 

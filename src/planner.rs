@@ -400,7 +400,11 @@ impl<const NP: usize> LaneScratch<NP> {
 /// Lane `l` of a batched dual number.
 #[inline(always)]
 fn lane<const NP: usize>(v: &Dual<NP, Lanes>, l: usize) -> Dual<NP> {
-    Dual::new(v.re.0[l], std::array::from_fn(|j| v.eps[j].0[l]))
+    let mut eps = [0.0; NP];
+    for (e, t) in eps.iter_mut().zip(&v.eps) {
+        *e = t.0[l];
+    }
+    Dual::new(v.re.0[l], eps)
 }
 
 /// Accumulates `0 · v` over a batch: a lane stays exactly 0 while all its values are finite

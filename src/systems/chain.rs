@@ -218,12 +218,22 @@ fn scale<S: Real>(a: [S; 3], s: S) -> [S; 3] {
 /// `I v` with a constant symmetric matrix `I`.
 #[inline(always)]
 fn mat_cv<S: Real>(m: &[[f64; 3]; 3], v: [S; 3]) -> [S; 3] {
-    std::array::from_fn(|r| v[0] * m[r][0] + v[1] * m[r][1] + v[2] * m[r][2])
+    // written out: `array::from_fn` is not always inlined, and a call per product is costly
+    // on wide scalars (measured on `Dual<6, Lanes>`)
+    [
+        v[0] * m[0][0] + v[1] * m[0][1] + v[2] * m[0][2],
+        v[0] * m[1][0] + v[1] * m[1][1] + v[2] * m[1][2],
+        v[0] * m[2][0] + v[1] * m[2][1] + v[2] * m[2][2],
+    ]
 }
 
 #[inline(always)]
 fn mat_v<S: Real>(m: &[[S; 3]; 3], v: [S; 3]) -> [S; 3] {
-    std::array::from_fn(|r| m[r][0] * v[0] + m[r][1] * v[1] + m[r][2] * v[2])
+    [
+        m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
+        m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
+        m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2],
+    ]
 }
 
 /// The twist `α_i` of a DH row, classified so the common `0` and `±π/2` skip the products
@@ -362,7 +372,11 @@ fn geometry<const N: usize>(model: &SerialChain) -> [Geometry; N] {
 
 #[inline(always)]
 fn sincos_all<S: Real, const N: usize>(q: &[S; N]) -> [(S, S); N] {
-    std::array::from_fn(|i| q[i].sin_cos())
+    let mut out = [(S::zero(), S::zero()); N];
+    for (o, v) in out.iter_mut().zip(q) {
+        *o = v.sin_cos();
+    }
+    out
 }
 
 // ---------------------------------------------------------------------------------------------
