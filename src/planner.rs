@@ -458,17 +458,52 @@ pub fn evaluate_lanes<Sys: ClosedLoop<NP>, const NP: usize>(
     let d = problem.system.dims();
     let mut tallies: [Tally<'_, NP>; LANES] = std::array::from_fn(|_| Tally::new(problem, shape));
     let mut bad = Lanes::splat(0.0);
+    // The common case — a hyperbox over an axis-aligned box, no state limits — on whole lanes:
+    // per lane exactly the operations of `Tally::sample` (`α = Σ_j |Θ_j Δp_j|` in order,
+    // `b = |u| + α`, its running peak and summed excess).
+    let boxed = match (shape, problem.uncertainty.box_half_widths()) {
+        (TubeShape::Hyperbox, Some(hw)) if problem.state_limits.is_none() => Some(*hw),
+        _ => None,
+    };
+    let (mut peak, mut integral) = ([0.0f64; LANES], [0.0f64; LANES]);
     simulate_nominal_lanes(&problem.system, reference, &problem.grid, ws, |s| {
         poison(&mut bad, s.x);
         poison(&mut bad, s.xi);
         poison(&mut bad, s.u);
-        for (l, tally) in tallies.iter_mut().enumerate().take(m) {
-            tally.sample(s.i, s.u.iter().map(|v| lane(v, l)), || {
-                s.x.iter().map(move |v| lane(v, l))
-            });
+        match &boxed {
+            Some(hw) => {
+                let tube = s.i >= problem.tube_skip;
+                for (u, &limit) in s.u.iter().zip(&problem.limits) {
+                    let mut a = [0.0f64; LANES];
+                    if tube {
+                        for (e, &h) in u.eps.iter().zip(hw) {
+                            for l in 0..LANES {
+                                a[l] += (e.0[l] * h).abs();
+                            }
+                        }
+                    }
+                    for l in 0..LANES {
+                        let b = u.re.0[l].abs() + a[l];
+                        peak[l] = peak[l].max(b);
+                        integral[l] += excess(b, limit);
+                    }
+                }
+            }
+            None => {
+                for (l, tally) in tallies.iter_mut().enumerate().take(m) {
+                    tally.sample(s.i, s.u.iter().map(|v| lane(v, l)), || {
+                        s.x.iter().map(move |v| lane(v, l))
+                    });
+                }
+            }
         }
         true
     })?;
+    if boxed.is_some() {
+        for (l, tally) in tallies.iter_mut().enumerate() {
+            (tally.peak, tally.integral) = (peak[l], integral[l]);
+        }
+    }
     poison(&mut bad, ws.state());
     for (l, score) in scores.iter_mut().enumerate() {
         let row = &candidates[l * n..][..n];

@@ -291,6 +291,10 @@ impl<const NP: usize> Uncertainty<NP> {
             }
         }
     }
+    /// The half widths `Δp_max` of an axis-aligned box (`None` for a zonotope).
+    pub(crate) fn box_half_widths(&self) -> Option<&[f64; NP]> {
+        self.generators.is_none().then_some(&self.half_width)
+    }
     /// The tube radius of shape `shape` for one sensitivity row `nᵀΠ`.
     #[inline]
     pub fn radius(&self, shape: TubeShape, row: &[f64; NP]) -> f64 {
