@@ -57,16 +57,12 @@ struct Args {
     summary: String,
 }
 
-/// Rollouts per second of `problem` on `path` with `threads` threads for about `seconds`.
-fn measure<Sys: ClosedLoop<NP>, const NP: usize>(
+/// `batch` candidates around the min-norm guess (fixed seed) and a score buffer.
+fn candidates<Sys: ClosedLoop<NP>, const NP: usize>(
     problem: &Problem<Sys, NP>,
-    path: Path,
     batch: usize,
-    threads: usize,
-    seconds: f64,
-) -> Result<f64, Box<dyn std::error::Error>> {
+) -> Result<(Vec<f64>, Vec<Score>), Box<dyn std::error::Error>> {
     let guess = problem.family.min_norm_guess()?;
-    let n = guess.len();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let noise = Normal::new(0.0, 0.05)?;
     let cands: Vec<f64> = (0..batch)
@@ -77,32 +73,91 @@ fn measure<Sys: ClosedLoop<NP>, const NP: usize>(
                 .collect::<Vec<_>>()
         })
         .collect();
-    debug_assert_eq!(cands.len(), batch * n);
-    let mut scores = vec![
-        Score {
-            objective: 0.0,
-            violation: 0.0,
-            cost: 0.0,
-        };
-        batch
-    ];
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()?;
-    pool.install(|| -> Result<f64, sensitivity_tubes::Error> {
-        // preparation (basis table, affine model) is done once, as in the planner; then a
-        // warm-up batch, then whole batches until the time is up
-        let scorer = Scorer::new(problem, path)?;
-        scorer.score_batch(TubeShape::Hyperbox, 1e3, &cands, &mut scores)?;
+    let score = Score {
+        objective: 0.0,
+        violation: 0.0,
+        cost: 0.0,
+    };
+    Ok((cands, vec![score; batch]))
+}
+
+/// Rollouts per second of whole batches on `pool` for about `seconds` (at least one batch:
+/// `seconds = 0` is a warm-up).
+fn timed<Sys: ClosedLoop<NP>, const NP: usize>(
+    pool: &rayon::ThreadPool,
+    scorer: &Scorer<'_, Sys, NP>,
+    cands: &[f64],
+    scores: &mut [Score],
+    seconds: f64,
+) -> Result<f64, sensitivity_tubes::Error> {
+    pool.install(|| {
         let start = Instant::now();
         let mut rollouts = 0usize;
-        while start.elapsed() < Duration::from_secs_f64(seconds) {
-            scorer.score_batch(TubeShape::Hyperbox, 1e3, &cands, &mut scores)?;
-            rollouts += batch;
+        loop {
+            scorer.score_batch(TubeShape::Hyperbox, 1e3, cands, scores)?;
+            rollouts += scores.len();
+            if start.elapsed() >= Duration::from_secs_f64(seconds) {
+                break;
+            }
         }
         Ok(rollouts as f64 / start.elapsed().as_secs_f64())
     })
-    .map_err(Into::into)
+}
+
+fn pool(threads: usize) -> Result<rayon::ThreadPool, rayon::ThreadPoolBuildError> {
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build()
+}
+
+/// Rollouts per second of `problem` on `path` with `threads` threads for about `seconds`
+/// (preparation — basis table, affine model — once, as in the planner, then a warm-up batch).
+fn measure<Sys: ClosedLoop<NP>, const NP: usize>(
+    problem: &Problem<Sys, NP>,
+    path: Path,
+    batch: usize,
+    threads: usize,
+    seconds: f64,
+) -> Result<f64, Box<dyn std::error::Error>> {
+    let (cands, mut scores) = candidates(problem, batch)?;
+    let scorer = Scorer::new(problem, path)?;
+    let pool = pool(threads)?;
+    timed(&pool, &scorer, &cands, &mut scores, 0.0)?;
+    Ok(timed(&pool, &scorer, &cands, &mut scores, seconds)?)
+}
+
+/// Rounds of the 1-thread / all-threads comparison: this VM's speed drifts within seconds, so
+/// the two are measured alternately and the medians reported.
+const ROUNDS: usize = 5;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// 1 thread against `all` threads, [`ROUNDS`] alternating slices of `seconds / ROUNDS` each:
+/// the median rates and the median of the per-round speed-ups.
+fn measure_pair<Sys: ClosedLoop<NP>, const NP: usize>(
+    problem: &Problem<Sys, NP>,
+    path: Path,
+    batch: usize,
+    all: usize,
+    seconds: f64,
+) -> Result<(f64, f64, f64), Box<dyn std::error::Error>> {
+    let (cands, mut scores) = candidates(problem, batch)?;
+    let scorer = Scorer::new(problem, path)?;
+    let pools = [pool(1)?, pool(all)?];
+    let slice = seconds / ROUNDS as f64;
+    let (mut one, mut many, mut ratio) = (Vec::new(), Vec::new(), Vec::new());
+    for p in &pools {
+        timed(p, &scorer, &cands, &mut scores, 0.0)?;
+    }
+    for _ in 0..ROUNDS {
+        let a = timed(&pools[0], &scorer, &cands, &mut scores, slice)?;
+        let b = timed(&pools[1], &scorer, &cands, &mut scores, slice)?;
+        one.push(a);
+        many.push(b);
+        ratio.push(b / a);
+    }
+    Ok((median(one), median(many), median(ratio)))
 }
 
 /// Measure `problem` on every path it supports, 1 thread and all threads; one JSON object per
@@ -143,8 +198,7 @@ fn report<Sys: ClosedLoop<NP>, const NP: usize>(
     args: &Args,
     all: usize,
 ) -> Result<Value, Box<dyn std::error::Error>> {
-    let one = measure(problem, path, args.batch, 1, args.seconds)?;
-    let many = measure(problem, path, args.batch, all, args.seconds)?;
+    let (one, many, speedup) = measure_pair(problem, path, args.batch, all, args.seconds)?;
     let steps = problem.grid.steps() as f64;
     for (threads, rate) in [(1, one), (all, many)] {
         let ns_step = 1e9 * threads as f64 / (rate * steps);
@@ -159,11 +213,10 @@ fn report<Sys: ClosedLoop<NP>, const NP: usize>(
         );
     }
     println!(
-        "{:<22} speed-up {all} threads / 1 thread: {:.2}x",
-        "",
-        many / one
+        "{:<22} speed-up {all} threads / 1 thread: {:.2}x (median of {ROUNDS} alternating rounds)",
+        "", speedup
     );
-    Ok(json!({"threads_1": one, "threads_all": many}))
+    Ok(json!({"threads_1": one, "threads_all": many, "speedup": speedup}))
 }
 
 /// One row of the n_p scaling table for the spring chain with `NP` masses.
