@@ -108,8 +108,40 @@ fn pool(threads: usize) -> Result<rayon::ThreadPool, rayon::ThreadPoolBuildError
     rayon::ThreadPoolBuilder::new().num_threads(threads).build()
 }
 
-/// Rollouts per second of `problem` on `path` with `threads` threads for about `seconds`
-/// (preparation — basis table, affine model — once, as in the planner, then a warm-up batch).
+/// Rollouts per second of `problem` on `path`, for each thread count of `threads` in turn,
+/// `rounds` times, each measurement about `seconds / rounds` long (preparation — basis table,
+/// affine model — once, as in the planner, then a warm-up batch per pool). Returns
+/// `rates[round][pool]`.
+fn measure_rounds<Sys: ClosedLoop<NP>, const NP: usize>(
+    problem: &Problem<Sys, NP>,
+    path: Path,
+    batch: usize,
+    threads: &[usize],
+    seconds: f64,
+    rounds: usize,
+) -> Result<Vec<Vec<f64>>, Box<dyn std::error::Error>> {
+    let (cands, mut scores) = candidates(problem, batch)?;
+    let scorer = Scorer::new(problem, path)?;
+    let pools = threads
+        .iter()
+        .map(|&t| pool(t))
+        .collect::<Result<Vec<_>, _>>()?;
+    for p in &pools {
+        timed(p, &scorer, &cands, &mut scores, 0.0)?;
+    }
+    let slice = seconds / rounds as f64;
+    let mut rates = Vec::with_capacity(rounds);
+    for _ in 0..rounds {
+        let round = pools
+            .iter()
+            .map(|p| timed(p, &scorer, &cands, &mut scores, slice))
+            .collect::<Result<Vec<_>, _>>()?;
+        rates.push(round);
+    }
+    Ok(rates)
+}
+
+/// Rollouts per second of `problem` on `path` with `threads` threads for about `seconds`.
 fn measure<Sys: ClosedLoop<NP>, const NP: usize>(
     problem: &Problem<Sys, NP>,
     path: Path,
@@ -117,11 +149,7 @@ fn measure<Sys: ClosedLoop<NP>, const NP: usize>(
     threads: usize,
     seconds: f64,
 ) -> Result<f64, Box<dyn std::error::Error>> {
-    let (cands, mut scores) = candidates(problem, batch)?;
-    let scorer = Scorer::new(problem, path)?;
-    let pool = pool(threads)?;
-    timed(&pool, &scorer, &cands, &mut scores, 0.0)?;
-    Ok(timed(&pool, &scorer, &cands, &mut scores, seconds)?)
+    Ok(measure_rounds(problem, path, batch, &[threads], seconds, 1)?[0][0])
 }
 
 /// Rounds of the 1-thread / all-threads comparison: this VM's speed drifts within seconds, so
@@ -133,8 +161,8 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// 1 thread against `all` threads, [`ROUNDS`] alternating slices of `seconds / ROUNDS` each:
-/// the median rates and the median of the per-round speed-ups.
+/// 1 thread against `all` threads in [`ROUNDS`] alternating rounds: the median rates and the
+/// median of the per-round speed-ups.
 fn measure_pair<Sys: ClosedLoop<NP>, const NP: usize>(
     problem: &Problem<Sys, NP>,
     path: Path,
@@ -142,22 +170,10 @@ fn measure_pair<Sys: ClosedLoop<NP>, const NP: usize>(
     all: usize,
     seconds: f64,
 ) -> Result<(f64, f64, f64), Box<dyn std::error::Error>> {
-    let (cands, mut scores) = candidates(problem, batch)?;
-    let scorer = Scorer::new(problem, path)?;
-    let pools = [pool(1)?, pool(all)?];
-    let slice = seconds / ROUNDS as f64;
-    let (mut one, mut many, mut ratio) = (Vec::new(), Vec::new(), Vec::new());
-    for p in &pools {
-        timed(p, &scorer, &cands, &mut scores, 0.0)?;
-    }
-    for _ in 0..ROUNDS {
-        let a = timed(&pools[0], &scorer, &cands, &mut scores, slice)?;
-        let b = timed(&pools[1], &scorer, &cands, &mut scores, slice)?;
-        one.push(a);
-        many.push(b);
-        ratio.push(b / a);
-    }
-    Ok((median(one), median(many), median(ratio)))
+    let rates = measure_rounds(problem, path, batch, &[1, all], seconds, ROUNDS)?;
+    let col = |j: usize| rates.iter().map(|r| r[j]).collect::<Vec<_>>();
+    let ratio = rates.iter().map(|r| r[1] / r[0]).collect();
+    Ok((median(col(0)), median(col(1)), median(ratio)))
 }
 
 /// Measure `problem` on every path it supports, 1 thread and all threads; one JSON object per

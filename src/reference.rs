@@ -8,7 +8,7 @@
 //! by the boundary conditions and the remaining `n − 6` are the **free coordinates** a planner
 //! samples (3 per output for degree-8 Bézier curves: 9 for the mass, as in the paper).
 
-use crate::dual::Lanes;
+use crate::dual::{Lanes, Real};
 use crate::error::{Error, Result, check_finite, check_len};
 use nalgebra::{DMatrix, DVector};
 
@@ -384,34 +384,41 @@ impl Reference for SplineReference {
     }
     #[inline]
     fn eval(&self, t: f64, y: &mut [f64], dy: &mut [f64], ddy: &mut [f64]) {
-        if let Some((first, vals)) = self.table.as_ref().and_then(|tb| tb.lookup(t)) {
-            self.combine(first, vals, y, dy, ddy);
-        } else {
-            let mut buf = [[0.0; 3]; 16];
-            let first = self.basis.eval_nonzero(t / self.tf, &mut buf);
-            self.combine(first, &buf, y, dy, ddy);
-        }
+        self.eval_points(&self.ctrl, t, y, dy, ddy);
     }
 }
 
 impl SplineReference {
+    /// [`Reference::eval`] for control points `ctrl` of this shape (`f64`, or one lane per
+    /// candidate): the basis from the table at its grid times, else computed.
+    #[inline(always)]
+    fn eval_points<T: Real>(&self, ctrl: &[T], t: f64, y: &mut [T], dy: &mut [T], ddy: &mut [T]) {
+        if let Some((first, vals)) = self.table.as_ref().and_then(|tb| tb.lookup(t)) {
+            self.combine(ctrl, first, vals, y, dy, ddy);
+        } else {
+            let mut buf = [[0.0; 3]; 16];
+            let first = self.basis.eval_nonzero(t / self.tf, &mut buf);
+            self.combine(ctrl, first, &buf, y, dy, ddy);
+        }
+    }
     /// `y = Σ_j N_j(τ) c_j` and its time derivatives from the non-zero basis values.
     #[inline(always)]
-    fn combine(
+    fn combine<T: Real>(
         &self,
+        ctrl: &[T],
         first: usize,
         vals: &[[f64; 3]],
-        y: &mut [f64],
-        dy: &mut [f64],
-        ddy: &mut [f64],
+        y: &mut [T],
+        dy: &mut [T],
+        ddy: &mut [T],
     ) {
         let (s1, s2) = (1.0 / self.tf, 1.0 / (self.tf * self.tf));
         let n = self.basis.n;
         let p = self.basis.degree;
         for o in 0..self.ny {
-            let c = &self.ctrl[o * n + first..o * n + first + p + 1];
-            let (mut a, mut b, mut e) = (0.0, 0.0, 0.0);
-            for (cj, v) in c.iter().zip(vals) {
+            let c = &ctrl[o * n + first..o * n + first + p + 1];
+            let (mut a, mut b, mut e) = (T::zero(), T::zero(), T::zero());
+            for (&cj, v) in c.iter().zip(vals) {
                 a += cj * v[0];
                 b += cj * v[1];
                 e += cj * v[2];
@@ -455,42 +462,7 @@ impl LaneReference {
     /// Position, velocity and acceleration of every output at time `t`, per lane.
     #[inline]
     pub fn eval(&self, t: f64, y: &mut [Lanes], dy: &mut [Lanes], ddy: &mut [Lanes]) {
-        let c = &self.curve;
-        if let Some((first, vals)) = c.table.as_ref().and_then(|tb| tb.lookup(t)) {
-            self.combine(first, vals, y, dy, ddy);
-        } else {
-            let mut buf = [[0.0; 3]; 16];
-            let first = c.basis.eval_nonzero(t / c.tf, &mut buf);
-            self.combine(first, &buf, y, dy, ddy);
-        }
-    }
-    /// [`SplineReference::combine`] on lanes.
-    #[inline(always)]
-    fn combine(
-        &self,
-        first: usize,
-        vals: &[[f64; 3]],
-        y: &mut [Lanes],
-        dy: &mut [Lanes],
-        ddy: &mut [Lanes],
-    ) {
-        let c = &self.curve;
-        let (s1, s2) = (1.0 / c.tf, 1.0 / (c.tf * c.tf));
-        let n = c.basis.n;
-        let p = c.basis.degree;
-        let z = Lanes::splat(0.0);
-        for o in 0..c.ny {
-            let cp = &self.ctrl[o * n + first..o * n + first + p + 1];
-            let (mut a, mut b, mut e) = (z, z, z);
-            for (&cj, v) in cp.iter().zip(vals) {
-                a += cj * v[0];
-                b += cj * v[1];
-                e += cj * v[2];
-            }
-            y[o] = a;
-            dy[o] = b * s1;
-            ddy[o] = e * s2;
-        }
+        self.curve.eval_points(&self.ctrl, t, y, dy, ddy);
     }
 }
 
