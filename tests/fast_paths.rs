@@ -343,10 +343,12 @@ fn fast_paths_refuse_systems_without_their_structure() {
         rollout_with(&pb.system, &r, &grid, Tangent::Hand),
         Err(Error::Unsupported { .. })
     ));
-    assert!(matches!(
-        Scorer::new(&pb, Path::Hand),
-        Err(Error::Unsupported { .. })
-    ));
+    for path in [Path::Hand, Path::Lanes] {
+        assert!(matches!(
+            Scorer::new(&pb, path),
+            Err(Error::Unsupported { .. })
+        ));
+    }
     assert_eq!(Scorer::new(&pb, Path::Auto).unwrap().path(), Path::Generic);
     // the UR10e is not affine in the reference: refused, and Auto picks its hand tangent on
     // lanes
