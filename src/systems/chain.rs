@@ -51,6 +51,7 @@
 
 use crate::dual::{Real, Scalar};
 use crate::error::{Error, Result, check_finite, check_len};
+use std::ops::Mul;
 
 /// Standard gravity in the base frame, `(0, 0, −9.81)` m/s².
 pub const GRAVITY: [f64; 3] = [0.0, 0.0, -9.81];
@@ -210,11 +211,6 @@ fn add<S: Real>(a: [S; 3], b: [S; 3]) -> [S; 3] {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 
-#[inline(always)]
-fn scale<S: Real>(a: [S; 3], s: S) -> [S; 3] {
-    [a[0] * s, a[1] * s, a[2] * s]
-}
-
 /// `I v` with a constant symmetric matrix `I`.
 #[inline(always)]
 fn mat_cv<S: Real>(m: &[[f64; 3]; 3], v: [S; 3]) -> [S; 3] {
@@ -265,7 +261,14 @@ fn sgn<S: Real>(v: S, positive: bool) -> S {
 impl Geometry {
     #[inline(always)]
     fn of(l: &Link) -> Self {
-        let (mut sa, mut ca) = l.alpha.sin_cos();
+        // the UR twists (0, ±π/2) need no sine: this runs on every dynamics call
+        let (mut sa, mut ca) = if l.alpha == 0.0 {
+            (0.0, 1.0)
+        } else if l.alpha.abs() == std::f64::consts::FRAC_PI_2 {
+            (l.alpha.signum(), 0.0)
+        } else {
+            l.alpha.sin_cos()
+        };
         let twist = if l.alpha == 0.0 {
             Twist::Zero
         } else if ca.abs() < 1e-15 {
@@ -299,6 +302,20 @@ impl Geometry {
             Twist::Zero => [z, z, s],
             Twist::Quarter(pos) => [z, sgn(s, pos), z],
             Twist::General => [z, s * self.sa, s * self.ca],
+        }
+    }
+    /// `v × z_i s` (with `z_i s` from [`Self::axis_times`]), skipping the products with the
+    /// zeros of `z_i`.
+    #[inline(always)]
+    fn cross_axis_times<S: Real>(&self, v: [S; 3], s: S) -> [S; 3] {
+        let z = S::zero();
+        match self.twist {
+            Twist::Zero => [v[1] * s, -(v[0] * s), z],
+            Twist::Quarter(pos) => {
+                let t = sgn(s, pos);
+                [-(v[2] * t), z, v[0] * t]
+            }
+            Twist::General => cross(v, self.axis_times(s)),
         }
     }
     /// `R_iᵀ v` (parent axes to child axes), `R_i = Rz(q)Rx(α)`.
@@ -408,9 +425,11 @@ fn rnea_forward<S: Real, const N: usize>(
         let g = geo[i];
         let sc = data.sincos[i];
         let wp = g.rot_t(sc, w);
-        let zqd = g.axis_times(qd[i]);
-        w = add(wp, zqd);
-        wd = add(add(g.rot_t(sc, wd), g.axis_times(qdd[i])), cross(wp, zqd));
+        w = add(wp, g.axis_times(qd[i]));
+        wd = add(
+            add(g.rot_t(sc, wd), g.axis_times(qdd[i])),
+            g.cross_axis_times(wp, qd[i]),
+        );
         let ap = g.rot_t(sc, acc);
         acc = add(
             add(ap, cross_cv(g.p, wd).map(|v| -v)),
@@ -427,20 +446,25 @@ fn rnea_forward<S: Real, const N: usize>(
 
 /// RNEA with precomputed `(sin q, cos q)`; `gravity_on` selects `a₀ = −g₀` or `0`.
 #[inline]
-fn rnea_sc<S: Real, const N: usize>(
+fn rnea_sc<S, M, const N: usize>(
     model: &SerialChain,
     geo: &[Geometry; N],
     data: &mut ChainData<S, N>,
     qd: &[S; N],
     qdd: &[S; N],
-    masses: &[S; N],
+    masses: &[M; N],
     gravity_on: bool,
-) -> [S; N] {
+) -> [S; N]
+where
+    S: Real + Mul<M, Output = S>,
+    M: Copy,
+{
     let links = &model.links[..N];
     let z = S::zero();
     rnea_forward(model, geo, data, qd, qdd, gravity_on);
     for i in 0..N {
-        data.force[i] = scale(data.unit_force[i], masses[i]);
+        let (u, m) = (data.unit_force[i], masses[i]);
+        data.force[i] = [u[0] * m, u[1] * m, u[2] * m];
     }
     let mut f = [z; 3];
     let mut n = [z; 3];
@@ -469,18 +493,23 @@ fn rnea_sc<S: Real, const N: usize>(
 
 /// Inverse dynamics by the recursive Newton–Euler algorithm:
 /// `τ = M(q, m) q̈ + C(q, q̇, m) q̇ + g(q, m)` for link masses `m` (centre of mass and inertia
-/// about it fixed). Also stored in `data.tau`.
+/// about it fixed). Also stored in `data.tau`. The masses are scalars of the same type (to
+/// differentiate in them) or constants `f64` (which skip the products with a zero tangent).
 ///
 /// # Panics
 /// If the model has fewer than `N` links (see [`SerialChain::validate`]).
-pub fn rnea<S: Real, const N: usize>(
+pub fn rnea<S, M, const N: usize>(
     model: &SerialChain,
     data: &mut ChainData<S, N>,
     q: &[S; N],
     qd: &[S; N],
     qdd: &[S; N],
-    masses: &[S; N],
-) -> [S; N] {
+    masses: &[M; N],
+) -> [S; N]
+where
+    S: Real + Mul<M, Output = S>,
+    M: Copy,
+{
     data.sincos = sincos_all(q);
     rnea_sc(model, &geometry(model), data, qd, qdd, masses, true)
 }

@@ -221,8 +221,7 @@ impl UrArm {
         let v: [S; 6] = std::array::from_fn(|i| {
             (q[i].sub_re(r.y[i]) * (-self.kp) + qd[i].sub_re(r.dy[i]) * (-self.kd)).add_re(r.ddy[i])
         });
-        let pn = self.nominal.map(S::cst);
-        (rnea(&self.model, data, &q, &qd, &v, &pn), v)
+        (rnea(&self.model, data, &q, &qd, &v, &self.nominal), v)
     }
 }
 
