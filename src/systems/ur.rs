@@ -218,19 +218,23 @@ impl UrArm {
         data: &mut ChainData<S, 6>,
     ) -> ([S; 6], [S; 6]) {
         let (q, qd) = split6(x);
-        let v: [S; 6] = std::array::from_fn(|i| {
-            (q[i].sub_re(r.y[i]) * (-self.kp) + qd[i].sub_re(r.dy[i]) * (-self.kd)).add_re(r.ddy[i])
-        });
+        // plain loops, not `array::from_fn`: on `Dual<6, Lanes>` it was not inlined and cost a
+        // call per element (2 % of a lanes profile)
+        let mut v = [S::zero(); 6];
+        for i in 0..6 {
+            v[i] = (q[i].sub_re(r.y[i]) * (-self.kp) + qd[i].sub_re(r.dy[i]) * (-self.kd))
+                .add_re(r.ddy[i]);
+        }
         (rnea(&self.model, data, &q, &qd, &v, &self.nominal), v)
     }
 }
 
 #[inline(always)]
 fn split6<S: Real>(x: &[S]) -> ([S; 6], [S; 6]) {
-    (
-        std::array::from_fn(|i| x[i]),
-        std::array::from_fn(|i| x[6 + i]),
-    )
+    let (mut q, mut qd) = ([S::zero(); 6], [S::zero(); 6]);
+    q.copy_from_slice(&x[..6]);
+    qd.copy_from_slice(&x[6..12]);
+    (q, qd)
 }
 
 impl ClosedLoop<6> for UrArm {
@@ -291,7 +295,11 @@ impl ClosedLoop<6> for UrArm {
             .unwrap_or([[T::cst(f64::NAN); 6]; 6]);
         dz[..6].copy_from_slice(&z[6..12]);
         for i in 0..6 {
-            dz[6 + i] = Dual::new(v[i].re, std::array::from_fn(|j| v[i].eps[j] + dqdd[i][j]));
+            let mut eps = v[i].eps;
+            for (e, &d) in eps.iter_mut().zip(&dqdd[i]) {
+                *e += d;
+            }
+            dz[6 + i] = Dual::new(v[i].re, eps);
         }
         true
     }
