@@ -44,7 +44,7 @@ struct Args {
     #[arg(long, default_value_t = 32)]
     samples: usize,
     /// Iteration budget (warm-up and paper grid together).
-    #[arg(long, default_value_t = 1400)]
+    #[arg(long, default_value_t = 1300)]
     iterations: usize,
     /// Coarse-to-fine: the first --warmup iterations score candidates on a time grid this many
     /// times coarser than the paper's (1: off, the default; 2, 4, 5, 8, 10 divide the
@@ -60,7 +60,7 @@ struct Args {
     passive: bool,
     /// Restart the search from the initial guess when the current run's best has improved by
     /// less than 0.1 % over this many iterations (0: never).
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 80)]
     restart_window: usize,
     /// Wall-time budget in seconds (0: none).
     #[arg(long, default_value_t = 0.0)]
