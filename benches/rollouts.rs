@@ -133,10 +133,11 @@ fn step_benches<Sys: ClosedLoop<NP>, const NP: usize>(
         })
     });
     if pb.system.has_closed_loop_tangent() {
+        let mut scratch = sensitivity_tubes::TangentScratch::default();
         g.bench_function("step_rhs/hand", |b| {
             b.iter(|| {
                 pb.system
-                    .closed_loop_tangent(t, black_box(&z), &rp, &mut u, &mut dz);
+                    .closed_loop_tangent(t, black_box(&z), &rp, &mut u, &mut dz, &mut scratch);
                 dz[d.nx - 1]
             })
         });

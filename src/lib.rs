@@ -42,6 +42,7 @@ pub use reference::{
     Boundary, CurveFamily, LaneReference, Reference, SplineBasis, SplineReference,
 };
 pub use sensitivity::{
-    ClosedLoop, Dims, Grid, Integrator, RefPoint, Tangent, Trajectory, rollout, rollout_with,
+    ClosedLoop, Dims, Grid, Integrator, RefPoint, Tangent, TangentScratch, Trajectory, rollout,
+    rollout_with,
 };
 pub use tube::{Envelope, KernelNorm, TubeShape, Uncertainty};

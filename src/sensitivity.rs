@@ -79,6 +79,9 @@ pub trait ClosedLoop<const NP: usize>: Sync {
     ///
     /// Generic over the value type `T`: `f64` for one candidate, [`Lanes`] for a batch of
     /// candidates scored together (each lane must see the operations of the `f64` case).
+    /// `scratch` keeps whatever working memory the tangent wants between the steps of a
+    /// rollout (see [`TangentScratch`]), so the hot loop neither allocates nor re-initialises
+    /// it.
     fn closed_loop_tangent<T: Real<Re = T>>(
         &self,
         _t: f64,
@@ -86,6 +89,7 @@ pub trait ClosedLoop<const NP: usize>: Sync {
         _r: &RefPoint<'_, T>,
         _u: &mut [Dual<NP, T>],
         _dz: &mut [Dual<NP, T>],
+        _scratch: &mut TangentScratch,
     ) -> bool {
         false
     }
@@ -176,10 +180,61 @@ impl Grid {
     }
 }
 
+/// Working memory that a hand-written [`ClosedLoop::closed_loop_tangent`] keeps between the
+/// steps of a rollout: one value of any type, made by `Default` on first use and then reused
+/// (a rigid-body workspace of dual numbers, say, whose zero-fill on every step of the UR
+/// arm's lanes tangent was 9 % of the step: measured in README). The tangent must overwrite
+/// what it reads, as the value carries the previous step's contents. A [`Workspace`] owns
+/// one; a clone starts empty.
+///
+/// ```
+/// use sensitivity_tubes::TangentScratch;
+/// let mut s = TangentScratch::default();
+/// s.get::<[f64; 4]>()[2] = 7.0; // first use: made by Default, then written
+/// assert_eq!(s.get::<[f64; 4]>(), &[0.0, 0.0, 7.0, 0.0]); // kept for the next step
+/// assert_eq!(*s.get::<u32>(), 0); // another type: a fresh value
+/// assert_eq!(s.get::<[f64; 4]>(), &[0.0; 4]);
+/// assert_eq!(*s.clone().get::<u32>(), 0);
+/// ```
+#[derive(Default)]
+pub struct TangentScratch(Option<Box<dyn std::any::Any + Send + Sync>>);
+
+impl TangentScratch {
+    /// The scratch value of type `D`: the one kept from the previous call, or a new
+    /// `D::default()` (also when the previous call asked for another type).
+    #[inline]
+    pub fn get<D: Default + Send + Sync + 'static>(&mut self) -> &mut D {
+        if !self.0.as_ref().is_some_and(|b| b.is::<D>()) {
+            self.0 = Some(Box::new(D::default()));
+        }
+        match self.0.as_mut().and_then(|b| b.downcast_mut::<D>()) {
+            Some(d) => d,
+            None => unreachable!("the scratch value was just made of this type"),
+        }
+    }
+}
+
+impl Clone for TangentScratch {
+    fn clone(&self) -> Self {
+        Self::default()
+    }
+}
+
+impl std::fmt::Debug for TangentScratch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(if self.0.is_some() {
+            "TangentScratch(in use)"
+        } else {
+            "TangentScratch(empty)"
+        })
+    }
+}
+
 /// Scratch memory of one rollout, reused so the hot loop allocates nothing.
 #[derive(Debug, Clone)]
 pub struct Workspace<S: Real> {
     dims: Dims,
+    scratch: TangentScratch,
     z: Vec<S>,
     zs: Vec<S>,
     k: [Vec<S>; 4],
@@ -199,6 +254,7 @@ impl<S: Real> Workspace<S> {
         let re = S::Re::zero();
         Self {
             dims,
+            scratch: TangentScratch::default(),
             z: vec![zero; nz],
             zs: vec![zero; nz],
             k: std::array::from_fn(|_| vec![zero; nz]),
@@ -284,7 +340,7 @@ fn rhs<const NP: usize, S: Scalar, Sys: ClosedLoop<NP> + ?Sized>(
 }
 
 /// The integrator loop shared by every rollout: `eval(t, y, ẏ, ÿ)` evaluates the reference,
-/// `rhs(t, z, r, u, dz)` writes the input and the closed-loop right-hand side at `(t, z)`; `z`
+/// `rhs(t, z, r, u, dz, scratch)` writes the input and the closed-loop right-hand side at `(t, z)`; `z`
 /// is initialised from `sys.initial_state`. With `stop_nonfinite` a non-finite state or input
 /// ends the rollout ([`Outcome::Diverged`]); a batch of lanes runs on instead (one lane's
 /// NaN never touches the others) and its visitor tracks finiteness per lane.
@@ -301,11 +357,12 @@ where
     S: Real,
     Sys: ClosedLoop<NP> + ?Sized,
     E: FnMut(f64, &mut [S::Re], &mut [S::Re], &mut [S::Re]),
-    F: FnMut(f64, &[S], &RefPoint<'_, S::Re>, &mut [S], &mut [S]),
+    F: FnMut(f64, &[S], &RefPoint<'_, S::Re>, &mut [S], &mut [S], &mut TangentScratch),
     V: FnMut(&Sample<'_, S>) -> bool,
 {
     let Dims { nx, .. } = ws.dims;
     let Workspace {
+        scratch,
         z,
         zs,
         k,
@@ -329,7 +386,7 @@ where
         let r = RefPoint { y, dy, ddy };
         // u_i = H(z_i): recorded before the update (paper ordering for Euler).
         let [k1, k2, k3, k4] = k;
-        rhs(t, z, &r, u, k1);
+        rhs(t, z, &r, u, k1, scratch);
         if stop_nonfinite && !(z.iter().all(|v| v.is_finite()) && u.iter().all(|v| v.is_finite())) {
             return Outcome::Diverged(i);
         }
@@ -353,17 +410,17 @@ where
                 for j in 0..z.len() {
                     zs[j] = z[j] + k1[j] * h;
                 }
-                rhs(t + h, zs, &r, u, k2);
+                rhs(t + h, zs, &r, u, k2, scratch);
                 for j in 0..z.len() {
                     zs[j] = z[j] + k2[j] * h;
                 }
-                rhs(t + h, zs, &r, u, k3);
+                rhs(t + h, zs, &r, u, k3, scratch);
                 eval(t + ts, y, dy, ddy);
                 let r = RefPoint { y, dy, ddy };
                 for j in 0..z.len() {
                     zs[j] = z[j] + k3[j] * ts;
                 }
-                rhs(t + ts, zs, &r, u, k4);
+                rhs(t + ts, zs, &r, u, k4, scratch);
                 let c = ts / 6.0;
                 for j in 0..z.len() {
                     z[j] += (k1[j] + (k2[j] + k3[j]) * 2.0 + k4[j]) * c;
@@ -404,7 +461,7 @@ where
         grid,
         ws,
         true,
-        |t, z, r, u, dz| rhs(sys, t, z, p, r, saturation, u, dz),
+        |t, z, r, u, dz, _| rhs(sys, t, z, p, r, saturation, u, dz),
         visit,
     )
 }
@@ -445,8 +502,8 @@ where
                 grid,
                 ws,
                 true,
-                |t, z, r, u, dz| {
-                    sys.closed_loop_tangent(t, z, r, u, dz);
+                |t, z, r, u, dz, scratch| {
+                    sys.closed_loop_tangent(t, z, r, u, dz, scratch);
                 },
                 visit,
             )
@@ -487,8 +544,8 @@ where
         grid,
         ws,
         false,
-        |t, z, r, u, dz| {
-            sys.closed_loop_tangent(t, z, r, u, dz);
+        |t, z, r, u, dz, scratch| {
+            sys.closed_loop_tangent(t, z, r, u, dz, scratch);
         },
         visit,
     ))

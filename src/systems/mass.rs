@@ -14,7 +14,7 @@ use crate::dual::{Dual, Real, Scalar};
 use crate::error::Result;
 use crate::problem::{Objective, Problem};
 use crate::reference::{Boundary, CurveFamily, SplineBasis, SplineReference};
-use crate::sensitivity::{ClosedLoop, Dims, Grid, Integrator, RefPoint};
+use crate::sensitivity::{ClosedLoop, Dims, Grid, Integrator, RefPoint, TangentScratch};
 use crate::tube::{KernelNorm, Uncertainty};
 
 /// The point mass with nominal parameters and controller gains.
@@ -93,6 +93,7 @@ impl ClosedLoop<2> for PointMass {
         r: &RefPoint<'_, T>,
         u: &mut [Dual<2, T>],
         dz: &mut [Dual<2, T>],
+        _scratch: &mut TangentScratch,
     ) -> bool {
         self.control_law(z, r, u);
         let inv_m = 1.0 / self.m_n;

@@ -31,7 +31,7 @@ use crate::dual::{Dual, Real, Scalar};
 use crate::error::{Error, Result};
 use crate::problem::{Objective, Problem};
 use crate::reference::{Boundary, CurveFamily, SplineBasis};
-use crate::sensitivity::{ClosedLoop, Dims, Grid, Integrator, RefPoint};
+use crate::sensitivity::{ClosedLoop, Dims, Grid, Integrator, RefPoint, TangentScratch};
 use crate::tube::{KernelNorm, Uncertainty};
 
 use super::chain::{
@@ -285,13 +285,16 @@ impl ClosedLoop<6> for UrArm {
         r: &RefPoint<'_, T>,
         u: &mut [Dual<6, T>],
         dz: &mut [Dual<6, T>],
+        scratch: &mut TangentScratch,
     ) -> bool {
-        // the controller's RNEA on duals gives τ and Θ (as `control` does) ...
-        let mut data = ChainData::<Dual<6, T>, 6>::new();
-        let (tau, v) = self.computed_torque(z, r, &mut data);
+        // the controller's RNEA on duals gives τ and Θ (as `control` does) ...  The dual
+        // workspace is kept between steps (every field it reads is rewritten first): its 25 kB
+        // zero-fill per step was 9 % of a lanes step (measured in README).
+        let data = scratch.get::<ChainData<Dual<6, T>, 6>>();
+        let (tau, v) = self.computed_torque(z, r, data);
         u[..6].copy_from_slice(&tau);
         // ... and its forward pass, on values, the plant's ∂q̈/∂m = −M⁻¹Y(q, q̇, v)
-        let dqdd = forward_dynamics_mass_derivative_after_rnea(&self.model, &data, &self.nominal)
+        let dqdd = forward_dynamics_mass_derivative_after_rnea(&self.model, data, &self.nominal)
             .unwrap_or([[T::cst(f64::NAN); 6]; 6]);
         dz[..6].copy_from_slice(&z[6..12]);
         for i in 0..6 {
