@@ -597,21 +597,22 @@ pub fn forward_dynamics_mass_derivative<const N: usize>(
 /// [`forward_dynamics_mass_derivative`] at the `(q, q̇, q̈)` of the last [`rnea`] call on
 /// `data` (any scalar; its values are used), reusing that call's `sin q`, `cos q` and forward
 /// pass: the hand tangent of a computed-torque loop gets `∂q̈/∂m` for the price of one f64
-/// CRBA, the regressor's backward half and one factorisation.
+/// CRBA, the regressor's backward half and one factorisation. `values` is the workspace on
+/// values (any contents: what is read is written first; also gets `M` in `mass_matrix`).
 ///
 /// # Panics
 /// If the model has fewer than `N` links.
 pub fn forward_dynamics_mass_derivative_after_rnea<S: Real, const N: usize>(
     model: &SerialChain,
     data: &ChainData<S, N>,
+    values: &mut ChainData<S::Re, N>,
     masses: &[f64; N],
 ) -> Option<[[S::Re; N]; N]> {
-    let mut values = ChainData::<S::Re, N>::new();
     for i in 0..N {
         values.sincos[i] = (data.sincos[i].0.real(), data.sincos[i].1.real());
         values.unit_force[i] = data.unit_force[i].map(|v| v.real());
     }
-    mass_derivative_sc(model, &geometry(model), &mut values, masses)
+    mass_derivative_sc(model, &geometry(model), values, masses)
 }
 
 /// `−M⁻¹Y` from the sines, cosines and unit forces in `data`.

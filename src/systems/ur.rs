@@ -290,12 +290,13 @@ impl ClosedLoop<6> for UrArm {
         // the controller's RNEA on duals gives τ and Θ (as `control` does) ...  The dual
         // workspace is kept between steps (every field it reads is rewritten first): its 25 kB
         // zero-fill per step was 9 % of a lanes step (measured in README).
-        let data = scratch.get::<ChainData<Dual<6, T>, 6>>();
+        let (data, values) = scratch.get::<(ChainData<Dual<6, T>, 6>, ChainData<T, 6>)>();
         let (tau, v) = self.computed_torque(z, r, data);
         u[..6].copy_from_slice(&tau);
         // ... and its forward pass, on values, the plant's ∂q̈/∂m = −M⁻¹Y(q, q̇, v)
-        let dqdd = forward_dynamics_mass_derivative_after_rnea(&self.model, data, &self.nominal)
-            .unwrap_or([[T::cst(f64::NAN); 6]; 6]);
+        let dqdd =
+            forward_dynamics_mass_derivative_after_rnea(&self.model, data, values, &self.nominal)
+                .unwrap_or([[T::cst(f64::NAN); 6]; 6]);
         dz[..6].copy_from_slice(&z[6..12]);
         for i in 0..6 {
             let mut eps = v[i].eps;
