@@ -340,8 +340,9 @@ fn rhs<const NP: usize, S: Scalar, Sys: ClosedLoop<NP> + ?Sized>(
 }
 
 /// The integrator loop shared by every rollout: `eval(t, y, ẏ, ÿ)` evaluates the reference,
-/// `rhs(t, z, r, u, dz, scratch)` writes the input and the closed-loop right-hand side at `(t, z)`; `z`
-/// is initialised from `sys.initial_state`. With `stop_nonfinite` a non-finite state or input
+/// `rhs(t, z, r, u, dz, scratch)` writes the input and the closed-loop right-hand side at
+/// `(t, z)` (`scratch`: the workspace's [`TangentScratch`]); `z` is initialised from
+/// `sys.initial_state`. With `stop_nonfinite` a non-finite state or input
 /// ends the rollout ([`Outcome::Diverged`]); a batch of lanes runs on instead (one lane's
 /// NaN never touches the others) and its visitor tracks finiteness per lane.
 fn integrate<const NP: usize, S, Sys, E, F, V>(
