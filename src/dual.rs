@@ -18,10 +18,16 @@ use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssi
 /// The arithmetic the dynamics is written in: `f64`, a batch of [`Lanes`], or a dual number
 /// over either.
 ///
-/// Only smooth operations are offered on purpose (no `abs`, no `max`): the closed loop must be
-/// differentiable for its sensitivity to exist. Rigid-body algorithms
-/// ([`crate::systems::chain`]) are written against this trait, so the same code runs on one
-/// candidate or on [`LANES`] candidates at once.
+/// The closed loop must be differentiable for its sensitivity to exist, so every operation is
+/// smooth on its domain except [`Real::abs`]: its derivative `sign(x)` jumps at 0 and is taken
+/// as 0 there, so a sensitivity through `abs` is exact only while the argument stays away from
+/// 0 ([`Real::sign`], which gives that derivative, is piecewise constant). There is still no
+/// `max` or `min`: write a kink (Coulomb friction, saturation) with a smooth stand-in such as
+/// `tanh(v/ε)`. On a dual number each function takes its value from the same `f64` function
+/// (per lane for [`Lanes`]) and its tangents from the derivative in its documentation.
+///
+/// Rigid-body algorithms ([`crate::systems::chain`]) are written against this trait, so the
+/// same code runs on one candidate or on [`LANES`] candidates at once.
 pub trait Real:
     Copy
     + Send
@@ -79,6 +85,33 @@ pub trait Real:
     fn recip(self) -> Self {
         Self::one() / self
     }
+    /// Exponential `eˣ` (derivative `eˣ`).
+    fn exp(self) -> Self;
+    /// Natural logarithm (derivative `1/x`; NaN for `x < 0`).
+    fn ln(self) -> Self;
+    /// Hyperbolic sine (derivative `cosh x`).
+    fn sinh(self) -> Self;
+    /// Hyperbolic cosine (derivative `sinh x`).
+    fn cosh(self) -> Self;
+    /// Hyperbolic tangent (derivative `1 − tanh² x`), e.g. smooth Coulomb friction `tanh(v/ε)`.
+    fn tanh(self) -> Self;
+    /// Tangent (derivative `1 + tan² x`).
+    fn tan(self) -> Self;
+    /// Arc tangent (derivative `1 / (1 + x²)`).
+    fn atan(self) -> Self;
+    /// Four-quadrant arc tangent of `self / x` as `f64::atan2` (derivative
+    /// `(x·dy − y·dx) / (x² + y²)`, with `y = self`; undefined at the origin).
+    fn atan2(self, x: Self) -> Self;
+    /// Integer power (derivative `n·xⁿ⁻¹`; `n = 0` gives the constant 1, zero tangent).
+    fn powi(self, n: i32) -> Self;
+    /// Power with a constant real exponent (derivative `e·xᵉ⁻¹`; `e = 0` gives the constant 1,
+    /// zero tangent; NaN for `x < 0` unless `e` is an integer).
+    fn powf(self, e: f64) -> Self;
+    /// Absolute value (derivative `sign(x)`, taken as 0 at `x = 0`: exact only away from 0).
+    fn abs(self) -> Self;
+    /// Sign: `−1`, `0` or `1` (`0` at ±0, NaN for NaN), the derivative of [`Real::abs`]
+    /// (derivative 0: piecewise constant, the jump at 0 is ignored).
+    fn sign(self) -> Self;
     /// `self + v` for a value `v` (a dual number's tangents are untouched).
     fn add_re(self, v: Self::Re) -> Self;
     /// `self − v` for a value `v` (a dual number's tangents are untouched).
@@ -145,6 +178,54 @@ impl Real for f64 {
         1.0 / self
     }
     #[inline(always)]
+    fn exp(self) -> Self {
+        f64::exp(self)
+    }
+    #[inline(always)]
+    fn ln(self) -> Self {
+        f64::ln(self)
+    }
+    #[inline(always)]
+    fn sinh(self) -> Self {
+        f64::sinh(self)
+    }
+    #[inline(always)]
+    fn cosh(self) -> Self {
+        f64::cosh(self)
+    }
+    #[inline(always)]
+    fn tanh(self) -> Self {
+        f64::tanh(self)
+    }
+    #[inline(always)]
+    fn tan(self) -> Self {
+        f64::tan(self)
+    }
+    #[inline(always)]
+    fn atan(self) -> Self {
+        f64::atan(self)
+    }
+    #[inline(always)]
+    fn atan2(self, x: Self) -> Self {
+        f64::atan2(self, x)
+    }
+    #[inline(always)]
+    fn powi(self, n: i32) -> Self {
+        f64::powi(self, n)
+    }
+    #[inline(always)]
+    fn powf(self, e: f64) -> Self {
+        f64::powf(self, e)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn sign(self) -> Self {
+        if self == 0.0 { 0.0 } else { f64::signum(self) }
+    }
+    #[inline(always)]
     fn is_finite(self) -> bool {
         f64::is_finite(self)
     }
@@ -171,8 +252,9 @@ pub const LANES: usize = 2;
 
 /// [`LANES`] independent values, one per candidate, with element-wise arithmetic that the
 /// compiler turns into SIMD instructions. Every lane sees exactly the `f64` operations a
-/// single evaluation would do (same order, same rounding; `sin`/`cos` per lane by the same
-/// functions), so a batch reproduces the one-by-one results bit for bit.
+/// single evaluation would do (same order, same rounding; `sin`, `exp`, `powi` and the other
+/// functions per lane by the same `f64` functions), so a batch reproduces the one-by-one
+/// results bit for bit.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C, align(32))]
 pub struct Lanes(pub [f64; LANES]);
@@ -247,6 +329,54 @@ impl Real for Lanes {
     #[inline(always)]
     fn recip(self) -> Self {
         self.map(|v| 1.0 / v)
+    }
+    #[inline]
+    fn exp(self) -> Self {
+        self.map(f64::exp)
+    }
+    #[inline]
+    fn ln(self) -> Self {
+        self.map(f64::ln)
+    }
+    #[inline]
+    fn sinh(self) -> Self {
+        self.map(f64::sinh)
+    }
+    #[inline]
+    fn cosh(self) -> Self {
+        self.map(f64::cosh)
+    }
+    #[inline]
+    fn tanh(self) -> Self {
+        self.map(f64::tanh)
+    }
+    #[inline]
+    fn tan(self) -> Self {
+        self.map(f64::tan)
+    }
+    #[inline]
+    fn atan(self) -> Self {
+        self.map(f64::atan)
+    }
+    #[inline]
+    fn atan2(self, x: Self) -> Self {
+        self.zip(x, f64::atan2)
+    }
+    #[inline]
+    fn powi(self, n: i32) -> Self {
+        self.map(|v| v.powi(n))
+    }
+    #[inline]
+    fn powf(self, e: f64) -> Self {
+        self.map(|v| v.powf(e))
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        self.map(f64::abs)
+    }
+    #[inline(always)]
+    fn sign(self) -> Self {
+        self.map(<f64 as Real>::sign)
     }
     #[inline]
     fn is_finite(self) -> bool {
@@ -395,6 +525,79 @@ impl<const N: usize, T: Real<Re = T>> Real for Dual<N, T> {
     fn recip(self) -> Self {
         let r = self.re.recip();
         self.chain(r, -(r * r))
+    }
+    #[inline]
+    fn exp(self) -> Self {
+        let e = self.re.exp();
+        self.chain(e, e)
+    }
+    #[inline]
+    fn ln(self) -> Self {
+        self.chain(self.re.ln(), self.re.recip())
+    }
+    #[inline]
+    fn sinh(self) -> Self {
+        self.chain(self.re.sinh(), self.re.cosh())
+    }
+    #[inline]
+    fn cosh(self) -> Self {
+        self.chain(self.re.cosh(), self.re.sinh())
+    }
+    #[inline]
+    fn tanh(self) -> Self {
+        let t = self.re.tanh();
+        self.chain(t, T::one() - t * t)
+    }
+    #[inline]
+    fn tan(self) -> Self {
+        let t = self.re.tan();
+        self.chain(t, t * t + 1.0)
+    }
+    #[inline]
+    fn atan(self) -> Self {
+        self.chain(self.re.atan(), (self.re * self.re + 1.0).recip())
+    }
+    #[inline]
+    fn atan2(self, x: Self) -> Self {
+        let (y0, x0) = (self.re, x.re);
+        let inv = (x0 * x0 + y0 * y0).recip();
+        let (a, b) = (x0 * inv, y0 * inv);
+        let mut eps = self.eps;
+        for j in 0..N {
+            eps[j] = a * self.eps[j] - b * x.eps[j];
+        }
+        Self {
+            re: y0.atan2(x0),
+            eps,
+        }
+    }
+    #[inline]
+    fn powi(self, n: i32) -> Self {
+        if n == 0 {
+            return Self::one();
+        }
+        let v = self.re.powi(n);
+        // n·xⁿ⁻¹; n − 1 overflows only for i32::MIN, where xⁿ / x is used instead
+        let d = match n.checked_sub(1) {
+            Some(m) => self.re.powi(m),
+            None => v / self.re,
+        };
+        self.chain(v, d * n as f64)
+    }
+    #[inline]
+    fn powf(self, e: f64) -> Self {
+        if e == 0.0 {
+            return Self::one();
+        }
+        self.chain(self.re.powf(e), self.re.powf(e - 1.0) * e)
+    }
+    #[inline]
+    fn abs(self) -> Self {
+        self.chain(self.re.abs(), self.re.sign())
+    }
+    #[inline]
+    fn sign(self) -> Self {
+        Self::from_re(self.re.sign())
     }
     #[inline]
     fn is_finite(self) -> bool {
