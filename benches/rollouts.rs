@@ -1,4 +1,4 @@
-//! Rollouts with sensitivity per second, on every scoring path (`planner::Path`) a system
+//! Rollouts with sensitivity per second, on every scoring path (`scoring::Path`) a system
 //! supports, and the per-step work of each path.
 //!
 //! * Mass, paper discretisation (Euler, 1001 samples): one stored rollout; one scored
@@ -15,20 +15,21 @@ use criterion::measurement::WallTime;
 use criterion::{
     BatchSize, BenchmarkGroup, Criterion, Throughput, criterion_group, criterion_main,
 };
-use sensitivity_tubes::planner::{
-    self, NoObserver, Path, Planner, PlannerConfig, Score, Scorer, Scratch,
-};
+use sensitivity_tubes::planner::{NoObserver, Planner, PlannerConfig};
+use sensitivity_tubes::problems::mass;
+use sensitivity_tubes::problems::ur as paper;
+use sensitivity_tubes::scoring::{self, Path, Score, Scorer, Scratch};
 use sensitivity_tubes::sensitivity::{RefPoint, seed_parameters};
 use sensitivity_tubes::systems::chain::{
     ChainData, forward_dynamics, forward_dynamics_mass_derivative,
 };
-use sensitivity_tubes::systems::mass;
-use sensitivity_tubes::systems::ur::{UrProblem, ur10e};
+use sensitivity_tubes::systems::ur::ur10e;
+use sensitivity_tubes::task::InputLimits;
 use sensitivity_tubes::{
     ClosedLoop, Dual, Integrator, Problem, Real, Reference, Tangent, TubeShape, rollout,
 };
 use std::hint::black_box;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// `k` candidates near `guess` (small distinct offsets) and a score buffer for them.
 fn batch(guess: &[f64], k: usize) -> (Vec<f64>, Vec<Score>) {
@@ -82,7 +83,7 @@ fn score_benches<Sys: ClosedLoop<NP>, const NP: usize>(
             g.throughput(Throughput::Elements(1));
             g.bench_function(format!("{name}/score_1thread"), |b| {
                 b.iter(|| {
-                    planner::evaluate(pb, TubeShape::Hyperbox, 1e3, black_box(guess), &mut scratch)
+                    scoring::evaluate(pb, TubeShape::Hyperbox, 1e3, black_box(guess), &mut scratch)
                 })
             });
         }
@@ -105,10 +106,10 @@ fn step_benches<Sys: ClosedLoop<NP>, const NP: usize>(
     pb: &Problem<Sys, NP>,
     guess: &[f64],
 ) {
-    let d = pb.system.dims();
-    let r = pb.family.curve(guess).unwrap();
+    let d = pb.system().dims();
+    let r = pb.family().curve(guess).unwrap();
     let (mut y, mut dy, mut ddy) = (vec![0.0; d.ny], vec![0.0; d.ny], vec![0.0; d.ny]);
-    let t = 0.5 * pb.grid.tf;
+    let t = 0.5 * pb.grid().tf;
     r.eval(t, &mut y, &mut dy, &mut ddy);
     let rp = RefPoint {
         y: &y,
@@ -122,22 +123,28 @@ fn step_benches<Sys: ClosedLoop<NP>, const NP: usize>(
             Dual::new(v, std::array::from_fn(|j| 0.01 * (1 + i + j) as f64))
         })
         .collect();
-    let p = seed_parameters(&pb.system.nominal());
+    let p = seed_parameters(&pb.system().nominal());
     let (mut u, mut dz) = (vec![Dual::zero(); d.nu], vec![Dual::zero(); d.nx]);
     g.throughput(Throughput::Elements(1));
     g.bench_function("step_rhs/generic", |b| {
         b.iter(|| {
-            pb.system.control(t, &[], black_box(&z), &rp, &mut u);
-            pb.system.plant(&z, &u, &p, &mut dz);
+            pb.system().control(t, &[], black_box(&z), &rp, &mut u);
+            pb.system().plant(&z, &u, &p, &mut dz);
             dz[d.nx - 1]
         })
     });
-    if pb.system.has_closed_loop_tangent() {
+    if sensitivity_tubes::has_hand_tangent(pb.system()) {
         let mut scratch = sensitivity_tubes::TangentScratch::default();
         g.bench_function("step_rhs/hand", |b| {
             b.iter(|| {
-                pb.system
-                    .closed_loop_tangent(t, black_box(&z), &rp, &mut u, &mut dz, &mut scratch);
+                pb.system().closed_loop_tangent(
+                    t,
+                    black_box(&z),
+                    &rp,
+                    &mut u,
+                    &mut dz,
+                    &mut scratch,
+                );
                 dz[d.nx - 1]
             })
         });
@@ -146,13 +153,13 @@ fn step_benches<Sys: ClosedLoop<NP>, const NP: usize>(
 
 fn mass_rollouts(c: &mut Criterion) {
     let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
-    let guess = pb.family.min_norm_guess().unwrap();
-    let reference = pb.family.curve(&guess).unwrap();
+    let guess = pb.family().min_norm_guess().unwrap();
+    let reference = pb.family().curve(&guess).unwrap();
     let mut g = c.benchmark_group("mass_euler_1001");
     g.measurement_time(Duration::from_secs(3));
     g.throughput(Throughput::Elements(1));
     g.bench_function("rollout_stored_1thread", |b| {
-        b.iter(|| rollout(&pb.system, black_box(&reference), &pb.grid).unwrap())
+        b.iter(|| rollout(pb.system(), black_box(&reference), pb.grid()).unwrap())
     });
     step_benches(&mut g, &pb, &guess);
     g.sample_size(20);
@@ -171,7 +178,7 @@ fn mass_rollouts(c: &mut Criterion) {
                 )
                 .unwrap()
             },
-            |mut p| p.step(Instant::now(), &mut NoObserver).unwrap(),
+            |mut p| p.step(&mut NoObserver).unwrap(),
             BatchSize::LargeInput,
         )
     });
@@ -179,9 +186,13 @@ fn mass_rollouts(c: &mut Criterion) {
 }
 
 fn ur10e_rollouts(c: &mut Criterion) {
-    let mut pb = UrProblem::ur10e(Integrator::Euler).unwrap();
-    pb.limits = vec![47.84; 6];
-    let guess = pb.family.min_norm_guess().unwrap();
+    let pb = paper::ur10e_problem(Integrator::Euler)
+        .unwrap()
+        .to_builder()
+        .set(InputLimits::symmetric(vec![47.84; 6]).unwrap())
+        .build()
+        .unwrap();
+    let guess = pb.family().min_norm_guess().unwrap();
     let mut g = c.benchmark_group("ur10e_euler_201");
     g.measurement_time(Duration::from_secs(3));
     step_benches(&mut g, &pb, &guess);

@@ -4,7 +4,7 @@
 //!
 //! `cargo run --release --example campaign -- --model ur10e --seed 0 --references 20 --samples 200`
 //!
-//! **References**: the same generator as the `tube_ratio` example (`common::random_references`:
+//! **References**: the same generator as the `tube_ratio` example (`problem::random_references`:
 //! min-norm guess plus `N(0, σ²)`, `σ = 0.25 rad`, on the 18 free Bézier control points,
 //! rejected on divergence or nominal torque above the rated effort). The authors' generator is
 //! unpublished, so the population differs from theirs.
@@ -23,8 +23,9 @@
 mod common;
 
 use clap::Parser;
-use common::{ModelArg, RandomReferenceConfig, random_references};
+use common::ModelArg;
 use sensitivity_tubes::montecarlo::{self, MonteCarlo};
+use sensitivity_tubes::problem::{RandomReferenceConfig, random_references};
 use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::json;
 
@@ -105,20 +106,22 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         let cfg = MonteCarlo {
             samples: args.samples,
             vertices: false,
-            seed: montecarlo::mix(args.seed, 1_000_000 + j as u64),
+            seed: sensitivity_tubes::seed::mix(args.seed, 1_000_000 + j as u64),
             saturate: false,
             shapes: shapes.clone(),
             tube_skip: 0,
             keep: 0,
             per_channel: args.per_channel,
+            obstacles: Vec::new(),
         };
         let rep = montecarlo::validate(
-            &pb.system,
+            pb.system(),
             &r.reference,
-            &pb.grid,
+            pb.grid(),
             &r.evaluation.trajectory,
-            &pb.uncertainty,
-            &pb.limits,
+            pb.uncertainty(),
+            pb.symmetric_input_limits()
+                .ok_or("symmetric input limits")?,
             &cfg,
         )?;
         let n = rep.draws as f64;
@@ -216,7 +219,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             "draws": draws,
             "sigma_rad": args.sigma,
             "candidates": refs.candidates,
-            "rejected_effort": refs.rejected_effort,
+            "rejected_effort": refs.rejected_limits,
             "rejected_diverged": refs.rejected_diverged,
             "diverged": diverged,
             "limit_violations": limit_violations,

@@ -6,12 +6,12 @@
 mod common;
 
 use clap::Parser;
-use common::{IntegratorArg, PathArg, TubeArg};
-use sensitivity_tubes::TubeShape;
 use sensitivity_tubes::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::planner::{Planner, PlannerConfig};
+use sensitivity_tubes::problems::mass;
 use sensitivity_tubes::record::{record_montecarlo, record_plan};
-use sensitivity_tubes::systems::mass;
+use sensitivity_tubes::scoring::Path;
+use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::json;
 use std::time::Duration;
 
@@ -30,15 +30,15 @@ struct Args {
     /// Seed of the planner and the Monte Carlo.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Tube used in the constraint.
-    #[arg(long, value_enum, default_value_t = TubeArg::Box)]
-    tube: TubeArg,
-    /// Superquadric order.
+    /// Tube used in the constraint: box, ellipsoid or superquadric:K.
+    #[arg(long, default_value = "box")]
+    tube: TubeShape,
+    /// Order of the superquadric tube evaluated beside the box and the ellipsoid.
     #[arg(long, default_value_t = 50.0)]
     k: f64,
-    /// Integrator (euler = the paper's discretisation).
-    #[arg(long, value_enum, default_value_t = IntegratorArg::Euler)]
-    integrator: IntegratorArg,
+    /// Integrator: euler (the paper's discretisation) or rk4.
+    #[arg(long, default_value = "euler")]
+    integrator: Integrator,
     /// Control points per axis (9 = the paper's degree-8 polynomial; more: clamped B-spline).
     #[arg(long, default_value_t = 9)]
     control_points: usize,
@@ -50,8 +50,8 @@ struct Args {
     threads: usize,
     /// How candidates are scored (every path is exact; the plan's score is always re-checked
     /// on the generic path).
-    #[arg(long, value_enum, default_value_t = PathArg::Auto)]
-    path: PathArg,
+    #[arg(long, default_value = "auto")]
+    path: Path,
     /// Initial exploration scale (m).
     #[arg(long, default_value_t = 0.3)]
     sigma0: f64,
@@ -76,8 +76,8 @@ fn main() -> std::process::ExitCode {
 fn run() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
     let threads = common::init_threads(args.threads)?;
-    let shape = args.tube.shape(args.k)?;
-    let pb = mass::paper_problem(args.integrator.into(), args.control_points)?;
+    let shape = args.tube;
+    let pb = mass::paper_problem(args.integrator, args.control_points)?;
     let cfg = PlannerConfig {
         samples: args.samples,
         max_iterations: args.iterations,
@@ -85,12 +85,12 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         sigma0: args.sigma0,
         shape,
         seed: args.seed,
-        path: args.path.into(),
+        path: args.path,
         active_covariance: !args.passive,
         ..PlannerConfig::default()
     };
     let mut planner = Planner::new(&pb, cfg)?;
-    println!("scoring path: {:?}", planner.path());
+    println!("scoring path: {}", planner.path());
     let mut rec = common::recorder(&args.out, args.no_log)?;
     let plan = common::optimise(&mut planner, &pb, args.iterations, rec.as_mut(), |y| {
         [y[0], y[1], y[2]]
@@ -103,17 +103,18 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     ];
     let ev = pb.evaluate(&plan.reference, &shapes)?;
     let rep = montecarlo::validate(
-        &pb.system,
+        pb.system(),
         &plan.reference,
-        &pb.grid,
+        pb.grid(),
         &ev.trajectory,
-        &pb.uncertainty,
-        &pb.limits,
+        pb.uncertainty(),
+        pb.symmetric_input_limits()
+            .ok_or("the mass problem has symmetric input limits")?,
         &MonteCarlo {
             samples: args.mc,
             seed: args.seed,
             shapes: shapes.to_vec(),
-            tube_skip: pb.tube_skip,
+            tube_skip: pb.tube_skip(),
             keep: if args.no_log { 0 } else { 10 },
             ..MonteCarlo::default()
         },
@@ -123,7 +124,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         "3D mass: {} control points/axis, {:?}, ts = 5 ms, {} samples, +-25 %, |u| <= 16 N, constraint tube: {}",
         args.control_points,
         args.integrator,
-        pb.grid.samples,
+        pb.grid().samples,
         match shape {
             TubeShape::Superquadric { k } => format!("superquadric k={k}"),
             s => s.name().to_string(),
@@ -158,7 +159,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         "{:<44} {:>14.7e} {:>12}",
         "certified optimum (convex solver, hyperbox)", 3.4265917e-09, "0"
     );
-    if matches!(args.integrator, IntegratorArg::Euler) && args.control_points == 9 {
+    if args.integrator == Integrator::Euler && args.control_points == 9 {
         println!(
             "gap to the certified optimum: {:+.4} %   stop: {:?}",
             100.0 * (plan.score.objective / 3.4265917e-09 - 1.0),
@@ -202,7 +203,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     println!("summary: {}", args.summary);
     if let Some(mut r) = rec {
         record_plan(&mut r, &pb, &ev.trajectory, args.k)?;
-        let (path, half) = mass::position_tube(&ev.trajectory, &pb.uncertainty);
+        let (path, half) = mass::position_tube(&ev.trajectory, pb.uncertainty());
         r.scene(&ev.trajectory.t, &path, &half)?;
         record_montecarlo(&mut r, &ev.trajectory, &rep)?;
         let done = r.finish()?;

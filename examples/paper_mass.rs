@@ -8,8 +8,8 @@ mod common;
 
 use clap::Parser;
 use sensitivity_tubes::montecarlo::{self, MonteCarlo};
+use sensitivity_tubes::problems::mass::{self, RES_BOX, RES_SQ};
 use sensitivity_tubes::record::{record_montecarlo, record_plan};
-use sensitivity_tubes::systems::mass::{self, RES_BOX, RES_SQ};
 use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::json;
 
@@ -46,7 +46,7 @@ fn main() -> std::process::ExitCode {
 fn run() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
     let pb = mass::paper_problem(Integrator::Euler, 9)?;
-    let guess = pb.family.curve(&pb.family.min_norm_guess()?)?;
+    let guess = pb.family().curve(&pb.family().min_norm_guess()?)?;
     let cases = [
         ("initial_guess", "min-norm initial guess", guess, None),
         (
@@ -66,7 +66,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         samples: args.mc,
         seed: args.seed,
         shapes: SHAPES.to_vec(),
-        tube_skip: pb.tube_skip,
+        tube_skip: pb.tube_skip(),
         ..MonteCarlo::default()
     };
     let mut rec = common::recorder(&args.out, args.no_log)?;
@@ -90,12 +90,13 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     for (key, label, r, paper) in &cases {
         let ev = pb.evaluate(r, &SHAPES)?;
         let rep = montecarlo::validate(
-            &pb.system,
+            pb.system(),
             r,
-            &pb.grid,
+            pb.grid(),
             &ev.trajectory,
-            &pb.uncertainty,
-            &pb.limits,
+            pb.uncertainty(),
+            pb.symmetric_input_limits()
+                .ok_or("symmetric input limits")?,
             &MonteCarlo {
                 keep: if *key == "res_sq" && rec.is_some() {
                     10
@@ -107,7 +108,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         )?;
         if let (Some(r), "res_sq") = (rec.as_mut(), *key) {
             record_plan(r, &pb, &ev.trajectory, 50.0)?;
-            let (path, half) = mass::position_tube(&ev.trajectory, &pb.uncertainty);
+            let (path, half) = mass::position_tube(&ev.trajectory, pb.uncertainty());
             r.scene(&ev.trajectory.t, &path, &half)?;
             record_montecarlo(r, &ev.trajectory, &rep)?;
         }

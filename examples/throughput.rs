@@ -17,8 +17,9 @@ mod common;
 use clap::Parser;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
-use sensitivity_tubes::planner::{Path, Score, Scorer};
-use sensitivity_tubes::systems::{mass, spring_chain, ur::UrProblem};
+use sensitivity_tubes::problems::{mass, spring_chain, ur as paper};
+use sensitivity_tubes::scoring::{Path, Score, Scorer};
+use sensitivity_tubes::task::InputLimits;
 use sensitivity_tubes::{ClosedLoop, Integrator, Problem, TubeShape};
 use serde_json::{Map, Value, json};
 use std::time::{Duration, Instant};
@@ -62,7 +63,7 @@ fn candidates<Sys: ClosedLoop<NP>, const NP: usize>(
     problem: &Problem<Sys, NP>,
     batch: usize,
 ) -> Result<(Vec<f64>, Vec<Score>), Box<dyn std::error::Error>> {
-    let guess = problem.family.min_norm_guess()?;
+    let guess = problem.family().min_norm_guess()?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let noise = Normal::new(0.0, 0.05)?;
     let cands: Vec<f64> = (0..batch)
@@ -185,7 +186,7 @@ fn report_paths<Sys: ClosedLoop<NP>, const NP: usize>(
     all: usize,
     out: &mut Map<String, Value>,
 ) -> Result<(), Box<dyn std::error::Error>> {
-    let suffix = match problem.grid.integrator {
+    let suffix = match problem.grid().integrator {
         Integrator::Euler => "",
         Integrator::Rk4 => "_rk4",
     };
@@ -215,7 +216,7 @@ fn report<Sys: ClosedLoop<NP>, const NP: usize>(
     all: usize,
 ) -> Result<Value, Box<dyn std::error::Error>> {
     let (one, many, speedup) = measure_pair(problem, path, args.batch, all, args.seconds)?;
-    let steps = problem.grid.steps() as f64;
+    let steps = problem.grid().steps() as f64;
     for (threads, rate) in [(1, one), (all, many)] {
         let ns_step = 1e9 * threads as f64 / (rate * steps);
         println!(
@@ -243,7 +244,7 @@ fn chain_row<const NP: usize>(
     let pb = spring_chain::problem::<NP>(Integrator::Euler, 0.005, 1.0)?;
     let one = measure(&pb, Path::Generic, args.batch, 1, args.seconds)?;
     let many = measure(&pb, Path::Generic, args.batch, all, args.seconds)?;
-    let ns = 1e9 / (one * pb.grid.steps() as f64);
+    let ns = 1e9 / (one * pb.grid().steps() as f64);
     let affine = measure(&pb, Path::Affine, args.batch, all, args.seconds)?;
     println!(
         "  n_p = {NP:>2}: generic {one:>9.0} rollouts/s 1 thread, {many:>9.0} {all} threads ({:.2}x), {ns:>8.0} ns/step, {:>6.1} ns/column; affine {affine:>9.0} {all} threads",
@@ -261,22 +262,24 @@ fn scaling(args: &Args, all: usize) -> Result<Value, Box<dyn std::error::Error>>
     println!("horizon (mass, Euler, 5 ms, {all} threads):");
     let mut horizon = Vec::new();
     for tf in [1.25, 2.5, 5.0, 10.0] {
-        let mut pb = mass::paper_problem(Integrator::Euler, 9)?;
-        pb.grid = sensitivity_tubes::Grid::new(Integrator::Euler, 0.005, tf)?;
-        pb.family = sensitivity_tubes::CurveFamily::new(
-            sensitivity_tubes::SplineBasis::new(8, 9)?,
-            tf,
-            &sensitivity_tubes::Boundary::rest(&[0.0; 3]),
-            &sensitivity_tubes::Boundary::rest(&mass::MASS_GOAL),
-        )?;
+        let pb = mass::paper_problem(Integrator::Euler, 9)?
+            .to_builder()
+            .grid(sensitivity_tubes::Grid::new(Integrator::Euler, 0.005, tf)?)
+            .family(sensitivity_tubes::CurveFamily::new(
+                sensitivity_tubes::SplineBasis::new(8, 9)?,
+                tf,
+                &sensitivity_tubes::Boundary::rest(&[0.0; 3]),
+                &sensitivity_tubes::Boundary::rest(&mass::MASS_GOAL),
+            )?)
+            .build()?;
         let rate = measure(&pb, Path::Generic, args.batch, all, args.seconds)?;
         let affine = measure(&pb, Path::Affine, args.batch, all, args.seconds)?;
         println!(
             "  {:>5} samples: generic {rate:>9.0} rollouts/s, {:>7.1} ns/step; affine {affine:>9.0} rollouts/s",
-            pb.grid.samples,
-            1e9 * all as f64 / (rate * pb.grid.steps() as f64)
+            pb.grid().samples,
+            1e9 * all as f64 / (rate * pb.grid().steps() as f64)
         );
-        horizon.push(json!({"samples": pb.grid.samples, "rollouts_per_s": rate, "affine_rollouts_per_s": affine}));
+        horizon.push(json!({"samples": pb.grid().samples, "rollouts_per_s": rate, "affine_rollouts_per_s": affine}));
     }
     println!("batch size K (mass, paper discretisation, {all} threads):");
     let pb = mass::paper_problem(Integrator::Euler, 9)?;
@@ -318,7 +321,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         let mut m = Map::new();
         for integ in [Integrator::Euler, Integrator::Rk4] {
             let pb = mass::paper_problem(integ, 9)?;
-            let name = format!("mass {:?} {}", integ, pb.grid.samples);
+            let name = format!("mass {:?} {}", integ, pb.grid().samples);
             report_paths(&name, &pb, &args, all, &mut m)?;
         }
         out.insert("mass".into(), Value::Object(m));
@@ -326,12 +329,16 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     if args.system != SystemArg::Mass {
         let mut m = Map::new();
         for integ in [Integrator::Euler, Integrator::Rk4] {
-            let mut pb = UrProblem::ur10e(integ)?;
-            pb.limits = vec![47.84; 6];
-            let name = format!("ur10e {:?} {}", integ, pb.grid.samples);
+            let pb = paper::ur10e_problem(integ)?
+                .to_builder()
+                .set(InputLimits::symmetric(vec![47.84; 6])?)
+                .build()?;
+            let name = format!("ur10e {:?} {}", integ, pb.grid().samples);
             report_paths(&name, &pb, &args, all, &mut m)?;
             // the implicit-function forward dynamics on the generic path, for comparison
-            pb.system.implicit_dynamics = true;
+            let mut arm = pb.system().clone();
+            arm.implicit_dynamics = true;
+            let pb = pb.to_builder().system(arm).build()?;
             let key = if integ == Integrator::Euler {
                 "implicit"
             } else {

@@ -5,7 +5,7 @@
 //! `cargo run --release --example tube_ratio -- --model ur10e --seed 0 --references 50`
 //!
 //! **References.** The authors' trajectory generator is unpublished; ours (shared with the
-//! `campaign` example, `common::random_references`) takes the min-norm initial guess of the
+//! `campaign` example, `problem::random_references`) takes the min-norm initial guess of the
 //! paper's problem (degree-8 Bézier per joint, from rest at `q0` to rest at `q_f` in 1 s) and
 //! adds an independent Gaussian `N(0, σ²)`, `σ = 0.25 rad` (`--sigma`), to each of its 18 free
 //! control points, so the boundary conditions hold by construction. A candidate is kept when its
@@ -26,7 +26,8 @@
 mod common;
 
 use clap::Parser;
-use common::{ModelArg, RandomReferenceConfig, random_references};
+use common::ModelArg;
+use sensitivity_tubes::problem::{RandomReferenceConfig, random_references};
 use sensitivity_tubes::tube::volume_ratio;
 use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::json;
@@ -104,7 +105,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         .iter()
         .map(|&k| TubeShape::superquadric(k))
         .collect::<Result<_, _>>()?;
-    let np = pb.uncertainty.nominal().len();
+    let np = pb.uncertainty().nominal().len();
     let volumes: Vec<f64> = ORDERS
         .iter()
         .map(|&k| volume_ratio(np, k))
@@ -123,7 +124,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         let theta = &r.evaluation.trajectory.theta;
         let alpha_b: Vec<f64> = theta
             .iter()
-            .map(|row| pb.uncertainty.radius(TubeShape::Hyperbox, row))
+            .map(|row| pb.uncertainty().radius(TubeShape::Hyperbox, row))
             .collect();
         let cut = ZERO_RADIUS * alpha_b.iter().fold(0.0f64, |m, &v| m.max(v));
         for (row, &ab) in theta.iter().zip(&alpha_b) {
@@ -133,7 +134,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             }
             let mut prev = 0.0f64;
             for (k, s) in shapes.iter().enumerate() {
-                let q = pb.uncertainty.radius(*s, row) / ab;
+                let q = pb.uncertainty().radius(*s, row) / ab;
                 if q < prev - 1e-12 {
                     nonmonotone += 1;
                 }
@@ -206,14 +207,14 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             "references": refs.accepted.len(),
             "sigma_rad": args.sigma,
             "candidates": refs.candidates,
-            "rejected_effort": refs.rejected_effort,
+            "rejected_effort": refs.rejected_limits,
             "rejected_diverged": refs.rejected_diverged,
             "ratios_per_k": per_k,
             "skipped_zero_radius": skipped,
             "nonmonotone_in_k": nonmonotone,
             "integrator": "euler",
-            "ts": pb.grid.ts,
-            "samples": pb.grid.samples,
+            "ts": pb.grid().ts,
+            "samples": pb.grid().samples,
             "mass_uncertainty": 0.2,
             "k": kmap,
         }),

@@ -7,12 +7,14 @@
 mod common;
 
 use clap::Parser;
-use common::{IntegratorArg, PathArg, TubeArg};
 use sensitivity_tubes::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::planner::{Planner, PlannerConfig};
+use sensitivity_tubes::problems::ur::{self as paper, UR_SUPERQUADRIC_ORDER};
 use sensitivity_tubes::record::{record_montecarlo, record_plan};
-use sensitivity_tubes::systems::ur::{self, UR_SUPERQUADRIC_ORDER, UrProblem};
-use sensitivity_tubes::{Objective, TubeShape};
+use sensitivity_tubes::scoring::Path;
+use sensitivity_tubes::systems::ur;
+use sensitivity_tubes::task::{InputLimits, TaskTerm, TubePeak};
+use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::json;
 use std::time::Duration;
 
@@ -68,15 +70,15 @@ struct Args {
     /// Seed of the planner and the Monte Carlo.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Tube used in the constraint.
-    #[arg(long, value_enum, default_value_t = TubeArg::Box)]
-    tube: TubeArg,
-    /// Superquadric order.
+    /// Tube used in the constraint: box, ellipsoid or superquadric:K.
+    #[arg(long, default_value = "box")]
+    tube: TubeShape,
+    /// Order of the superquadric tube evaluated beside the box and the ellipsoid.
     #[arg(long, default_value_t = UR_SUPERQUADRIC_ORDER)]
     k: f64,
-    /// Integrator (euler = the paper's discretisation).
-    #[arg(long, value_enum, default_value_t = IntegratorArg::Euler)]
-    integrator: IntegratorArg,
+    /// Integrator: euler (the paper's discretisation) or rk4.
+    #[arg(long, default_value = "euler")]
+    integrator: Integrator,
     /// Monte Carlo draws (plus the 64 vertices).
     #[arg(long, default_value_t = 500)]
     mc: usize,
@@ -85,8 +87,8 @@ struct Args {
     threads: usize,
     /// How candidates are scored (every path is exact; the plan's score is always re-checked
     /// on the generic path).
-    #[arg(long, value_enum, default_value_t = PathArg::Auto)]
-    path: PathArg,
+    #[arg(long, default_value = "auto")]
+    path: Path,
     /// Initial exploration scale in rad (default 0.5, or 1.0 with --min-bound: the minimax
     /// problem needs a wider first search; measured in README).
     #[arg(long)]
@@ -109,17 +111,17 @@ fn main() -> std::process::ExitCode {
 fn run() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
     let threads = common::init_threads(args.threads)?;
-    let shape = args.tube.shape(args.k)?;
-    let (mut pb, name, best_known, best_bound, gravity_floor) = match args.model {
+    let shape = args.tube;
+    let (pb, name, best_known, best_bound, gravity_floor) = match args.model {
         Model::Ur10e => (
-            UrProblem::ur10e(args.integrator.into())?,
+            paper::ur10e_problem(args.integrator)?,
             "ur10e",
             0.01920,
             43.76,
             42.585,
         ),
         Model::Ur5ePaper => (
-            UrProblem::ur5e_paper(args.integrator.into())?,
+            paper::ur5e_paper_problem(args.integrator)?,
             "ur5e-paper",
             0.009009,
             20.44,
@@ -127,13 +129,13 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         ),
     };
     // the paper's rule at the min-norm guess
-    let guess = pb.family.curve(&pb.family.min_norm_guess()?)?;
+    let guess = pb.family().curve(&pb.family().min_norm_guess()?)?;
     let sq10 = TubeShape::Superquadric {
         k: UR_SUPERQUADRIC_ORDER,
     };
     let g = pb.evaluate(&guess, &[sq10, TubeShape::Hyperbox])?;
     let peak_sq = g.max_abs_u_plus_radius(sq10);
-    let rule = ur::paper_torque_limit(peak_sq);
+    let rule = paper::paper_torque_limit(peak_sq);
     let limits = match (&args.limits, args.limit) {
         (Some(l), _) if l.len() != 6 => {
             return Err(format!("--limits needs 6 values (one per joint), got {}", l.len()).into());
@@ -142,14 +144,25 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         (None, Some(l)) => vec![l; 6],
         (None, None) => vec![rule; 6],
     };
-    pb.limits = limits.clone();
-    if args.min_bound {
-        pb.objective = Objective::TubePeak;
-        pb.limits = vec![f64::INFINITY; 6];
-    }
+    // the paper's task with these limits (what the plan is checked against), and the one
+    // planned: the same, or for --min-bound the tube peak without limits
+    let check = pb
+        .to_builder()
+        .set(InputLimits::symmetric(limits.clone())?)
+        .build()?;
+    let pb = if args.min_bound {
+        check
+            .to_builder()
+            .retain(|t| !matches!(t, TaskTerm::Kernel(_) | TaskTerm::InputLimits(_)))
+            .term(TubePeak)
+            .build()?
+    } else {
+        check.clone()
+    };
     println!(
         "{name}: Euler/RK4 = {:?}, ts = 5 ms, {} samples, masses +-20 %, Kp = 100, Kd = 10",
-        args.integrator, pb.grid.samples
+        args.integrator,
+        pb.grid().samples
     );
     println!(
         "initial guess: ||PiWPi'||_2 = {:.7}, max(|u| + alpha_Q(k=10)) = {:.4} Nm -> paper rule 0.92 floor(.) = {:.2} Nm",
@@ -169,7 +182,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             .unwrap_or(if args.min_bound { 1.0 } else { 0.5 }),
         shape,
         seed: args.seed,
-        path: args.path.into(),
+        path: args.path,
         active_covariance: !args.passive,
         restart_window: args.restart_window,
         ..PlannerConfig::default()
@@ -183,14 +196,14 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     if warmup > 0 {
         println!(
             "coarse-to-fine: {warmup} iterations on a {}-sample grid (ts = {} ms), then the paper's",
-            coarse.grid.samples,
-            coarse.grid.ts * 1e3
+            coarse.grid().samples,
+            coarse.grid().ts * 1e3
         );
     }
     let mut planner = Planner::with_warmup(&pb, &coarse, warmup, cfg)?;
-    println!("scoring path: {:?}", planner.path());
+    println!("scoring path: {}", planner.path());
     let mut rec = common::recorder(&args.out, args.no_log)?;
-    let arm = pb.system.clone();
+    let arm = pb.system().clone();
     let plan = common::optimise(&mut planner, &pb, args.iterations, rec.as_mut(), |q| {
         ur::link_poses(&arm, &std::array::from_fn(|j| q[j]))[6]
             .0
@@ -202,9 +215,6 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         TubeShape::Superquadric { k: args.k },
         TubeShape::Ellipsoid,
     ];
-    let mut check = pb.clone();
-    check.limits = limits.clone();
-    check.objective = UrProblem::ur10e(args.integrator.into())?.objective;
     let ev = check.evaluate(&plan.reference, &shapes)?;
     let hb_margin = ev.margin_of(TubeShape::Hyperbox).unwrap_or(f64::NAN);
     let bound = ev.max_abs_u_plus_radius(TubeShape::Hyperbox);
@@ -269,11 +279,11 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     };
     let mc = |saturate| {
         montecarlo::validate(
-            &pb.system,
+            pb.system(),
             &plan.reference,
-            &pb.grid,
+            pb.grid(),
             &ev.trajectory,
-            &pb.uncertainty,
+            pb.uncertainty(),
             &mc_limits,
             &MonteCarlo {
                 samples: args.mc,
@@ -320,12 +330,12 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(mut r) = rec {
         let tr = &ev.trajectory;
         record_plan(&mut r, &check, tr, args.k)?;
-        let (path, half) = ur::flange_tube(&pb.system, tr, &pb.uncertainty);
+        let (path, half) = ur::flange_tube(pb.system(), tr, pb.uncertainty());
         r.scene(&tr.t, &path, &half)?;
         let links: Vec<_> = (0..tr.len())
             .map(|i| {
                 let x = tr.x_at(i);
-                ur::link_poses(&pb.system, &std::array::from_fn(|j| x[j]))
+                ur::link_poses(pb.system(), &std::array::from_fn(|j| x[j]))
             })
             .collect();
         r.arm(&tr.t, &links, 0.05)?;

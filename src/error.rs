@@ -71,7 +71,7 @@ pub enum Error {
         value: f64,
     },
     /// The closed loop is not affine in the reference, so the superposition path
-    /// ([`crate::affine`]) does not apply: a probe rollout deviated from the superposition by
+    /// ([`crate::scoring::AffineModel`]) does not apply: a probe rollout deviated from the superposition by
     /// this much, relative to the largest magnitude of the same output.
     NotAffine {
         /// Largest relative deviation found.
@@ -86,6 +86,17 @@ pub enum Error {
     Diverged {
         /// Sample index where the state or input stopped being finite.
         sample: usize,
+    },
+    /// A search gave up before finding enough of what it looked for.
+    Exhausted {
+        /// What was looked for.
+        what: &'static str,
+        /// How many were found.
+        found: usize,
+        /// How many were wanted.
+        wanted: usize,
+        /// Attempts made.
+        attempts: usize,
     },
     /// Writing a log or summary failed.
     Io {
@@ -130,13 +141,22 @@ impl fmt::Display for Error {
                 f,
                 "the closed loop is not affine in the reference (relative deviation {deviation:.3e})"
             ),
-            Error::Unsupported { what } => write!(f, "not supported by this system: {what}"),
+            Error::Unsupported { what } => write!(f, "not supported: {what}"),
             Error::Diverged { sample } => {
                 write!(
                     f,
                     "simulation diverged (non-finite state) at sample {sample}"
                 )
             }
+            Error::Exhausted {
+                what,
+                found,
+                wanted,
+                attempts,
+            } => write!(
+                f,
+                "only {found} of {wanted} {what} found in {attempts} attempts"
+            ),
             Error::Io { what, kind } => write!(f, "could not write {what}: {kind}"),
         }
     }

@@ -7,42 +7,56 @@
 //! them. The closed-loop sensitivities `Π = ∂x/∂p`, `Θ = ∂u/∂p` (eq. 3–5) map that box to
 //! *sensitivity tubes*, worst-case envelopes of every state and input (eq. 8–10).
 //!
-//! * [`dual`]: the scalar abstraction and dual numbers (forward-mode AD);
+//! Dependencies run one way, from the model to the tools around the planner:
+//!
+//! * [`dual`]: the scalar abstraction and dual numbers (forward-mode AD); [`seed`]: seed
+//!   mixing for reproducible parallel draws;
+//! * [`systems`]: plants, controllers and rigid-body dynamics (the paper's point mass, the
+//!   UR arms, a synthetic spring chain);
 //! * [`sensitivity`]: the closed-loop rollout engine with exact discrete sensitivity;
 //! * [`tube`]: hyperbox, ellipsoid and superquadric radii, envelopes, volume ratio;
-//! * [`mod@reference`]: Bézier / clamped B-spline references with pinned boundaries;
-//! * [`problem`] and [`planner`]: the robust planning problem (eq. 46) and the gradient-free
-//!   sampling planner, which scores candidates on the fastest exact [`planner::Path`]:
-//!   automatic differentiation, a system's hand-written tangent (DESIGN §9.5), or
-//!   superposition for closed loops affine in the reference ([`affine`]);
-//! * [`systems`]: the 3D point mass of the paper, the UR arms on a rigid-body dynamics core,
-//!   a synthetic spring chain;
+//!   [`mod@reference`]: Bézier / clamped B-spline references with pinned boundaries;
+//! * [`task`]: pluggable objectives and constraints (the paper's kernel norm, input and state
+//!   limits, obstacles, goals, running costs, your own); [`problem`]: a planning problem for
+//!   any closed loop; [`problems`]: the paper's problems;
+//! * [`scoring`]: the score of a candidate on the fastest exact [`scoring::Path`]: automatic
+//!   differentiation, a system's hand-written tangent (docs/DESIGN.md §9.5), or superposition
+//!   for closed loops affine in the reference;
+//! * [`planner`]: the gradient-free sampling planner (MPPI with covariance adaptation);
 //! * [`montecarlo`]: validation of the tubes by perturbed simulations;
 //! * [`record`]: MCAP logs for Foxglove.
+//!
+//! The design note `docs/DESIGN.md` in the repository has the math (with the paper's
+//! errata), the architecture and the fast paths' conditions; `README.md` shows how to write
+//! your own system and task.
 #![warn(missing_docs)]
 #![allow(clippy::needless_range_loop, clippy::too_many_arguments)]
 
-pub mod affine;
 pub mod dual;
 pub mod error;
 mod linalg;
 pub mod montecarlo;
 pub mod planner;
 pub mod problem;
+pub mod problems;
 pub mod record;
 pub mod reference;
+pub mod scoring;
+pub mod seed;
 pub mod sensitivity;
 pub mod systems;
+pub mod task;
 pub mod tube;
 
 pub use dual::{Dual, LANES, Lanes, Real, Scalar};
 pub use error::{Error, Result};
-pub use problem::{Evaluation, Objective, Problem};
+pub use problem::{Evaluation, Problem, ProblemBuilder};
 pub use reference::{
     Boundary, CurveFamily, LaneReference, Reference, SplineBasis, SplineReference,
 };
 pub use sensitivity::{
-    ClosedLoop, Dims, Grid, Integrator, RefPoint, Tangent, TangentScratch, Trajectory, rollout,
-    rollout_with,
+    ClosedLoop, Dims, Grid, Integrator, RefPoint, Tangent, TangentScratch, Trajectory,
+    has_hand_tangent, rollout, rollout_with,
 };
+pub use task::{Task, TaskTerm, Term};
 pub use tube::{Envelope, KernelNorm, TubeShape, Uncertainty};

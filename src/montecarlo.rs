@@ -1,4 +1,4 @@
-//! Monte Carlo validation of the sensitivity tubes (DESIGN §7, paper Sec. IV).
+//! Monte Carlo validation of the sensitivity tubes (docs/DESIGN.md §7, paper Sec. IV).
 //!
 //! Parameters are drawn uniformly in the box (plus all its `2^{n_p}` vertices); each draw is
 //! simulated in closed loop with the plant on the drawn `p` and the controller on `p_n`,
@@ -7,14 +7,17 @@
 //! 2 % of the tube's maximum radius (over all inputs and samples), the paper's rule (Sec. IV-B: *invalid* when the draw
 //! stays within the hyperbox tube up to 2 % — so its linearisation error is small — but
 //! leaves the tested tube by more than 2 %), the worst excess in % of the maximum radius, and
-//! how many draws exceed the actuator limits.
+//! how many draws exceed the actuator limits. With obstacles ([`MonteCarlo::obstacles`]) it
+//! also counts the draws whose position enters an obstacle and the deepest penetration.
 //!
 //! Every draw `s` has its own generator seeded from `(seed, s)`, and results are reduced in
 //! draw order, so the report is identical for any number of threads.
 
 use crate::error::{Error, Result, check_len};
 use crate::reference::Reference;
+use crate::seed::mix;
 use crate::sensitivity::{ClosedLoop, Grid, Outcome, Trajectory, Workspace, simulate_perturbed};
+use crate::task::Obstacles;
 use crate::tube::{Envelope, TubeShape, Uncertainty};
 use rand::SeedableRng;
 use rand::distr::{Distribution, Uniform};
@@ -43,6 +46,9 @@ pub struct MonteCarlo {
     /// of the maximum tube radius", admits both; per channel is stricter where one channel's
     /// tube is negligible).
     pub per_channel: bool,
+    /// Obstacles to check every perturbed run against (its position as a point: the run is
+    /// one realisation, its tube is zero); see [`Report::obstacle_hits`].
+    pub obstacles: Vec<Obstacles>,
 }
 
 impl Default for MonteCarlo {
@@ -61,6 +67,7 @@ impl Default for MonteCarlo {
             tube_skip: 0,
             keep: 0,
             per_channel: false,
+            obstacles: Vec::new(),
         }
     }
 }
@@ -120,6 +127,14 @@ pub struct Report<const NP: usize> {
     pub shapes: Vec<ShapeStats>,
     /// The first [`MonteCarlo::keep`] draws.
     pub kept: Vec<Draw<NP>>,
+    /// Draws whose position enters an obstacle of [`MonteCarlo::obstacles`] at some sample
+    /// (signed distance below 0; a diverged draw counts as a hit).
+    pub obstacle_hits: usize,
+    /// Deepest penetration of any draw into any obstacle, `max(0, −min d)` (m).
+    pub worst_penetration: f64,
+    /// Smallest signed distance of any draw's position to any obstacle (`∞` without
+    /// obstacles).
+    pub min_obstacle_distance: f64,
 }
 
 struct DrawResult<const NP: usize> {
@@ -130,6 +145,7 @@ struct DrawResult<const NP: usize> {
     per_shape: Vec<(bool, bool, f64)>,
     hyper_ok: bool,
     kept: Option<Draw<NP>>,
+    obstacle_distance: f64,
 }
 
 /// Run the campaign around the nominal rollout `nominal` (with its sensitivity).
@@ -201,7 +217,16 @@ where
     let total = cfg.samples + nv;
     let unit = Uniform::new_inclusive(-1.0, 1.0).expect("valid range");
     let ns = unc.n_scaled();
-    let sat = if cfg.saturate { Some(limits) } else { None };
+    let negative: Vec<f64> = limits.iter().map(|l| -l).collect();
+    let sat = cfg.saturate.then_some((negative.as_slice(), limits));
+    for o in &cfg.obstacles {
+        if let Some(&k) = o.position.iter().find(|&&k| k >= dims.nx) {
+            return Err(Error::OutOfRange {
+                what: "obstacle position state (must be below n_x)",
+                value: k as f64,
+            });
+        }
+    }
 
     let results: Vec<DrawResult<NP>> = (0..total)
         .into_par_iter()
@@ -267,6 +292,20 @@ where
                         }
                     }
                 }
+                let mut obstacle_distance = f64::INFINITY;
+                if !cfg.obstacles.is_empty() {
+                    if diverged {
+                        obstacle_distance = f64::NEG_INFINITY;
+                    } else {
+                        for x in xs.chunks(dims.nx) {
+                            for o in &cfg.obstacles {
+                                let [a, b, c] = o.position;
+                                let d = o.distance(&[x[a], x[b], x[c]], &[0.0; 3]);
+                                obstacle_distance = obstacle_distance.min(d);
+                            }
+                        }
+                    }
+                }
                 let hyper_ok = !per_shape[hyper_idx].1;
                 let kept = keep.then(|| Draw {
                     p,
@@ -281,6 +320,7 @@ where
                     per_shape,
                     hyper_ok,
                     kept,
+                    obstacle_distance,
                 }
             },
         )
@@ -309,6 +349,9 @@ where
         worst_limit_excess: f64::NEG_INFINITY,
         shapes: vec![],
         kept: vec![],
+        obstacle_hits: 0,
+        worst_penetration: 0.0,
+        min_obstacle_distance: f64::INFINITY,
     };
     for r in results {
         report.diverged += r.diverged as usize;
@@ -324,18 +367,15 @@ where
         if let Some(d) = r.kept {
             report.kept.push(d);
         }
+        report.obstacle_hits += (r.obstacle_distance < 0.0) as usize;
+        report.min_obstacle_distance = report.min_obstacle_distance.min(r.obstacle_distance);
+        if r.obstacle_distance.is_finite() {
+            report.worst_penetration = report.worst_penetration.max(-r.obstacle_distance);
+        }
     }
     if !cfg.shapes.contains(&TubeShape::Hyperbox) {
         stats.pop();
     }
     report.shapes = stats;
     Ok(report)
-}
-
-/// SplitMix64-style mixing of a seed with a stream index (independent, reproducible streams).
-pub fn mix(seed: u64, stream: u64) -> u64 {
-    let mut z = seed ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }

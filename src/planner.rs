@@ -1,12 +1,14 @@
-//! Gradient-free, sampling-based planner (MPPI family with covariance adaptation, DESIGN §5)
-//! for the robust planning problem (eq. 46) with the **exact hyperbox** tube radii (eq. 8).
+//! Gradient-free, sampling-based planner (MPPI family with covariance adaptation,
+//! docs/DESIGN.md §5) for a robust planning [`Problem`] (paper eq. 46 and any other
+//! [`Task`](crate::task::Task)) with the **exact** tube radii (eq. 8).
 //!
 //! Decision vector `θ` = the free control points of the reference ([`CurveFamily`](crate::CurveFamily)). Each
 //! iteration draws `K` candidates `θ_k = θ̄ + σ B D z_k`, `z_k ~ N(0, I)` (plus the unperturbed
 //! mean and the best-so-far), rolls all out in parallel with their sensitivity, and scores
+//! them ([`Score`]):
 //!
-//! `J_k = ln ‖Π_k(t_f) W Π_k(t_f)ᵀ‖_γ + μ · v_k`,
-//! `v_k = (1/N) Σ_t Σ_i (|u_i| + α_i − u_max,i)₊ / u_max,i` (and the same for state limits),
+//! `J_k = ln(objective_k) + μ · v_k`, for the paper's task `objective = ‖Π_k(t_f) W Π_k(t_f)ᵀ‖_γ`
+//! and `v_k = Σ_t Σ_i (|u_i| + α_i − u_max,i)₊ / u_max,i`,
 //!
 //! an exact penalty (for `μ` above the constraint's multiplier the penalised optimum is the
 //! constrained one). The update is **invariant to the cost's scale** (costs span 1e-4 … 1e-9
@@ -27,24 +29,22 @@
 //! re-computed on the generic AD path. [`Planner::with_warmup`] runs the first iterations on
 //! a cheaper problem (a coarser time grid, [`Problem::coarsened`]) and hands the learnt
 //! search distribution over to the real one.
+//!
+//! The algorithm ([`Planner::step`]), the loop that drives it ([`Planner::optimise`], or a
+//! user's own loop over `step` with [`Planner::stop_reason`] and [`Planner::result`]) and the
+//! observers that watch it ([`Observer`]) are separate; all the loop's state (stall counter,
+//! restarts, warm-up) lives in the planner, so both loops behave the same.
 
-use crate::affine::{AffineModel, LANES as AFFINE_LANES};
-use crate::dual::Dual;
-use crate::dual::{LANES, Lanes};
 use crate::error::{Error, Result};
-use crate::montecarlo::mix;
-use crate::problem::{Objective, Problem};
-use crate::reference::LaneReference;
+use crate::problem::Problem;
 use crate::reference::SplineReference;
-use crate::sensitivity::{
-    ClosedLoop, Outcome, Tangent, Workspace, simulate_nominal, simulate_nominal_lanes,
-};
+use crate::scoring::{Path, Score, Scorer, Scratch, evaluate};
+use crate::seed::mix;
+use crate::sensitivity::ClosedLoop;
 use crate::tube::TubeShape;
-use crate::tube::Uncertainty;
 use nalgebra::{DMatrix, DVector};
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
-use rayon::prelude::*;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -88,29 +88,6 @@ pub struct PlannerConfig {
     pub restart_window: usize,
     /// Relative improvement over `restart_window` iterations below which the run restarts.
     pub restart_tolerance: f64,
-}
-
-/// How a candidate is scored. Every path computes the same numbers up to round-off (the tests
-/// check 1e-12); they differ in speed and in what they need from the system.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Path {
-    /// The fastest exact path the problem supports: [`Path::Affine`] when the system says it
-    /// is affine in the reference ([`ClosedLoop::affine_in_reference`]) and that verifies,
-    /// else [`Path::Lanes`] when the system has a hand-written tangent, else
-    /// [`Path::Generic`].
-    #[default]
-    Auto,
-    /// A rollout with forward-mode AD through plant and controller (the oracle).
-    Generic,
-    /// A rollout with the system's hand-written tangent (DESIGN §9.5,
-    /// [`ClosedLoop::closed_loop_tangent`]), one candidate at a time.
-    Hand,
-    /// The hand-written tangent on [`LANES`] candidates at once, one per SIMD lane
-    /// ([`simulate_nominal_lanes`]); the same numbers as [`Path::Hand`], bit for bit.
-    Lanes,
-    /// Superposition of precomputed responses, [`affine::LANES`](crate::affine::LANES) candidates per SIMD register
-    /// ([`crate::affine`]); only for closed loops affine in the reference.
-    Affine,
 }
 
 impl Default for PlannerConfig {
@@ -181,459 +158,6 @@ impl PlannerConfig {
     }
 }
 
-/// The score of one candidate.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Score {
-    /// The objective (`‖Π(t_f) W Π(t_f)ᵀ‖_γ` or the tube peak; `∞` if the rollout diverged).
-    pub objective: f64,
-    /// Relative tube violation summed over the samples,
-    /// `Σ_t Σ_i (|u_i| + α_i − u_max,i)₊ / u_max,i` (+ the same for limited states);
-    /// exactly 0 when the constraint holds at every sample.
-    pub violation: f64,
-    /// Penalised cost `ln(objective) + μ · violation` (`∞` if non-finite).
-    pub cost: f64,
-}
-
-impl Score {
-    /// True when the exact constraint holds.
-    pub fn feasible(&self) -> bool {
-        self.violation == 0.0 && self.objective.is_finite()
-    }
-    /// The score of a diverged (or non-finite) candidate: infinite everything, weight 0.
-    pub const DIVERGED: Score = Score {
-        objective: f64::INFINITY,
-        violation: f64::INFINITY,
-        cost: f64::INFINITY,
-    };
-    /// The score from its objective and violation: `cost = ln(objective) + μ · violation`,
-    /// [`Score::DIVERGED`] when that is not finite (a zero objective is kept: `cost = −∞`).
-    pub fn from_parts(objective: f64, violation: f64, penalty: f64) -> Score {
-        let cost = objective.ln() + penalty * violation;
-        if !(objective.is_finite() && cost.is_finite() || objective == 0.0) {
-            return Score::DIVERGED;
-        }
-        Score {
-            objective,
-            violation,
-            cost,
-        }
-    }
-}
-
-/// The relative excess `(b − l)₊ / l` of a tube bound `b = |u| + α` over its limit `l`, one
-/// term of the violation in [`Score`].
-#[inline(always)]
-pub(crate) fn excess(b: f64, limit: f64) -> f64 {
-    let e = (b - limit) / limit;
-    if e > 0.0 { e } else { 0.0 }
-}
-
-/// Per-thread scratch of [`evaluate`]: the reference being scored, the rollout workspace and
-/// how the tangents are obtained.
-#[derive(Clone)]
-pub struct Scratch<const NP: usize> {
-    reference: SplineReference,
-    ws: Workspace<Dual<NP>>,
-    tangent: Tangent,
-}
-
-impl<const NP: usize> Scratch<NP> {
-    /// Scratch for `problem` with AD tangents.
-    pub fn new<Sys: ClosedLoop<NP>>(problem: &Problem<Sys, NP>) -> Result<Self> {
-        Self::with_tangent(problem, Tangent::Automatic)
-    }
-    /// Scratch for `problem` with the tangents obtained as `tangent` says.
-    ///
-    /// Errors: [`Error::Unsupported`] for [`Tangent::Hand`] on a system without one.
-    pub fn with_tangent<Sys: ClosedLoop<NP>>(
-        problem: &Problem<Sys, NP>,
-        tangent: Tangent,
-    ) -> Result<Self> {
-        if tangent == Tangent::Hand && !problem.system.has_closed_loop_tangent() {
-            return Err(Error::Unsupported {
-                what: "a hand-written closed-loop tangent",
-            });
-        }
-        let reference = problem.scoring_reference()?;
-        let d = problem.system.dims();
-        Ok(Self {
-            reference,
-            ws: Workspace::new(d),
-            tangent,
-        })
-    }
-}
-
-/// Score one candidate (free coordinates `free`): one rollout with sensitivity, the tube
-/// radius of every input (and limited state) at every sample, the penalty and the objective.
-/// Allocation-free given the scratch.
-pub fn evaluate<Sys: ClosedLoop<NP>, const NP: usize>(
-    problem: &Problem<Sys, NP>,
-    shape: TubeShape,
-    penalty: f64,
-    free: &[f64],
-    scratch: &mut Scratch<NP>,
-) -> Score {
-    if free.iter().any(|v| !v.is_finite()) {
-        return Score::DIVERGED;
-    }
-    let Scratch {
-        reference,
-        ws,
-        tangent,
-    } = scratch;
-    problem.family.fill(free, reference.control_points_mut());
-    let d = problem.system.dims();
-    let mut tally = Tally::new(problem, shape);
-    let out = simulate_nominal(
-        &problem.system,
-        &*reference,
-        &problem.grid,
-        *tangent,
-        ws,
-        |s| {
-            tally.sample(s.i, s.u.iter().copied(), || s.x.iter().copied());
-            true
-        },
-    );
-    if out != Ok(Outcome::Completed) {
-        return Score::DIVERGED;
-    }
-    tally.score(problem, penalty, ws.state()[..d.nx].iter().map(|v| &v.eps))
-}
-
-/// The per-sample part of a score: the tube bound `|u_i| + α_i` of every input (and limited
-/// state), its peak and the summed relative excess over the limits.
-struct Tally<'p, const NP: usize> {
-    unc: &'p Uncertainty<NP>,
-    shape: TubeShape,
-    limits: &'p [f64],
-    state_limits: Option<&'p [f64]>,
-    skip: usize,
-    peak: f64,
-    integral: f64,
-}
-
-impl<'p, const NP: usize> Tally<'p, NP> {
-    fn new<Sys>(problem: &'p Problem<Sys, NP>, shape: TubeShape) -> Self {
-        Self {
-            unc: &problem.uncertainty,
-            shape,
-            limits: &problem.limits,
-            state_limits: problem.state_limits.as_deref(),
-            skip: problem.tube_skip,
-            peak: 0.0,
-            integral: 0.0,
-        }
-    }
-    /// Sample `i` with inputs `u` and (only read when states are limited) states `x`.
-    #[inline(always)]
-    fn sample<U, X>(&mut self, i: usize, u: U, x: impl FnOnce() -> X)
-    where
-        U: Iterator<Item = Dual<NP>>,
-        X: Iterator<Item = Dual<NP>>,
-    {
-        let tube = i >= self.skip;
-        for (k, u) in u.enumerate() {
-            let a = if tube {
-                self.unc.radius(self.shape, &u.eps)
-            } else {
-                0.0
-            };
-            let b = u.re.abs() + a;
-            self.peak = self.peak.max(b);
-            self.integral += excess(b, self.limits[k]);
-        }
-        if let Some(xl) = self.state_limits {
-            for (k, x) in x().enumerate() {
-                if xl[k].is_finite() {
-                    let a = if tube {
-                        self.unc.radius(self.shape, &x.eps)
-                    } else {
-                        0.0
-                    };
-                    self.integral += excess(x.re.abs() + a, xl[k]);
-                }
-            }
-        }
-    }
-    /// The score, with the terminal sensitivity rows `pi_final`.
-    fn score<'a, Sys>(
-        &self,
-        problem: &Problem<Sys, NP>,
-        penalty: f64,
-        pi_final: impl IntoIterator<Item = &'a [f64; NP]>,
-    ) -> Score {
-        let objective = match problem.objective {
-            Objective::Kernel(norm) => self.unc.kernel_norm(norm, pi_final),
-            Objective::TubePeak => self.peak,
-        };
-        Score::from_parts(objective, self.integral, penalty)
-    }
-}
-
-/// Per-thread scratch of [`evaluate_lanes`]: the [`LANES`] references, the rollout workspace
-/// and one candidate's control points.
-#[derive(Clone)]
-pub struct LaneScratch<const NP: usize> {
-    reference: LaneReference,
-    ws: Workspace<Dual<NP, Lanes>>,
-    ctrl: Vec<f64>,
-    pi: Vec<[f64; NP]>,
-}
-
-impl<const NP: usize> LaneScratch<NP> {
-    /// Scratch for `problem`.
-    pub fn new<Sys: ClosedLoop<NP>>(problem: &Problem<Sys, NP>) -> Result<Self> {
-        let curve = problem.scoring_reference()?;
-        let ctrl = curve.control_points().to_vec();
-        let d = problem.system.dims();
-        Ok(Self {
-            reference: LaneReference::new(curve),
-            ws: Workspace::new(d),
-            ctrl,
-            pi: vec![[0.0; NP]; d.nx],
-        })
-    }
-}
-
-/// Lane `l` of a batched dual number.
-#[inline(always)]
-fn lane<const NP: usize>(v: &Dual<NP, Lanes>, l: usize) -> Dual<NP> {
-    let mut eps = [0.0; NP];
-    for (e, t) in eps.iter_mut().zip(&v.eps) {
-        *e = t.0[l];
-    }
-    Dual::new(v.re.0[l], eps)
-}
-
-/// Accumulates `0 · v` over a batch: a lane stays exactly 0 while all its values are finite
-/// and turns NaN at its first infinity or NaN.
-#[inline(always)]
-fn poison<const NP: usize>(acc: &mut Lanes, vs: &[Dual<NP, Lanes>]) {
-    for v in vs {
-        *acc += v.re * 0.0;
-        for e in &v.eps {
-            *acc += *e * 0.0;
-        }
-    }
-}
-
-/// Score up to [`LANES`] candidates (`candidates`: `m × n_free`, row-major, `1 ≤ m ≤ LANES`)
-/// in one batched rollout on the system's hand-written tangent ([`Path::Lanes`]): each
-/// candidate gets exactly the score [`evaluate`] gives it on [`Tangent::Hand`]. A diverging
-/// candidate scores [`Score::DIVERGED`] without touching the others.
-///
-/// Errors: [`Error::Unsupported`] for a system without a hand-written tangent,
-/// [`Error::DimensionMismatch`] for a bad candidate matrix.
-pub fn evaluate_lanes<Sys: ClosedLoop<NP>, const NP: usize>(
-    problem: &Problem<Sys, NP>,
-    shape: TubeShape,
-    penalty: f64,
-    candidates: &[f64],
-    scratch: &mut LaneScratch<NP>,
-    scores: &mut [Score],
-) -> Result<()> {
-    let n = problem.family.n_free();
-    let m = scores.len();
-    if !(1..=LANES).contains(&m) || candidates.len() != m * n {
-        return Err(Error::DimensionMismatch {
-            what: "candidate block (1 to LANES rows of free coordinates)",
-            expected: n * m.clamp(1, LANES),
-            got: candidates.len(),
-        });
-    }
-    let LaneScratch {
-        reference,
-        ws,
-        ctrl,
-        pi,
-    } = scratch;
-    for l in 0..LANES {
-        // the unused lanes repeat the last candidate
-        let row = &candidates[l.min(m - 1) * n..][..n];
-        problem.family.fill(row, ctrl);
-        reference.set_lane(l, ctrl);
-    }
-    let d = problem.system.dims();
-    let mut tallies: [Tally<'_, NP>; LANES] = std::array::from_fn(|_| Tally::new(problem, shape));
-    let mut bad = Lanes::splat(0.0);
-    // The common case — a hyperbox over an axis-aligned box, no state limits — on whole lanes:
-    // per lane exactly the operations of `Tally::sample` (`α = Σ_j |Θ_j Δp_j|` in order,
-    // `b = |u| + α`, its running peak and summed excess).
-    let boxed = match (shape, problem.uncertainty.box_half_widths()) {
-        (TubeShape::Hyperbox, Some(hw)) if problem.state_limits.is_none() => Some(*hw),
-        _ => None,
-    };
-    let (mut peak, mut integral) = ([0.0f64; LANES], [0.0f64; LANES]);
-    simulate_nominal_lanes(&problem.system, reference, &problem.grid, ws, |s| {
-        poison(&mut bad, s.x);
-        poison(&mut bad, s.xi);
-        poison(&mut bad, s.u);
-        match &boxed {
-            Some(hw) => {
-                let tube = s.i >= problem.tube_skip;
-                for (u, &limit) in s.u.iter().zip(&problem.limits) {
-                    let mut a = [0.0f64; LANES];
-                    if tube {
-                        for (e, &h) in u.eps.iter().zip(hw) {
-                            for l in 0..LANES {
-                                a[l] += (e.0[l] * h).abs();
-                            }
-                        }
-                    }
-                    for l in 0..LANES {
-                        let b = u.re.0[l].abs() + a[l];
-                        peak[l] = peak[l].max(b);
-                        integral[l] += excess(b, limit);
-                    }
-                }
-            }
-            None => {
-                for (l, tally) in tallies.iter_mut().enumerate().take(m) {
-                    tally.sample(s.i, s.u.iter().map(|v| lane(v, l)), || {
-                        s.x.iter().map(move |v| lane(v, l))
-                    });
-                }
-            }
-        }
-        true
-    })?;
-    if boxed.is_some() {
-        for (l, tally) in tallies.iter_mut().enumerate() {
-            (tally.peak, tally.integral) = (peak[l], integral[l]);
-        }
-    }
-    poison(&mut bad, ws.state());
-    for (l, score) in scores.iter_mut().enumerate() {
-        let row = &candidates[l * n..][..n];
-        *score = if bad.0[l] != 0.0 || row.iter().any(|v| !v.is_finite()) {
-            Score::DIVERGED
-        } else {
-            for (row, v) in pi.iter_mut().zip(&ws.state()[..d.nx]) {
-                *row = lane(v, l).eps;
-            }
-            tallies[l].score(problem, penalty, pi.iter())
-        };
-    }
-    Ok(())
-}
-
-/// Score many candidates in parallel on the generic (AD) path; see [`Scorer`] for the others.
-/// `candidates` is `K × n_free`, row-major; the scores are written in candidate order and do
-/// not depend on the number of threads.
-pub fn evaluate_batch<Sys: ClosedLoop<NP>, const NP: usize>(
-    problem: &Problem<Sys, NP>,
-    shape: TubeShape,
-    penalty: f64,
-    candidates: &[f64],
-    scores: &mut [Score],
-) -> Result<()> {
-    Scorer::new(problem, Path::Generic)?.score_batch(shape, penalty, candidates, scores)
-}
-
-/// "Evaluate many candidates" as a first-class, parallel operation, on one of the exact
-/// [`Path`]s, with everything it needs prepared once (the shared basis table, the affine
-/// model).
-pub struct Scorer<'p, Sys, const NP: usize> {
-    problem: &'p Problem<Sys, NP>,
-    path: Path,
-    template: Scratch<NP>,
-    lanes: Option<LaneScratch<NP>>,
-    affine: Option<AffineModel<NP>>,
-}
-
-impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Scorer<'p, Sys, NP> {
-    /// Prepare `path` for `problem` ([`Path::Auto`] resolves to the fastest applicable one).
-    ///
-    /// Errors: [`Error::NotAffine`] for [`Path::Affine`] on a closed loop that is not affine in
-    /// the reference, [`Error::Unsupported`] for [`Path::Hand`] without a hand tangent, and
-    /// problem validation errors.
-    pub fn new(problem: &'p Problem<Sys, NP>, path: Path) -> Result<Self> {
-        problem.validate()?;
-        let hand = problem.system.has_closed_loop_tangent();
-        let (path, affine) = match path {
-            Path::Affine => (Path::Affine, Some(AffineModel::new(problem)?)),
-            Path::Auto if problem.system.affine_in_reference() => match AffineModel::new(problem) {
-                Ok(m) => (Path::Affine, Some(m)),
-                Err(Error::NotAffine { .. } | Error::Diverged { .. }) => {
-                    (if hand { Path::Lanes } else { Path::Generic }, None)
-                }
-                Err(e) => return Err(e),
-            },
-            Path::Auto => (if hand { Path::Lanes } else { Path::Generic }, None),
-            p => (p, None),
-        };
-        let tangent = if matches!(path, Path::Hand | Path::Lanes) {
-            Tangent::Hand
-        } else {
-            Tangent::Automatic
-        };
-        Ok(Self {
-            problem,
-            path,
-            template: Scratch::with_tangent(problem, tangent)?,
-            lanes: (path == Path::Lanes)
-                .then(|| LaneScratch::new(problem))
-                .transpose()?,
-            affine,
-        })
-    }
-
-    /// The path in use (never [`Path::Auto`]).
-    pub fn path(&self) -> Path {
-        self.path
-    }
-
-    /// Score `candidates` (`K × n_free`, row-major) in parallel into `scores` (length `K`), in
-    /// candidate order, independently of the number of threads.
-    pub fn score_batch(
-        &self,
-        shape: TubeShape,
-        penalty: f64,
-        candidates: &[f64],
-        scores: &mut [Score],
-    ) -> Result<()> {
-        let n = self.problem.family.n_free();
-        if n == 0 || candidates.len() != n * scores.len() {
-            return Err(Error::DimensionMismatch {
-                what: "candidate matrix",
-                expected: n * scores.len(),
-                got: candidates.len(),
-            });
-        }
-        shape.validate()?;
-        if let Some(model) = &self.affine {
-            // one block per task: K = 64 keeps both cores busy
-            let per_task = AFFINE_LANES;
-            return scores
-                .par_chunks_mut(per_task)
-                .zip(candidates.par_chunks(n * per_task))
-                .try_for_each_init(
-                    || model.scratch(),
-                    |scratch, (s, c)| model.score_with(scratch, shape, penalty, c, s),
-                );
-        }
-        if let Some(template) = &self.lanes {
-            return scores
-                .par_chunks_mut(LANES)
-                .zip(candidates.par_chunks(n * LANES))
-                .try_for_each_init(
-                    || template.clone(),
-                    |scratch, (s, c)| evaluate_lanes(self.problem, shape, penalty, c, scratch, s),
-                );
-        }
-        scores
-            .par_iter_mut()
-            .zip(candidates.par_chunks(n))
-            .for_each_init(
-                || self.template.clone(),
-                |s, (score, c)| *score = evaluate(self.problem, shape, penalty, c, s),
-            );
-        Ok(())
-    }
-}
-
 /// What the planner reports after each iteration (handed to the [`Observer`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IterationStats {
@@ -674,21 +198,60 @@ pub struct IterationView<'a> {
     pub weights: &'a [f64],
 }
 
-/// Receives every iteration (logging, progress bars, recording); never called from the
-/// rollout hot loop.
+/// Receives every iteration (logging, progress bars, recording) and the end of the run;
+/// never called from the rollout hot loop. An observer can fail: the run then stops with its
+/// error.
+///
+/// Two observers combine as a pair, `planner.optimise(&mut (&mut a, &mut b))`, more as a
+/// slice of trait objects; a closure `FnMut(&IterationView)` is an observer that never
+/// fails.
 pub trait Observer {
     /// Called after each iteration.
-    fn observe(&mut self, view: &IterationView<'_>);
+    fn observe(&mut self, view: &IterationView<'_>) -> Result<()>;
+    /// Called once when the run ends, with its result (default: nothing).
+    fn finish(&mut self, _result: &PlanResult) -> Result<()> {
+        Ok(())
+    }
 }
 
 /// An observer that does nothing.
 pub struct NoObserver;
 impl Observer for NoObserver {
-    fn observe(&mut self, _view: &IterationView<'_>) {}
+    fn observe(&mut self, _view: &IterationView<'_>) -> Result<()> {
+        Ok(())
+    }
 }
 impl<F: FnMut(&IterationView<'_>)> Observer for F {
-    fn observe(&mut self, view: &IterationView<'_>) {
-        self(view)
+    fn observe(&mut self, view: &IterationView<'_>) -> Result<()> {
+        self(view);
+        Ok(())
+    }
+}
+impl<A: Observer + ?Sized, B: Observer + ?Sized> Observer for (&mut A, &mut B) {
+    fn observe(&mut self, view: &IterationView<'_>) -> Result<()> {
+        self.0.observe(view)?;
+        self.1.observe(view)
+    }
+    fn finish(&mut self, result: &PlanResult) -> Result<()> {
+        // both are told, even when the first fails
+        let a = self.0.finish(result);
+        let b = self.1.finish(result);
+        a.and(b)
+    }
+}
+impl Observer for [&mut dyn Observer] {
+    fn observe(&mut self, view: &IterationView<'_>) -> Result<()> {
+        self.iter_mut().try_for_each(|o| o.observe(view))
+    }
+    fn finish(&mut self, result: &PlanResult) -> Result<()> {
+        let mut first = Ok(());
+        for o in self.iter_mut() {
+            let r = o.finish(result);
+            if first.is_ok() {
+                first = r;
+            }
+        }
+        first
     }
 }
 
@@ -728,8 +291,32 @@ pub struct PlanResult {
     pub stop: StopReason,
     /// Restarts made ([`PlannerConfig::restart_window`]).
     pub restarts: usize,
+    /// The scoring path that scored the candidates.
+    pub path: Path,
+    /// Why that path is not the one asked for ([`Scorer::fallback`]), if it is not.
+    pub fallback: Option<String>,
     /// Per-iteration statistics.
     pub history: Vec<IterationStats>,
+}
+
+/// The loop's state between iterations: the stall counter and the current run's history.
+#[derive(Debug, Clone)]
+struct LoopState {
+    last_best: f64,
+    stall: usize,
+    moved: bool,
+    run_history: Vec<f64>,
+}
+
+impl Default for LoopState {
+    fn default() -> Self {
+        Self {
+            last_best: f64::INFINITY,
+            stall: 0,
+            moved: false,
+            run_history: Vec::new(),
+        }
+    }
 }
 
 /// The sampling planner (MuJoCo-MPC-style interface: reset, optimise, best trajectory).
@@ -761,6 +348,12 @@ pub struct Planner<'p, Sys, const NP: usize> {
     iteration: usize,
     rollouts: usize,
     interrupt: Option<Arc<AtomicBool>>,
+    /// When the first iteration started.
+    start: Option<Instant>,
+    history: Vec<IterationStats>,
+    lp: LoopState,
+    /// Set by an iteration that found the search stalled or converged.
+    stopped: Option<StopReason>,
 }
 
 fn better(a: &Score, b: &Score) -> bool {
@@ -777,7 +370,7 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
     pub fn new(problem: &'p Problem<Sys, NP>, cfg: PlannerConfig) -> Result<Self> {
         cfg.validate()?;
         problem.validate()?;
-        let n = problem.family.n_free();
+        let n = problem.family().n_free();
         if n == 0 {
             return Err(Error::Zero {
                 what: "free coordinates of the reference",
@@ -808,9 +401,13 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
             iteration: 0,
             rollouts: 0,
             interrupt: None,
+            start: None,
+            history: Vec::new(),
+            lp: LoopState::default(),
+            stopped: None,
             cfg,
         };
-        me.reset(&problem.family.min_norm_guess()?)?;
+        me.reset(&problem.family().min_norm_guess()?)?;
         Ok(me)
     }
 
@@ -833,7 +430,7 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
         crate::error::check_len(
             "free coordinates of the warm-up problem",
             me.n,
-            warmup.family.n_free(),
+            warmup.family().n_free(),
         )?;
         if iterations > 0 {
             me.warmup = Some((Scorer::new(warmup, me.cfg.path)?, iterations));
@@ -846,6 +443,11 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
         self.scorer.path()
     }
 
+    /// Why the scoring path is not the one asked for ([`Scorer::fallback`]), if it is not.
+    pub fn fallback(&self) -> Option<&str> {
+        self.scorer.fallback()
+    }
+
     /// True while the iterations run on the warm-up problem.
     pub fn warming_up(&self) -> bool {
         self.warmup
@@ -853,7 +455,8 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
             .is_some_and(|(_, n)| self.iteration < *n)
     }
 
-    /// Restart from the free coordinates `initial` with the initial exploration.
+    /// Restart from the free coordinates `initial` with the initial exploration: a new run
+    /// (iteration count, budgets, history and best plan start afresh).
     pub fn reset(&mut self, initial: &[f64]) -> Result<()> {
         crate::error::check_len("initial free coordinates", self.n, initial.len())?;
         crate::error::check_finite("initial free coordinates", initial)?;
@@ -865,6 +468,10 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
         self.iteration = 0;
         self.rollouts = 0;
         self.restarts = 0;
+        self.start = None;
+        self.history.clear();
+        self.lp = LoopState::default();
+        self.stopped = None;
         Ok(())
     }
 
@@ -898,9 +505,12 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
         self.mean.as_slice()
     }
 
-    /// One iteration: sample, evaluate in parallel, update. Returns the statistics and calls
-    /// `observer`.
-    pub fn step(&mut self, start: Instant, observer: &mut dyn Observer) -> Result<IterationStats> {
+    /// One iteration: sample, evaluate in parallel, update the search distribution, then the
+    /// loop's bookkeeping (restart, stall and convergence tests). Returns the statistics and
+    /// calls `observer`. After it, [`stop_reason`](Self::stop_reason) says whether the run is
+    /// over; [`result`](Self::result) gives the plan at any time.
+    pub fn step(&mut self, observer: &mut dyn Observer) -> Result<IterationStats> {
+        let start = *self.start.get_or_insert_with(Instant::now);
         let n = self.n;
         let k = self.cfg.samples;
         let it = self.iteration;
@@ -1042,13 +652,88 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
             sigma: self.sigma * self.d.max(),
             elapsed_s: start.elapsed().as_secs_f64(),
         };
+        self.history.push(stats);
+        self.bookkeeping(warming, &stats);
         observer.observe(&IterationView {
             stats,
             candidates: &cand,
             scores: &scores,
             weights: &weights,
-        });
+        })?;
         Ok(stats)
+    }
+
+    /// The loop's tests after an iteration: the switch from the warm-up problem, restarts,
+    /// the stall counter and convergence.
+    fn bookkeeping(&mut self, warming: bool, stats: &IterationStats) {
+        if warming && !self.warming_up() {
+            // on the real problem now: its costs are not comparable with the warm-up's
+            self.lp = LoopState::default();
+            return;
+        }
+        let l = &mut self.lp;
+        // the current run's best (the same as the overall best until a restart)
+        let (b, run_objective) =
+            self.run_best
+                .as_ref()
+                .map_or((f64::INFINITY, f64::INFINITY), |(_, s)| {
+                    (
+                        s.cost,
+                        if s.feasible() {
+                            s.objective
+                        } else {
+                            f64::INFINITY
+                        },
+                    )
+                });
+        l.run_history.push(run_objective);
+        let w = self.cfg.restart_window;
+        if w > 0 && l.run_history.len() > w && run_objective.is_finite() {
+            let before = l.run_history[l.run_history.len() - 1 - w];
+            if before - run_objective <= self.cfg.restart_tolerance * run_objective {
+                *l = LoopState::default();
+                self.restarts += 1;
+                self.restart_search();
+                return;
+            }
+        }
+        if b < l.last_best
+            && (l.last_best.is_infinite() || l.last_best - b > 1e-12 * l.last_best.abs())
+        {
+            l.moved |= l.last_best.is_finite();
+            l.last_best = b;
+            l.stall = 0;
+        } else if l.moved {
+            // a search that has not yet beaten its first iteration is still exploring
+            // (measured: a min-bound UR run stopped at the initial guess after 60)
+            l.stall += 1;
+        }
+        if self.cfg.stall_iterations > 0 && l.stall >= self.cfg.stall_iterations {
+            self.stopped = Some(StopReason::Stalled);
+        } else if stats.sigma < self.cfg.x_tol {
+            self.stopped = Some(StopReason::Converged);
+        }
+    }
+
+    /// Why the run should stop now (`None`: go on): a budget spent, the interrupt flag set,
+    /// or the last [`step`](Self::step) found the search stalled or converged.
+    pub fn stop_reason(&self) -> Option<StopReason> {
+        if self.cfg.max_iterations > 0 && self.iteration >= self.cfg.max_iterations {
+            return Some(StopReason::Iterations);
+        }
+        if let (Some(t), Some(start)) = (self.cfg.time_budget, self.start)
+            && start.elapsed() >= t
+        {
+            return Some(StopReason::Time);
+        }
+        if self
+            .interrupt
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed))
+        {
+            return Some(StopReason::Interrupted);
+        }
+        self.stopped
     }
 
     /// CMA-style update of mean, covariance and step size from the weighted candidates.
@@ -1138,84 +823,25 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
         self.cov = &self.b * DMatrix::from_diagonal(&self.d.map(|v| v * v)) * self.b.transpose();
     }
 
-    /// Run until a budget or a convergence test stops it; the observer sees every iteration.
+    /// Run [`step`](Self::step) until [`stop_reason`](Self::stop_reason) says stop, then
+    /// return [`result`](Self::result); the observer sees every iteration and the result.
     pub fn optimise(&mut self, observer: &mut dyn Observer) -> Result<PlanResult> {
-        let start = Instant::now();
-        let mut history = Vec::new();
-        let mut last_best = f64::INFINITY;
-        let mut stall = 0usize;
-        let mut moved = false;
-        let mut run_history: Vec<f64> = Vec::new();
+        self.start.get_or_insert_with(Instant::now);
         let stop = loop {
-            if self.cfg.max_iterations > 0 && self.iteration >= self.cfg.max_iterations {
-                break StopReason::Iterations;
+            if let Some(stop) = self.stop_reason() {
+                break stop;
             }
-            if self.cfg.time_budget.is_some_and(|t| start.elapsed() >= t) {
-                break StopReason::Time;
-            }
-            if self
-                .interrupt
-                .as_ref()
-                .is_some_and(|f| f.load(Ordering::Relaxed))
-            {
-                break StopReason::Interrupted;
-            }
-            let warming = self.warming_up();
-            let st = self.step(start, observer)?;
-            history.push(st);
-            if warming && !self.warming_up() {
-                // on the real problem now: its costs are not comparable with the warm-up's
-                last_best = f64::INFINITY;
-                stall = 0;
-                moved = false;
-                run_history.clear();
-                continue;
-            }
-            // the current run's best (the same as the overall best until a restart)
-            let (b, run_objective) =
-                self.run_best
-                    .as_ref()
-                    .map_or((f64::INFINITY, f64::INFINITY), |(_, s)| {
-                        (
-                            s.cost,
-                            if s.feasible() {
-                                s.objective
-                            } else {
-                                f64::INFINITY
-                            },
-                        )
-                    });
-            run_history.push(run_objective);
-            let w = self.cfg.restart_window;
-            if w > 0 && run_history.len() > w && run_objective.is_finite() {
-                let before = run_history[run_history.len() - 1 - w];
-                if before - run_objective <= self.cfg.restart_tolerance * run_objective {
-                    self.restart_search();
-                    self.restarts += 1;
-                    run_history.clear();
-                    last_best = f64::INFINITY;
-                    stall = 0;
-                    moved = false;
-                    continue;
-                }
-            }
-            if b < last_best && (last_best.is_infinite() || last_best - b > 1e-12 * last_best.abs())
-            {
-                moved |= last_best.is_finite();
-                last_best = b;
-                stall = 0;
-            } else if moved {
-                // a search that has not yet beaten its first iteration is still exploring
-                // (measured: a min-bound UR run stopped at the initial guess after 60)
-                stall += 1;
-            }
-            if self.cfg.stall_iterations > 0 && stall >= self.cfg.stall_iterations {
-                break StopReason::Stalled;
-            }
-            if st.sigma < self.cfg.x_tol {
-                break StopReason::Converged;
-            }
+            self.step(observer)?;
         };
+        let result = self.result(stop)?;
+        observer.finish(&result)?;
+        Ok(result)
+    }
+
+    /// The plan so far, as the run would return it if it stopped now for `stop`: the best
+    /// candidate feasible on the generic path (the fast paths' best ones are re-checked
+    /// there), else the least violation.
+    pub fn result(&self, stop: StopReason) -> Result<PlanResult> {
         let (mut free, mut score) = match (&self.best, &self.least_violation) {
             (Some(b), _) if b.1.feasible() => b.clone(),
             (_, Some(l)) => l.clone(),
@@ -1240,7 +866,7 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
                 None => score = evaluate(self.problem, shape, mu, &free, &mut scratch),
             }
         }
-        let reference = self.problem.family.curve(&free)?;
+        let reference = self.problem.family().curve(&free)?;
         Ok(PlanResult {
             feasible: score.feasible(),
             free,
@@ -1248,10 +874,12 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
             score,
             iterations: self.iteration,
             rollouts: self.rollouts,
-            wall: start.elapsed(),
+            wall: self.start.map_or(Duration::ZERO, |s| s.elapsed()),
             stop,
             restarts: self.restarts,
-            history,
+            path: self.scorer.path(),
+            fallback: self.scorer.fallback().map(str::to_owned),
+            history: self.history.clone(),
         })
     }
 }

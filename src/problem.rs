@@ -1,44 +1,112 @@
-//! A robust planning problem (paper eq. 46) and the evaluation of one reference against it.
+//! A robust planning problem (paper eq. 46, generalised to any [`Task`]) and the evaluation
+//! of one reference against it.
 //!
-//! `min_a ‖Π(a, t_f) W Π(a, t_f)ᵀ‖_γ` subject to the boundary conditions (by construction of
-//! the [`CurveFamily`]) and the robust input constraint
-//! `−u_max + α_Θ(a) ≤ u(a) ≤ u_max − α_Θ(a)`, i.e. `|u_i| + α_i ≤ u_max,i` at every sample.
+//! The paper's problem is `min_a ‖Π(a, t_f) W Π(a, t_f)ᵀ‖_γ` subject to the boundary
+//! conditions (by construction of the [`CurveFamily`]) and the robust input constraint
+//! `−u_max + α_Θ(a) ≤ u(a) ≤ u_max − α_Θ(a)`, i.e. `|u_i| + α_i ≤ u_max,i` at every sample:
+//! here a task of a [`TerminalKernel`] and [`InputLimits`]. Any other objective or constraint
+//! is another [`TaskTerm`].
+//!
+//! A problem is built in one checked way, [`Problem::builder`]:
+//!
+//! ```
+//! use sensitivity_tubes::{Boundary, CurveFamily, Grid, Integrator, KernelNorm, Problem,
+//!     SplineBasis, Uncertainty};
+//! use sensitivity_tubes::systems::PointMass;
+//! use sensitivity_tubes::task::{InputLimits, TerminalKernel};
+//! # fn main() -> sensitivity_tubes::Result<()> {
+//! let system = PointMass::default();
+//! let family = CurveFamily::new(SplineBasis::new(8, 9)?, 5.0,
+//!     &Boundary::rest(&[0.0; 3]), &Boundary::rest(&[1.0, 3.0, -1.0]))?;
+//! let problem = Problem::builder(system, Uncertainty::relative([10.0, 5.0], 0.25)?,
+//!         Grid::new(Integrator::Euler, 0.005, 5.0)?, family)
+//!     .tube_skip(3)
+//!     .term(TerminalKernel::new(KernelNorm::Frobenius))
+//!     .term(InputLimits::symmetric(vec![16.0; 3])?)
+//!     .build()?;
+//! assert_eq!(problem.task().terms().len(), 2);
+//! # Ok(()) }
+//! ```
 
 use crate::error::{Error, Result, check_len};
 use crate::reference::{BasisTable, CurveFamily, Reference, SplineReference};
 use crate::sensitivity::{ClosedLoop, Grid, Trajectory, rollout};
-use crate::tube::{Envelope, KernelNorm, TubeShape, Uncertainty};
+use crate::task::{InputLimits, Tally, Task, TaskTerm};
+use crate::tube::{Envelope, TubeShape, Uncertainty};
 
-/// The planning objective.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Objective {
-    /// `‖Π(t_f) W Π(t_f)ᵀ‖_γ` (eq. 46): terminal sensitivity, Frobenius or spectral.
-    Kernel(KernelNorm),
-    /// The worst-case input bound `max_{t,i} (|u_i| + α_i)` under the constraint's tube shape:
-    /// minimising it gives the smallest uniform actuator limit the motion can meet robustly.
-    TubePeak,
-}
-
-/// System, uncertainty, time grid, reference family, limits and objective.
+/// System, uncertainty, time grid, reference family and task; made by [`Problem::builder`],
+/// checked when built.
 #[derive(Debug, Clone)]
 pub struct Problem<Sys, const NP: usize> {
-    /// Plant and controller.
-    pub system: Sys,
-    /// The parameter set (box or zonotope).
-    pub uncertainty: Uncertainty<NP>,
-    /// Time grid and integrator.
-    pub grid: Grid,
-    /// References with pinned boundaries; the free control points are the decision vector.
-    pub family: CurveFamily,
-    /// Symmetric input limits `u_max,i`.
-    pub limits: Vec<f64>,
-    /// Samples at the start where the tube radius is forced to 0 (paper: 3 for the mass).
-    pub tube_skip: usize,
-    /// What to minimise.
-    pub objective: Objective,
-    /// Optional symmetric state limits `|x_i| + α_i ≤ x_max,i` (`f64::INFINITY` for a free
-    /// component); `None` for no state constraint.
-    pub state_limits: Option<Vec<f64>>,
+    system: Sys,
+    uncertainty: Uncertainty<NP>,
+    grid: Grid,
+    family: CurveFamily,
+    tube_skip: usize,
+    task: Task<NP>,
+}
+
+/// Builds a [`Problem`] for any [`ClosedLoop`]; [`build`](Self::build) checks every field.
+#[derive(Debug, Clone)]
+pub struct ProblemBuilder<Sys, const NP: usize> {
+    problem: Problem<Sys, NP>,
+}
+
+impl<Sys, const NP: usize> ProblemBuilder<Sys, NP> {
+    /// Samples at the start where every tube radius is forced to 0 (paper: 3 for the mass,
+    /// where the first inputs do not yet depend on `p`). Default 0.
+    pub fn tube_skip(mut self, samples: usize) -> Self {
+        self.problem.tube_skip = samples;
+        self
+    }
+    /// Append a term (an objective, a constraint, or both).
+    pub fn term(mut self, term: impl Into<TaskTerm<NP>>) -> Self {
+        self.problem.task.push(term);
+        self
+    }
+    /// Replace the first term of the same built-in kind (or append): e.g. new input limits.
+    pub fn set(mut self, term: impl Into<TaskTerm<NP>>) -> Self {
+        self.problem.task.set(term);
+        self
+    }
+    /// Keep only the terms for which `keep` is true (e.g. drop the objective to set another).
+    pub fn retain(mut self, keep: impl FnMut(&TaskTerm<NP>) -> bool) -> Self {
+        self.problem.task.retain(keep);
+        self
+    }
+    /// A user's own term.
+    pub fn custom(self, term: impl crate::task::Term<NP> + 'static) -> Self {
+        self.term(TaskTerm::custom(term))
+    }
+    /// Replace the system (e.g. other gains).
+    pub fn system(mut self, system: Sys) -> Self {
+        self.problem.system = system;
+        self
+    }
+    /// Replace the parameter set.
+    pub fn uncertainty(mut self, uncertainty: Uncertainty<NP>) -> Self {
+        self.problem.uncertainty = uncertainty;
+        self
+    }
+    /// Replace the time grid.
+    pub fn grid(mut self, grid: Grid) -> Self {
+        self.problem.grid = grid;
+        self
+    }
+    /// Replace the reference family.
+    pub fn family(mut self, family: CurveFamily) -> Self {
+        self.problem.family = family;
+        self
+    }
+}
+
+impl<Sys: ClosedLoop<NP>, const NP: usize> ProblemBuilder<Sys, NP> {
+    /// The problem, checked: the reference has the system's output size, every term fits the
+    /// system ([`Task::validate`]), the tube skip is below the number of samples.
+    pub fn build(self) -> Result<Problem<Sys, NP>> {
+        self.problem.validate()?;
+        Ok(self.problem)
+    }
 }
 
 /// How one reference fares on a [`Problem`].
@@ -46,10 +114,13 @@ pub struct Problem<Sys, const NP: usize> {
 pub struct Evaluation<const NP: usize> {
     /// The nominal rollout with its sensitivity.
     pub trajectory: Trajectory<NP>,
-    /// The objective: `‖Π(t_f) W Π(t_f)ᵀ‖_γ`, or for [`Objective::TubePeak`] the peak
-    /// `max (|u| + α)` under the first of the evaluated shapes.
+    /// The objective: the sum of the task's costs under the first of the evaluated shapes
+    /// (for the paper's task, `‖Π(t_f) W Π(t_f)ᵀ‖_γ`).
     pub cost: f64,
-    /// Input-tube margin `min_{t,i} (u_max,i − (|u_i| + α_i))` per shape (negative: violated).
+    /// The task's violation under the first shape (0: feasible).
+    pub violation: f64,
+    /// Input-tube margin to the input limits per shape (negative: violated; `∞` without
+    /// input limits): `min_{t,i} (u_max,i − (|u_i| + α_i))` for symmetric limits.
     pub margin: Vec<(TubeShape, f64)>,
     /// Largest input-tube radius per input and shape.
     pub max_radius: Vec<(TubeShape, Vec<f64>)>,
@@ -81,6 +152,72 @@ impl<const NP: usize> Evaluation<NP> {
     }
 }
 
+impl<Sys, const NP: usize> Problem<Sys, NP> {
+    /// Start building a problem: the closed loop, its parameter set, the time grid and the
+    /// reference family; then add the task's terms.
+    pub fn builder(
+        system: Sys,
+        uncertainty: Uncertainty<NP>,
+        grid: Grid,
+        family: CurveFamily,
+    ) -> ProblemBuilder<Sys, NP> {
+        ProblemBuilder {
+            problem: Problem {
+                system,
+                uncertainty,
+                grid,
+                family,
+                tube_skip: 0,
+                task: Task::default(),
+            },
+        }
+    }
+    /// A builder holding this problem, to change some of it and build again.
+    pub fn to_builder(&self) -> ProblemBuilder<Sys, NP>
+    where
+        Sys: Clone,
+    {
+        ProblemBuilder {
+            problem: self.clone(),
+        }
+    }
+    /// Plant and controller.
+    pub fn system(&self) -> &Sys {
+        &self.system
+    }
+    /// The parameter set (box or zonotope).
+    pub fn uncertainty(&self) -> &Uncertainty<NP> {
+        &self.uncertainty
+    }
+    /// Time grid and integrator.
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+    /// References with pinned boundaries; the free control points are the decision vector.
+    pub fn family(&self) -> &CurveFamily {
+        &self.family
+    }
+    /// Samples at the start where the tube radius is forced to 0.
+    pub fn tube_skip(&self) -> usize {
+        self.tube_skip
+    }
+    /// The objectives and constraints.
+    pub fn task(&self) -> &Task<NP> {
+        &self.task
+    }
+    /// The input limits, if the task has them.
+    pub fn input_limits(&self) -> Option<&InputLimits> {
+        self.task.input_limits()
+    }
+    /// The symmetric input limits `u_max` (Monte Carlo saturation and limit checks), if the
+    /// task has symmetric input limits.
+    pub fn symmetric_input_limits(&self) -> Option<&[f64]> {
+        self.task
+            .input_limits()
+            .and_then(|l| l.0.symmetric_limits())
+    }
+}
+
 impl<Sys: ClosedLoop<NP> + Clone, const NP: usize> Problem<Sys, NP> {
     /// The same problem on a time grid `factor` times coarser (same horizon and integrator;
     /// `tube_skip` scaled to cover the same time), for the cheap first iterations of a
@@ -107,7 +244,7 @@ impl<Sys: ClosedLoop<NP>, const NP: usize> Problem<Sys, NP> {
     /// A reference of the family for scoring candidates on this grid (fill its control points
     /// per candidate), with the basis tabulated at every sample and RK4 half step once, shared
     /// by every copy.
-    pub(crate) fn scoring_reference(&self) -> Result<SplineReference> {
+    pub fn scoring_reference(&self) -> Result<SplineReference> {
         let g = &self.grid;
         let table = BasisTable::new(self.family.basis(), g.tf, 0.5 * g.ts)?;
         Ok(self
@@ -116,24 +253,11 @@ impl<Sys: ClosedLoop<NP>, const NP: usize> Problem<Sys, NP> {
             .with_table(std::sync::Arc::new(table)))
     }
 
-    /// Checks sizes and limits.
+    /// Checks sizes, terms and the tube skip.
     pub fn validate(&self) -> Result<()> {
         let d = self.system.dims();
         check_len("reference outputs", d.ny, self.family.ny())?;
-        check_len("input limits", d.nu, self.limits.len())?;
-        for (index, &value) in self.limits.iter().enumerate() {
-            if value.is_nan() || value <= 0.0 {
-                return Err(Error::ImpossibleLimit { index, value });
-            }
-        }
-        if let Some(xl) = &self.state_limits {
-            check_len("state limits", d.nx, xl.len())?;
-            for (index, &value) in xl.iter().enumerate() {
-                if value.is_nan() || value <= 0.0 {
-                    return Err(Error::ImpossibleLimit { index, value });
-                }
-            }
-        }
+        self.task.validate(d)?;
         if self.grid.samples <= self.tube_skip {
             return Err(Error::OutOfRange {
                 what: "tube_skip (must be below the number of samples)",
@@ -143,8 +267,8 @@ impl<Sys: ClosedLoop<NP>, const NP: usize> Problem<Sys, NP> {
         Ok(())
     }
 
-    /// Roll `reference` out with sensitivity and evaluate the objective and the input-tube
-    /// margins under each of `shapes`.
+    /// Roll `reference` out with sensitivity and evaluate the task (under the first of
+    /// `shapes`, the hyperbox if none) and the input-tube margins under each of `shapes`.
     pub fn evaluate<R: Reference + ?Sized>(
         &self,
         reference: &R,
@@ -152,25 +276,34 @@ impl<Sys: ClosedLoop<NP>, const NP: usize> Problem<Sys, NP> {
     ) -> Result<Evaluation<NP>> {
         self.validate()?;
         let trajectory = rollout(&self.system, reference, &self.grid)?;
-        let nu = self.system.dims().nu;
-        let peak = |shape| -> Result<f64> {
-            let e = Envelope::new(
+        let d = self.system.dims();
+        let first = shapes.first().copied().unwrap_or(TubeShape::Hyperbox);
+        first.validate()?;
+        let mut tally = Tally::new(&self.task, d, self.grid.ts, self.tube_skip, first);
+        let dual = |v: &[f64], rows: &[[f64; NP]], k: usize| crate::Dual::new(v[k], rows[k]);
+        for i in 0..trajectory.len() {
+            let (x, pi, u, th) = (
+                trajectory.x_at(i),
+                trajectory.pi_at(i),
+                trajectory.u_at(i),
+                trajectory.theta_at(i),
+            );
+            tally.sample_duals(
+                &self.task,
                 &self.uncertainty,
-                shape,
-                &trajectory.u,
-                &trajectory.theta,
-                nu,
-                self.tube_skip,
-            )?;
-            Ok(e.upper
-                .iter()
-                .zip(&e.lower)
-                .fold(0.0f64, |m, (a, b)| m.max(a.abs()).max(b.abs())))
-        };
-        let cost = match self.objective {
-            Objective::Kernel(norm) => self.uncertainty.kernel_norm(norm, &trajectory.pi_final),
-            Objective::TubePeak => peak(shapes.first().copied().unwrap_or(TubeShape::Hyperbox))?,
-        };
+                i,
+                self.grid.time(i),
+                (0..d.nx).map(|k| dual(x, pi, k)),
+                (0..d.nu).map(|k| dual(u, th, k)),
+            );
+        }
+        let (x, pi) = (&trajectory.x_final, &trajectory.pi_final);
+        let (cost, violation) = tally.finish(
+            &self.task,
+            &self.uncertainty,
+            self.grid.tf,
+            (0..d.nx).map(|k| dual(x, pi, k)),
+        );
         let mut margin = Vec::new();
         let mut max_radius = Vec::new();
         let mut peaks = Vec::new();
@@ -180,26 +313,182 @@ impl<Sys: ClosedLoop<NP>, const NP: usize> Problem<Sys, NP> {
                 s,
                 &trajectory.u,
                 &trajectory.theta,
-                nu,
+                d.nu,
                 self.tube_skip,
             )?;
-            margin.push((s, e.margin(&self.limits)));
+            let m = match self.task.input_limits() {
+                Some(l) => e.margin_bounds(l.0.lower(), l.0.upper()),
+                None => f64::INFINITY,
+            };
+            margin.push((s, m));
             let pk = e
                 .upper
                 .iter()
                 .zip(&e.lower)
                 .fold(0.0f64, |m, (a, b)| m.max(a.abs()).max(b.abs()));
             peaks.push((s, pk));
-            max_radius.push((s, (0..nu).map(|c| e.max_radius(c)).collect()));
+            max_radius.push((s, (0..d.nu).map(|c| e.max_radius(c)).collect()));
         }
         let max_abs_u = trajectory.u.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         Ok(Evaluation {
             trajectory,
             cost,
+            violation,
             margin,
             max_radius,
             max_abs_u,
             peak: peaks,
         })
     }
+}
+
+/// Settings of [`random_references`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RandomReferenceConfig {
+    /// Accepted references wanted.
+    pub count: usize,
+    /// Seed; candidate `j` draws from its own stream `mix(seed, j)` ([`crate::seed::mix`]).
+    pub seed: u64,
+    /// Standard deviation of the Gaussian perturbation of the free control points (in the
+    /// units of the reference: rad for the arms).
+    pub sigma: f64,
+    /// Give up after `count * max_attempts_per_reference` candidates.
+    pub max_attempts_per_reference: usize,
+}
+
+impl RandomReferenceConfig {
+    /// `count` references with seed `seed`, `σ = 0.25`, up to 50 candidates per accepted
+    /// reference.
+    pub fn new(count: usize, seed: u64) -> Self {
+        Self {
+            count,
+            seed,
+            sigma: 0.25,
+            max_attempts_per_reference: 50,
+        }
+    }
+}
+
+/// One accepted random reference with its nominal rollout and sensitivity.
+#[derive(Debug, Clone)]
+pub struct RandomReference<const NP: usize> {
+    /// Index of the candidate it came from (its random stream).
+    pub candidate: usize,
+    /// The reference.
+    pub reference: SplineReference,
+    /// Its evaluation (no tube shapes: the rollout with `Θ` in `trajectory.theta`).
+    pub evaluation: Evaluation<NP>,
+}
+
+/// What [`random_references`] did.
+#[derive(Debug, Clone)]
+pub struct RandomReferences<const NP: usize> {
+    /// The accepted references, in candidate order.
+    pub accepted: Vec<RandomReference<NP>>,
+    /// Candidates drawn in all.
+    pub candidates: usize,
+    /// Rejected because the nominal input left the input limits somewhere.
+    pub rejected_limits: usize,
+    /// Rejected because the nominal rollout diverged.
+    pub rejected_diverged: usize,
+}
+
+impl<const NP: usize> RandomReferences<NP> {
+    /// One line saying how the references were drawn.
+    pub fn describe(&self, name: &str, seed: u64, sigma: f64) -> String {
+        format!(
+            "{name}: {} random references (seed {seed}, sigma {sigma}; {} candidates, {} beyond the input limits, {} diverged)",
+            self.accepted.len(),
+            self.candidates,
+            self.rejected_limits,
+            self.rejected_diverged
+        )
+    }
+}
+
+/// "Feasible-looking" random references of `problem`, for studies of the tubes themselves
+/// (the tube-ratio study, the containment campaign): the min-norm initial guess of the
+/// problem's family with each free control point shifted by an independent `N(0, σ²)` draw,
+/// so the boundary conditions hold by construction. A candidate is rejected when its nominal
+/// rollout diverges or when its nominal input leaves the task's input limits (the tubes are
+/// not part of the test). Candidate `j` draws from the stream `mix(seed, j)`, so the set
+/// depends on the seed only.
+///
+/// Errors: [`Error::Zero`] for `count = 0`, [`Error::OutOfRange`] for `σ` not positive and
+/// finite, [`Error::Exhausted`] when fewer than `count` are accepted within the attempt
+/// budget, and rollout errors other than divergence.
+pub fn random_references<Sys: ClosedLoop<NP>, const NP: usize>(
+    problem: &Problem<Sys, NP>,
+    cfg: &RandomReferenceConfig,
+) -> Result<RandomReferences<NP>> {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    if cfg.count == 0 {
+        return Err(Error::Zero {
+            what: "number of references",
+        });
+    }
+    if !(cfg.sigma.is_finite() && cfg.sigma > 0.0) {
+        return Err(Error::OutOfRange {
+            what: "reference perturbation sigma (must be positive)",
+            value: cfg.sigma,
+        });
+    }
+    let guess = problem.family.min_norm_guess()?;
+    let normal = Normal::new(0.0, cfg.sigma).map_err(|_| Error::OutOfRange {
+        what: "reference perturbation sigma (must be positive)",
+        value: cfg.sigma,
+    })?;
+    let budget = cfg
+        .count
+        .saturating_mul(cfg.max_attempts_per_reference.max(1));
+    let mut out = RandomReferences {
+        accepted: Vec::with_capacity(cfg.count),
+        candidates: 0,
+        rejected_limits: 0,
+        rejected_diverged: 0,
+    };
+    let nu = problem.system.dims().nu;
+    while out.accepted.len() < cfg.count {
+        if out.candidates >= budget {
+            return Err(Error::Exhausted {
+                what: "random references within the input limits",
+                found: out.accepted.len(),
+                wanted: cfg.count,
+                attempts: out.candidates,
+            });
+        }
+        let candidate = out.candidates;
+        out.candidates += 1;
+        let mut rng =
+            rand_chacha::ChaCha8Rng::seed_from_u64(crate::seed::mix(cfg.seed, candidate as u64));
+        let free: Vec<f64> = guess.iter().map(|g| g + normal.sample(&mut rng)).collect();
+        let reference = problem.family.curve(&free)?;
+        let evaluation = match problem.evaluate(&reference, &[]) {
+            Ok(ev) => ev,
+            Err(Error::Diverged { .. }) => {
+                out.rejected_diverged += 1;
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
+        let over = problem.input_limits().is_some_and(|l| {
+            evaluation
+                .trajectory
+                .u
+                .iter()
+                .enumerate()
+                .any(|(idx, &v)| l.0.margin(idx % nu, v, 0.0) < 0.0)
+        });
+        if over {
+            out.rejected_limits += 1;
+            continue;
+        }
+        out.accepted.push(RandomReference {
+            candidate,
+            reference,
+            evaluation,
+        });
+    }
+    Ok(out)
 }

@@ -740,6 +740,48 @@ impl Recorder {
         self.check_io()
     }
 
+    /// Records obstacles (spheres and axis-aligned boxes, [`crate::task::Obstacle`]) once at
+    /// sim time `t0` on `/scene/plan`, as the entity `obstacles` (drawn in red, half
+    /// transparent) beside the planned path and its tube.
+    ///
+    /// Errors: [`Error::OutOfRange`] when `t0` is before the topic's last message.
+    pub fn obstacles(&mut self, t0: f64, obstacles: &[crate::task::Obstacle]) -> crate::Result<()> {
+        use crate::task::Obstacle;
+        let ns0 = sim_ns(t0);
+        self.check_clock("/scene/plan", ns0)?;
+        let color = rgba(0.9, 0.15, 0.1, 0.45);
+        let mut entity = SceneEntity {
+            timestamp: Some(stamp(ns0)),
+            frame_id: "world".into(),
+            id: "obstacles".into(),
+            ..Default::default()
+        };
+        for o in obstacles {
+            match *o {
+                Obstacle::Sphere { center, radius } => entity.spheres.push(SpherePrimitive {
+                    pose: pose(DVec3::from_array(center), DQuat::IDENTITY),
+                    size: Some(vec3(DVec3::splat(2.0 * radius))),
+                    color,
+                }),
+                Obstacle::Aabb { min, max } => {
+                    let (lo, hi) = (DVec3::from_array(min), DVec3::from_array(max));
+                    entity.cubes.push(CubePrimitive {
+                        pose: pose(0.5 * (lo + hi), DQuat::IDENTITY),
+                        size: Some(vec3(hi - lo)),
+                        color,
+                    })
+                }
+            }
+        }
+        let update = SceneUpdate {
+            deletions: Vec::new(),
+            entities: vec![entity],
+        };
+        self.scene_plan.log_with_time(&update, ns0);
+        self.note("/scene/plan", ns0);
+        self.check_io()
+    }
+
     /// Records an arm moving through the plan on `/scene/arm`.
     ///
     /// `links[i]` lists the link frame poses (origin, orientation) at `t[i]` in `world`, from
@@ -1091,13 +1133,12 @@ impl From<&crate::planner::IterationStats> for IterationStats {
 /// A planner [`Observer`](crate::planner::Observer) that records every iteration's statistics
 /// on `/optim/stats` and the paths of its `max_paths` heaviest candidates on
 /// `/optim/rollouts`. `path(free, out)` appends the 3D points of the candidate with free
-/// coordinates `free` (always the same number of points). The first write error is kept and
-/// returned by [`PlannerLog::finish`]; later iterations are then skipped.
+/// coordinates `free` (always the same number of points). A write error stops the run with
+/// that error (the log written so far stays readable, see [`Recorder`]).
 pub struct PlannerLog<'r, F> {
     rec: &'r mut Recorder,
     path: F,
     max_paths: usize,
-    error: Option<Error>,
     points: Vec<[f64; 3]>,
 }
 
@@ -1108,21 +1149,13 @@ impl<'r, F: FnMut(&[f64], &mut Vec<[f64; 3]>)> PlannerLog<'r, F> {
             rec,
             path,
             max_paths,
-            error: None,
             points: Vec::new(),
         }
-    }
-    /// The first error met while recording, if any.
-    pub fn finish(self) -> crate::Result<()> {
-        self.error.map_or(Ok(()), Err)
     }
 }
 
 impl<F: FnMut(&[f64], &mut Vec<[f64; 3]>)> crate::planner::Observer for PlannerLog<'_, F> {
-    fn observe(&mut self, v: &crate::planner::IterationView<'_>) {
-        if self.error.is_some() {
-            return;
-        }
+    fn observe(&mut self, v: &crate::planner::IterationView<'_>) -> crate::Result<()> {
         let k = v.weights.len();
         let n = v.candidates.len().checked_div(k).unwrap_or(0);
         let mut idx: Vec<usize> = (0..k).filter(|&c| v.scores[c].cost.is_finite()).collect();
@@ -1145,9 +1178,7 @@ impl<F: FnMut(&[f64], &mut Vec<[f64; 3]>)> crate::planner::Observer for PlannerL
             weights.push(v.weights[c]);
         }
         let stats = IterationStats::from(&v.stats);
-        if let Err(e) = self.rec.iteration(&stats, &self.points, per, &weights) {
-            self.error = Some(e);
-        }
+        self.rec.iteration(&stats, &self.points, per, &weights)
     }
 }
 
@@ -1176,8 +1207,8 @@ fn bounds(e: &[crate::tube::Envelope; 3]) -> TubeBounds<'_> {
 
 /// Records the plan of `problem` rolled out in `traj` (`/plan/inputs`, `/plan/states`):
 /// nominal inputs and states with their hyperbox, superquadric (order `k`) and ellipsoid
-/// tubes, and the actuator limits (`f64::INFINITY` limits are written as the largest finite
-/// bound, so plots keep their scale).
+/// tubes, and the actuator limits (the larger magnitude of each input's bounds; infinite or
+/// missing limits are written as the tube's peak, so plots keep their scale).
 pub fn record_plan<Sys: crate::ClosedLoop<NP>, const NP: usize>(
     rec: &mut Recorder,
     problem: &crate::Problem<Sys, NP>,
@@ -1190,19 +1221,32 @@ pub fn record_plan<Sys: crate::ClosedLoop<NP>, const NP: usize>(
         crate::TubeShape::superquadric(k)?,
         crate::TubeShape::Ellipsoid,
     ];
-    let unc = &problem.uncertainty;
-    let eu = envelopes(unc, &shapes, &traj.u, &traj.theta, d.nu, problem.tube_skip)?;
-    let ex = envelopes(unc, &shapes, &traj.x, &traj.pi, d.nx, problem.tube_skip)?;
+    let unc = problem.uncertainty();
+    let eu = envelopes(
+        unc,
+        &shapes,
+        &traj.u,
+        &traj.theta,
+        d.nu,
+        problem.tube_skip(),
+    )?;
+    let ex = envelopes(unc, &shapes, &traj.x, &traj.pi, d.nx, problem.tube_skip())?;
     let peak = eu[0]
         .upper
         .iter()
         .chain(&eu[0].lower)
         .fold(0.0f64, |m, v| m.max(v.abs()));
-    let limit: Vec<f64> = problem
-        .limits
-        .iter()
-        .map(|&l| if l.is_finite() { l } else { peak })
-        .collect();
+    let limit: Vec<f64> = match problem.input_limits() {
+        Some(l) => {
+            l.0.lower()
+                .iter()
+                .zip(l.0.upper())
+                .map(|(lo, hi)| lo.abs().max(hi.abs()))
+                .map(|l| if l.is_finite() { l } else { peak })
+                .collect()
+        }
+        None => vec![peak; d.nu],
+    };
     rec.plan(&PlanTrace {
         t: &traj.t,
         nu: d.nu,
@@ -1245,4 +1289,31 @@ pub fn record_montecarlo<const NP: usize>(
         })?;
     }
     Ok(())
+}
+
+/// Appends `points` samples (evenly spaced over the horizon) of the reference with free
+/// coordinates `free`, mapped to 3D by `map` (e.g. the mass's position, or an arm's flange
+/// through its forward kinematics): the candidate paths of [`PlannerLog`]. Appends nothing
+/// when the coordinates do not make a curve (wrong length, non-finite).
+pub fn reference_path(
+    family: &crate::CurveFamily,
+    free: &[f64],
+    points: usize,
+    map: &impl Fn(&[f64]) -> [f64; 3],
+    out: &mut Vec<[f64; 3]>,
+) {
+    use crate::Reference;
+    if let Ok(r) = family.curve(free) {
+        let ny = family.ny();
+        let (mut y, mut dy, mut ddy) = (vec![0.0; ny], vec![0.0; ny], vec![0.0; ny]);
+        for j in 0..points {
+            r.eval(
+                family.tf() * j as f64 / (points.max(2) - 1) as f64,
+                &mut y,
+                &mut dy,
+                &mut ddy,
+            );
+            out.push(map(&y));
+        }
+    }
 }

@@ -73,9 +73,11 @@ pub trait ClosedLoop<const NP: usize>: Sync {
     /// `Π_z = ∂z/∂p`, write the input `u = H(z, t)` with `Θ = ∂u/∂p` into `u` and the closed-loop
     /// right-hand side `ż = F(z, p_n, t)` with its total derivative
     /// `dΠ_z/dt = ∂F/∂z Π_z + ∂F/∂p` into `dz` (eq. 5), exactly as the AD path would compute
-    /// them with `p` seeded at `p_n`, and return `true`. The default returns `false`: no hand
-    /// tangent, the engine differentiates [`plant`](Self::plant) and
-    /// [`control`](Self::control) instead. Selected by [`Tangent::Hand`].
+    /// them with `p` seeded at `p_n`, and return `true`. The default writes nothing and
+    /// returns `false`: no hand tangent, the engine differentiates [`plant`](Self::plant) and
+    /// [`control`](Self::control) instead. Selected by [`Tangent::Hand`]; whether a system has
+    /// one is found by calling it once ([`has_hand_tangent`]), and every rollout on it checks
+    /// the answer of every call, so the capability and the tangent cannot disagree.
     ///
     /// Generic over the value type `T`: `f64` for one candidate, [`Lanes`] for a batch of
     /// candidates scored together (each lane must see the operations of the `f64` case).
@@ -91,10 +93,6 @@ pub trait ClosedLoop<const NP: usize>: Sync {
         _dz: &mut [Dual<NP, T>],
         _scratch: &mut TangentScratch,
     ) -> bool {
-        false
-    }
-    /// Whether [`closed_loop_tangent`](Self::closed_loop_tangent) is provided.
-    fn has_closed_loop_tangent(&self) -> bool {
         false
     }
     /// Whether the nominal closed loop and its sensitivity are affine in the reference for
@@ -302,18 +300,19 @@ pub enum Outcome {
     Stopped(usize),
 }
 
-/// Optional input saturation `u_i ← clamp(u_i, −u_max,i, u_max,i)` before the plant.
-pub type Saturation<'a> = Option<&'a [f64]>;
+/// Optional input saturation `u_i ← clamp(u_i, lower_i, upper_i)` before the plant, as
+/// `(lower, upper)`.
+pub type Saturation<'a> = Option<(&'a [f64], &'a [f64])>;
 
 #[inline]
 fn saturate<S: Scalar>(u: &mut [S], sat: Saturation<'_>) {
-    if let Some(lim) = sat {
-        for (ui, &l) in u.iter_mut().zip(lim) {
+    if let Some((lo, hi)) = sat {
+        for ((ui, &l), &h) in u.iter_mut().zip(lo).zip(hi) {
             let v = ui.re();
-            if v > l {
+            if v > h {
+                *ui = S::cst(h);
+            } else if v < l {
                 *ui = S::cst(l);
-            } else if v < -l {
-                *ui = S::cst(-l);
             }
         }
     }
@@ -492,24 +491,51 @@ where
             simulate(sys, reference, &p, grid, None, ws, visit)
         }
         Tangent::Hand => {
-            if !sys.has_closed_loop_tangent() {
-                return Err(Error::Unsupported {
-                    what: "a hand-written closed-loop tangent",
-                });
-            }
-            integrate(
+            let mut provided = true;
+            let out = integrate(
                 sys,
                 |t, y: &mut [f64], dy: &mut [f64], ddy: &mut [f64]| reference.eval(t, y, dy, ddy),
                 grid,
                 ws,
                 true,
                 |t, z, r, u, dz, scratch| {
-                    sys.closed_loop_tangent(t, z, r, u, dz, scratch);
+                    provided &= sys.closed_loop_tangent(t, z, r, u, dz, scratch);
                 },
                 visit,
-            )
+            );
+            if !provided {
+                return Err(NO_HAND_TANGENT);
+            }
+            out
         }
     })
+}
+
+const NO_HAND_TANGENT: Error = Error::Unsupported {
+    what: "a hand-written closed-loop tangent",
+};
+
+/// Whether `sys` provides a hand-written [`ClosedLoop::closed_loop_tangent`], found by calling
+/// it once at the initial state with a reference at rest at the origin (its answer is the
+/// capability; rollouts on [`Tangent::Hand`] check the answer of every call again).
+pub fn has_hand_tangent<const NP: usize, Sys: ClosedLoop<NP> + ?Sized>(sys: &Sys) -> bool {
+    let d = sys.dims();
+    let (mut x0, mut xi0) = (vec![0.0; d.nx], vec![0.0; d.nxi]);
+    sys.initial_state(&mut x0, &mut xi0);
+    let z: Vec<Dual<NP>> = x0
+        .iter()
+        .chain(&xi0)
+        .map(|&v| Dual::new(v, [0.0; NP]))
+        .collect();
+    let zero = vec![0.0; d.ny];
+    let r = RefPoint {
+        y: &zero,
+        dy: &zero,
+        ddy: &zero,
+    };
+    let mut u = vec![Dual::<NP>::zero(); d.nu];
+    let mut dz = vec![Dual::<NP>::zero(); z.len()];
+    sys.closed_loop_tangent(0.0, &z, &r, &mut u, &mut dz, &mut TangentScratch::default())
 }
 
 /// The nominal rollout with sensitivity of [`LANES`](crate::dual::LANES) candidates at once,
@@ -533,23 +559,23 @@ where
     Sys: ClosedLoop<NP> + ?Sized,
     V: FnMut(&Sample<'_, Dual<NP, Lanes>>) -> bool,
 {
-    if !sys.has_closed_loop_tangent() {
-        return Err(Error::Unsupported {
-            what: "a hand-written closed-loop tangent",
-        });
-    }
     check_len("reference outputs", sys.dims().ny, reference.ny())?;
-    Ok(integrate(
+    let mut provided = true;
+    let out = integrate(
         sys,
         |t, y: &mut [Lanes], dy: &mut [Lanes], ddy: &mut [Lanes]| reference.eval(t, y, dy, ddy),
         grid,
         ws,
         false,
         |t, z, r, u, dz, scratch| {
-            sys.closed_loop_tangent(t, z, r, u, dz, scratch);
+            provided &= sys.closed_loop_tangent(t, z, r, u, dz, scratch);
         },
         visit,
-    ))
+    );
+    if !provided {
+        return Err(NO_HAND_TANGENT);
+    }
+    Ok(out)
 }
 
 /// The parameters `p_n` as dual variables: value `p_n,j`, tangent `e_j` (the seed `∂p/∂p = I`).
@@ -708,4 +734,18 @@ where
         u_out.extend_from_slice(s.u);
         true
     })
+}
+
+impl std::str::FromStr for Integrator {
+    type Err = Error;
+    /// `euler` or `rk4`.
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "euler" => Ok(Integrator::Euler),
+            "rk4" => Ok(Integrator::Rk4),
+            _ => Err(Error::Unsupported {
+                what: "integrator (euler or rk4)",
+            }),
+        }
+    }
 }

@@ -112,7 +112,7 @@ pub struct Uncertainty<const NP: usize> {
 }
 
 /// Matrix norm of the kernel `K_Π = Π W Πᵀ` (eq. 23) used as the planning objective (eq. 46).
-/// See [`crate::problem::Objective`].
+/// See [`crate::task::TerminalKernel`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum KernelNorm {
     /// Frobenius norm `‖ΠWΠᵀ‖_F` (unsquared, as the authors' reported mass numbers).
@@ -508,5 +508,48 @@ impl Envelope {
             m = m.min(limit[c] - u.abs().max(l.abs()));
         }
         m
+    }
+    /// `min over samples and components of min(upper_c − (v + α), (v − α) − lower_c)`: the
+    /// margin of the whole tube to interval bounds (negative when violated; equal to
+    /// [`margin`](Self::margin) for `lower = −upper`).
+    pub fn margin_bounds(&self, lower: &[f64], upper: &[f64]) -> f64 {
+        let mut m = f64::INFINITY;
+        for (i, (u, l)) in self.upper.iter().zip(&self.lower).enumerate() {
+            let c = i % self.dim;
+            m = m.min((upper[c] - u).min(l - lower[c]));
+        }
+        m
+    }
+}
+
+impl std::str::FromStr for TubeShape {
+    type Err = Error;
+    /// `box` (or `hyperbox`), `ellipsoid`, or `superquadric:K` with the order `K ≥ 1`
+    /// (e.g. `superquadric:50`).
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "box" | "hyperbox" => Ok(TubeShape::Hyperbox),
+            "ellipsoid" => Ok(TubeShape::Ellipsoid),
+            _ => match s.strip_prefix("superquadric:").map(str::parse::<f64>) {
+                Some(Ok(k)) => TubeShape::superquadric(k),
+                _ => Err(Error::Unsupported {
+                    what: "tube shape (box, ellipsoid or superquadric:K)",
+                }),
+            },
+        }
+    }
+}
+
+impl std::str::FromStr for KernelNorm {
+    type Err = Error;
+    /// `frobenius` or `spectral`.
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "frobenius" => Ok(KernelNorm::Frobenius),
+            "spectral" => Ok(KernelNorm::Spectral),
+            _ => Err(Error::Unsupported {
+                what: "kernel norm (frobenius or spectral)",
+            }),
+        }
     }
 }

@@ -1,7 +1,8 @@
 //! Bad input gets a typed error, never a panic or a silently wrong result.
 
 use sensitivity_tubes::montecarlo::{self, MonteCarlo};
-use sensitivity_tubes::systems::mass;
+use sensitivity_tubes::problems::mass;
+use sensitivity_tubes::task::InputLimits;
 use sensitivity_tubes::tube::{order_for_coverage, volume_ratio};
 use sensitivity_tubes::{
     Boundary, CurveFamily, Error, Grid, Integrator, SplineBasis, SplineReference, TubeShape,
@@ -103,22 +104,20 @@ fn wrong_dimensions_are_rejected() {
         Err(Error::DimensionMismatch { .. })
     ));
     // a reference with the wrong number of outputs for the system
-    let mut pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
     let r1 = SplineReference::from_monomials(&[vec![0.0; 9]], 5.0).unwrap();
     assert!(matches!(
-        sensitivity_tubes::rollout(&pb.system, &r1, &pb.grid),
+        sensitivity_tubes::rollout(pb.system(), &r1, pb.grid()),
         Err(Error::DimensionMismatch {
             what: "reference outputs",
             ..
         })
     ));
-    pb.limits = vec![16.0; 2];
-    let r = pb
-        .family
-        .curve(&pb.family.min_norm_guess().unwrap())
-        .unwrap();
+    // input limits of the wrong size: refused when the problem is built
     assert!(matches!(
-        pb.evaluate(&r, &[TubeShape::Hyperbox]),
+        pb.to_builder()
+            .set(InputLimits::symmetric(vec![16.0; 2]).unwrap())
+            .build(),
         Err(Error::DimensionMismatch {
             what: "input limits",
             ..
@@ -184,8 +183,8 @@ fn time_grid_errors() {
 fn zero_samples_and_impossible_limits() {
     let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
     let r = pb
-        .family
-        .curve(&pb.family.min_norm_guess().unwrap())
+        .family()
+        .curve(&pb.family().min_norm_guess().unwrap())
         .unwrap();
     let ev = pb.evaluate(&r, &[TubeShape::Hyperbox]).unwrap();
     let cfg = MonteCarlo {
@@ -195,12 +194,12 @@ fn zero_samples_and_impossible_limits() {
     };
     assert_eq!(
         montecarlo::validate(
-            &pb.system,
+            pb.system(),
             &r,
-            &pb.grid,
+            pb.grid(),
             &ev.trajectory,
-            &pb.uncertainty,
-            &pb.limits,
+            pb.uncertainty(),
+            pb.symmetric_input_limits().unwrap(),
             &cfg
         ),
         Err(Error::Zero {
@@ -209,11 +208,11 @@ fn zero_samples_and_impossible_limits() {
     );
     assert_eq!(
         montecarlo::validate(
-            &pb.system,
+            pb.system(),
             &r,
-            &pb.grid,
+            pb.grid(),
             &ev.trajectory,
-            &pb.uncertainty,
+            pb.uncertainty(),
             &[16.0, -1.0, 16.0],
             &MonteCarlo::default()
         ),

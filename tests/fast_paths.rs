@@ -9,16 +9,17 @@ mod common;
 use common::{PidPendulum, pendulum_grid, pendulum_reference, rel_err};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
-use sensitivity_tubes::affine::AffineModel;
-use sensitivity_tubes::planner::{Path, Score, Scorer};
+use sensitivity_tubes::problems::ur::ur10e_problem;
+use sensitivity_tubes::problems::{mass, spring_chain};
+use sensitivity_tubes::scoring::{AffineModel, Path, Score, Scorer};
 use sensitivity_tubes::systems::chain::{
     ChainData, forward_dynamics, forward_dynamics_mass_derivative, mass_regressor, rnea,
 };
-use sensitivity_tubes::systems::ur::{UrProblem, ur10e};
-use sensitivity_tubes::systems::{mass, spring_chain};
+use sensitivity_tubes::systems::ur::ur10e;
+use sensitivity_tubes::task::{InputLimits, StateLimits, TerminalKernel, TubePeak};
 use sensitivity_tubes::{
-    Boundary, ClosedLoop, CurveFamily, Dual, Error, Integrator, KernelNorm, Objective, Problem,
-    Real, SplineBasis, Tangent, Trajectory, TubeShape, Uncertainty, rollout, rollout_with,
+    Boundary, ClosedLoop, CurveFamily, Dual, Error, Integrator, KernelNorm, Problem, Real,
+    SplineBasis, Tangent, TaskTerm, Trajectory, TubeShape, Uncertainty, rollout, rollout_with,
 };
 
 const TOL: f64 = 1e-12;
@@ -30,7 +31,7 @@ fn candidates<Sys: ClosedLoop<NP>, const NP: usize>(
     sd: f64,
     seed: u64,
 ) -> Vec<f64> {
-    let g = pb.family.min_norm_guess().unwrap();
+    let g = pb.family().min_norm_guess().unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let noise = Normal::new(0.0, sd).unwrap();
     (0..k)
@@ -50,28 +51,32 @@ fn scores<Sys: ClosedLoop<NP>, const NP: usize>(
 ) -> Vec<Score> {
     let scorer = Scorer::new(pb, path).unwrap();
     assert_eq!(scorer.path(), path);
-    let mut s = vec![Score::DIVERGED; cands.len() / pb.family.n_free()];
+    let mut s = vec![Score::DIVERGED; cands.len() / pb.family().n_free()];
     scorer.score_batch(shape, 1e3, cands, &mut s).unwrap();
     s
 }
 
 /// Set uniform limits at the median hyperbox peak `max (|u| + α)` of the candidates (by the
 /// generic path), so that about half of them are feasible.
-fn median_limits<Sys: ClosedLoop<NP>, const NP: usize>(pb: &mut Problem<Sys, NP>, c: &[f64]) {
+fn median_limits<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
+    pb: &mut Problem<Sys, NP>,
+    c: &[f64],
+) {
     let mut peaks: Vec<f64> = c
-        .chunks(pb.family.n_free())
+        .chunks(pb.family().n_free())
         .map(|f| {
             let e = pb
-                .evaluate(&pb.family.curve(f).unwrap(), &[TubeShape::Hyperbox])
+                .evaluate(&pb.family().curve(f).unwrap(), &[TubeShape::Hyperbox])
                 .unwrap();
             e.max_abs_u_plus_radius(TubeShape::Hyperbox)
         })
         .collect();
     peaks.sort_by(f64::total_cmp);
-    let nu = pb.limits.len();
+    let nu = pb.system().dims().nu;
     // midway between two peaks, so no candidate sits on the limit itself
     let h = peaks.len() / 2;
-    pb.limits = vec![0.5 * (peaks[h - 1] + peaks[h]); nu];
+    let limits = InputLimits::symmetric(vec![0.5 * (peaks[h - 1] + peaks[h]); nu]).unwrap();
+    *pb = pb.to_builder().set(limits).build().unwrap();
 }
 
 /// Scores agree: the objective to `TOL` relative; the violation, a dimensionless sum of up to
@@ -131,13 +136,13 @@ fn hand_tangent_of_the_mass_equals_ad() {
     for integ in [Integrator::Euler, Integrator::Rk4] {
         let pb = mass::paper_problem(integ, 9).unwrap();
         let r = mass::paper_solution(&mass::RES_SQ).unwrap();
-        let ad = rollout(&pb.system, &r, &pb.grid).unwrap();
-        let hand = rollout_with(&pb.system, &r, &pb.grid, Tangent::Hand).unwrap();
+        let ad = rollout(pb.system(), &r, pb.grid()).unwrap();
+        let hand = rollout_with(pb.system(), &r, pb.grid(), Tangent::Hand).unwrap();
         assert_trajectories_agree(&hand, &ad);
         let mut pb = pb;
         let c = candidates(&pb, 24, 0.6, 1);
         median_limits(&mut pb, &c);
-        let terms = 3 * pb.grid.samples;
+        let terms = 3 * pb.grid().samples;
         for shape in [TubeShape::Hyperbox, TubeShape::Ellipsoid] {
             let g = scores(&pb, Path::Generic, shape, &c);
             let h = scores(&pb, Path::Hand, shape, &c);
@@ -151,28 +156,28 @@ fn hand_tangent_of_the_mass_equals_ad() {
 #[test]
 fn hand_tangent_of_the_ur10e_equals_ad() {
     for integ in [Integrator::Euler, Integrator::Rk4] {
-        let mut pb = UrProblem::ur10e(integ).unwrap();
+        let mut pb = ur10e_problem(integ).unwrap();
         let c = candidates(&pb, 12, 0.4, 2);
         median_limits(&mut pb, &c);
-        let free = &c[..pb.family.n_free()];
-        let r = pb.family.curve(free).unwrap();
-        let ad = rollout(&pb.system, &r, &pb.grid).unwrap();
-        let hand = rollout_with(&pb.system, &r, &pb.grid, Tangent::Hand).unwrap();
+        let free = &c[..pb.family().n_free()];
+        let r = pb.family().curve(free).unwrap();
+        let ad = rollout(pb.system(), &r, pb.grid()).unwrap();
+        let hand = rollout_with(pb.system(), &r, pb.grid(), Tangent::Hand).unwrap();
         assert_trajectories_agree(&hand, &ad);
         let g = scores(&pb, Path::Generic, TubeShape::Hyperbox, &c);
         let h = scores(&pb, Path::Hand, TubeShape::Hyperbox, &c);
-        assert_scores_agree(&h, &g, 6 * pb.grid.samples, "ur hand");
+        assert_scores_agree(&h, &g, 6 * pb.grid().samples, "ur hand");
         // 12 candidates: full batches of lanes (2 or 4) and, with 5 per batch, a partial one
         let l = scores(&pb, Path::Lanes, TubeShape::Hyperbox, &c);
-        assert_scores_agree(&l, &g, 6 * pb.grid.samples, "ur lanes");
+        assert_scores_agree(&l, &g, 6 * pb.grid().samples, "ur lanes");
         assert_eq!(l, h, "ur lanes bit for bit");
     }
 }
 
 #[test]
 fn a_diverging_lane_scores_as_diverged_and_leaves_its_batch_alone() {
-    let mut pb = UrProblem::ur10e(Integrator::Euler).unwrap();
-    let n = pb.family.n_free();
+    let mut pb = ur10e_problem(Integrator::Euler).unwrap();
+    let n = pb.family().n_free();
     let mut c = candidates(&pb, 10, 0.4, 5);
     median_limits(&mut pb, &c);
     c[2 * n + 1] = 1e200; // finite, but the rollout overflows
@@ -249,7 +254,7 @@ fn superposition_equals_ad_on_the_mass() {
         let mut pb = mass::paper_problem(integ, 9).unwrap();
         let c = candidates(&pb, 37, 0.6, 3); // not a multiple of the lane count
         median_limits(&mut pb, &c);
-        let terms = 3 * pb.grid.samples;
+        let terms = 3 * pb.grid().samples;
         for shape in [TubeShape::Hyperbox, TubeShape::superquadric(50.0).unwrap()] {
             let g = scores(&pb, Path::Generic, shape, &c);
             let a = scores(&pb, Path::Affine, shape, &c);
@@ -257,10 +262,10 @@ fn superposition_equals_ad_on_the_mass() {
         }
         // the input tube itself: u_i and the scaled rows a = W^½ Θᵀ e_c at every sample
         let model = AffineModel::new(&pb).unwrap();
-        let free = &c[..pb.family.n_free()];
+        let free = &c[..pb.family().n_free()];
         let (rows, term) = model.outputs(free);
-        let tr = rollout(&pb.system, &pb.family.curve(free).unwrap(), &pb.grid).unwrap();
-        let hw = pb.uncertainty.half_width();
+        let tr = rollout(pb.system(), &pb.family().curve(free).unwrap(), pb.grid()).unwrap();
+        let hw = pb.uncertainty().half_width();
         let u: Vec<f64> = rows.iter().step_by(3).copied().collect();
         let a: Vec<f64> = tr
             .theta
@@ -284,31 +289,53 @@ fn superposition_equals_ad_on_a_coupled_chain_and_with_state_limits() {
     median_limits(&mut pb, &c);
     let g = scores(&pb, Path::Generic, TubeShape::Hyperbox, &c);
     let a = scores(&pb, Path::Affine, TubeShape::Hyperbox, &c);
-    assert_scores_agree(&a, &g, 4 * pb.grid.samples, "chain");
+    assert_scores_agree(&a, &g, 4 * pb.grid().samples, "chain");
     // state limits and the tube-peak objective on the mass
-    let mut pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
-    pb.objective = Objective::TubePeak;
+    let mut pb = mass::paper_problem(Integrator::Euler, 9)
+        .unwrap()
+        .to_builder()
+        .retain(|t| !matches!(t, TaskTerm::Kernel(_)))
+        .term(TubePeak)
+        .build()
+        .unwrap();
     let c = candidates(&pb, 16, 0.6, 5);
     median_limits(&mut pb, &c);
-    pb.limits.iter_mut().for_each(|l| *l *= 1.2);
-    pb.state_limits = Some(vec![f64::INFINITY, 3.1, f64::INFINITY, 1.2, 1.2, 1.2]);
+    let limits: Vec<f64> = pb
+        .symmetric_input_limits()
+        .unwrap()
+        .iter()
+        .map(|l| l * 1.2)
+        .collect();
+    let pb = pb
+        .to_builder()
+        .set(InputLimits::symmetric(limits).unwrap())
+        .term(
+            StateLimits::symmetric(vec![f64::INFINITY, 3.1, f64::INFINITY, 1.2, 1.2, 1.2]).unwrap(),
+        )
+        .build()
+        .unwrap();
     let g = scores(&pb, Path::Generic, TubeShape::Hyperbox, &c);
     let a = scores(&pb, Path::Affine, TubeShape::Hyperbox, &c);
-    assert_scores_agree(&a, &g, 6 * pb.grid.samples, "peak");
+    assert_scores_agree(&a, &g, 6 * pb.grid().samples, "peak");
 }
 
 #[test]
 fn superposition_equals_ad_for_a_zonotope() {
-    let mut pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
-    pb.uncertainty =
-        Uncertainty::zonotope([10.0, 5.0], vec![[2.0, 0.5], [-1.0, 1.0], [0.5, 0.2]]).unwrap();
-    pb.objective = Objective::Kernel(KernelNorm::Spectral);
+    let mut pb = mass::paper_problem(Integrator::Euler, 9)
+        .unwrap()
+        .to_builder()
+        .uncertainty(
+            Uncertainty::zonotope([10.0, 5.0], vec![[2.0, 0.5], [-1.0, 1.0], [0.5, 0.2]]).unwrap(),
+        )
+        .set(TerminalKernel::new(KernelNorm::Spectral))
+        .build()
+        .unwrap();
     let c = candidates(&pb, 16, 0.6, 6);
     median_limits(&mut pb, &c);
     for shape in [TubeShape::Hyperbox, TubeShape::Ellipsoid] {
         let g = scores(&pb, Path::Generic, shape, &c);
         let a = scores(&pb, Path::Affine, shape, &c);
-        assert_scores_agree(&a, &g, 3 * pb.grid.samples, "zonotope");
+        assert_scores_agree(&a, &g, 3 * pb.grid().samples, "zonotope");
     }
 }
 
@@ -325,22 +352,22 @@ fn fast_paths_refuse_systems_without_their_structure() {
     )
     .unwrap();
     let sys = PidPendulum::default();
-    let pb = Problem {
-        uncertainty: Uncertainty::relative(sys.nominal(), 0.2).unwrap(),
-        system: sys,
+    let pb = Problem::builder(
+        sys,
+        Uncertainty::relative(sys.nominal(), 0.2).unwrap(),
         grid,
-        family: fam,
-        limits: vec![40.0],
-        tube_skip: 0,
-        objective: Objective::Kernel(KernelNorm::Frobenius),
-        state_limits: None,
-    };
+        fam,
+    )
+    .term(TerminalKernel::new(KernelNorm::Frobenius))
+    .term(InputLimits::symmetric(vec![40.0]).unwrap())
+    .build()
+    .unwrap();
     assert!(matches!(
         AffineModel::new(&pb),
         Err(Error::NotAffine { deviation }) if deviation > 1e-6
     ));
     assert!(matches!(
-        rollout_with(&pb.system, &r, &grid, Tangent::Hand),
+        rollout_with(pb.system(), &r, &grid, Tangent::Hand),
         Err(Error::Unsupported { .. })
     ));
     for path in [Path::Hand, Path::Lanes] {
@@ -352,7 +379,7 @@ fn fast_paths_refuse_systems_without_their_structure() {
     assert_eq!(Scorer::new(&pb, Path::Auto).unwrap().path(), Path::Generic);
     // the UR10e is not affine in the reference: refused, and Auto picks its hand tangent on
     // lanes
-    let ur = UrProblem::ur10e(Integrator::Euler).unwrap();
+    let ur = ur10e_problem(Integrator::Euler).unwrap();
     assert!(matches!(
         AffineModel::new(&ur),
         Err(Error::NotAffine { .. })
@@ -365,7 +392,7 @@ fn fast_paths_refuse_systems_without_their_structure() {
 #[test]
 fn a_non_finite_candidate_scores_as_diverged_and_leaves_its_block_alone() {
     let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
-    let n = pb.family.n_free();
+    let n = pb.family().n_free();
     let mut c = candidates(&pb, 8, 0.3, 7);
     c[3 * n + 2] = f64::NAN;
     c[5 * n] = f64::INFINITY;

@@ -2,7 +2,7 @@
 //! (recomputed independently with CasADi/Ipopt; provenance in `data/README.md`).
 
 use sensitivity_tubes::montecarlo::{self, MonteCarlo};
-use sensitivity_tubes::systems::mass::{self, RES_BOX, RES_SQ};
+use sensitivity_tubes::problems::mass::{self, RES_BOX, RES_SQ};
 use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::Value;
 
@@ -41,8 +41,8 @@ fn cost_at_the_min_norm_guess() {
     let g = golden();
     let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
     let r = pb
-        .family
-        .curve(&pb.family.min_norm_guess().unwrap())
+        .family()
+        .curve(&pb.family().min_norm_guess().unwrap())
         .unwrap();
     let ev = pb.evaluate(&r, &SHAPES).unwrap();
     let want = num(&g["golden"]["cost_at_initial_guess"]);
@@ -117,7 +117,7 @@ fn monte_carlo_is_deterministic_for_any_thread_count_and_the_box_holds_for_small
     let cfg = MonteCarlo {
         samples: 40,
         seed: 11,
-        tube_skip: pb.tube_skip,
+        tube_skip: pb.tube_skip(),
         keep: 2,
         ..MonteCarlo::default()
     };
@@ -128,12 +128,12 @@ fn monte_carlo_is_deterministic_for_any_thread_count_and_the_box_holds_for_small
             .unwrap()
             .install(|| {
                 montecarlo::validate(
-                    &pb.system,
+                    pb.system(),
                     &r,
-                    &pb.grid,
+                    pb.grid(),
                     &ev.trajectory,
-                    &pb.uncertainty,
-                    &pb.limits,
+                    pb.uncertainty(),
+                    pb.symmetric_input_limits().unwrap(),
                     &cfg,
                 )
                 .unwrap()
@@ -151,17 +151,21 @@ fn monte_carlo_is_deterministic_for_any_thread_count_and_the_box_holds_for_small
 
     // With a ±1 % box the linearisation error is ~25× smaller: nothing leaves the hyperbox
     // tube by 2 %, while the ellipsoid is still left by many draws.
-    let mut small = pb.clone();
-    small.uncertainty =
-        sensitivity_tubes::Uncertainty::relative(*small.uncertainty.nominal(), 0.01).unwrap();
+    let small = pb
+        .to_builder()
+        .uncertainty(
+            sensitivity_tubes::Uncertainty::relative(*pb.uncertainty().nominal(), 0.01).unwrap(),
+        )
+        .build()
+        .unwrap();
     let ev = small.evaluate(&r, &SHAPES).unwrap();
     let rep = montecarlo::validate(
-        &small.system,
+        small.system(),
         &r,
-        &small.grid,
+        small.grid(),
         &ev.trajectory,
-        &small.uncertainty,
-        &small.limits,
+        small.uncertainty(),
+        small.symmetric_input_limits().unwrap(),
         &cfg,
     )
     .unwrap();

@@ -2,10 +2,13 @@
 
 mod common;
 
-use sensitivity_tubes::planner::{self, IterationView, NoObserver, Planner, PlannerConfig, Score};
+use sensitivity_tubes::planner::{self, IterationView, NoObserver, Planner, PlannerConfig};
+use sensitivity_tubes::problems::mass;
+use sensitivity_tubes::scoring::{self, Path, Score};
 use sensitivity_tubes::sensitivity::{ClosedLoop, Dims, RefPoint};
-use sensitivity_tubes::systems::mass::{self, PointMass};
-use sensitivity_tubes::{Error, Integrator, KernelNorm, Objective, Problem, Scalar, TubeShape};
+use sensitivity_tubes::systems::mass::PointMass;
+use sensitivity_tubes::task::{InputLimits, TerminalKernel};
+use sensitivity_tubes::{Error, Integrator, KernelNorm, Problem, Scalar, TubeShape};
 
 fn small_cfg() -> PlannerConfig {
     PlannerConfig {
@@ -21,8 +24,8 @@ fn small_cfg() -> PlannerConfig {
 fn lowers_the_mass_cost_a_hundredfold_and_ends_feasible() {
     let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
     let guess = pb
-        .family
-        .curve(&pb.family.min_norm_guess().unwrap())
+        .family()
+        .curve(&pb.family().min_norm_guess().unwrap())
         .unwrap();
     let g = pb.evaluate(&guess, &[TubeShape::Hyperbox]).unwrap();
     let mut p = Planner::new(&pb, small_cfg()).unwrap();
@@ -108,16 +111,17 @@ impl ClosedLoop<2> for Fragile {
 #[test]
 fn diverging_candidates_never_poison_the_plan() {
     let base = mass::paper_problem(Integrator::Euler, 9).unwrap();
-    let pb = Problem {
-        system: Fragile(base.system),
-        uncertainty: base.uncertainty.clone(),
-        grid: base.grid,
-        family: base.family.clone(),
-        limits: base.limits.clone(),
-        tube_skip: base.tube_skip,
-        objective: Objective::Kernel(KernelNorm::Frobenius),
-        state_limits: None,
-    };
+    let pb = Problem::builder(
+        Fragile(*base.system()),
+        base.uncertainty().clone(),
+        *base.grid(),
+        base.family().clone(),
+    )
+    .tube_skip(base.tube_skip())
+    .term(TerminalKernel::new(KernelNorm::Frobenius))
+    .term(base.input_limits().unwrap().clone())
+    .build()
+    .unwrap();
     let cfg = PlannerConfig {
         sigma0: 1.5,
         ..small_cfg()
@@ -144,9 +148,13 @@ fn diverging_candidates_never_poison_the_plan() {
 
 #[test]
 fn an_impossible_limit_ends_infeasible_with_the_least_violation() {
-    let mut pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
     // reaching 3 m in 5 s needs more than 0.5 N of peak force on y for any reference
-    pb.limits = vec![16.0, 0.5, 16.0];
+    let pb = mass::paper_problem(Integrator::Euler, 9)
+        .unwrap()
+        .to_builder()
+        .set(InputLimits::symmetric(vec![16.0, 0.5, 16.0]).unwrap())
+        .build()
+        .unwrap();
     let plan = Planner::new(&pb, small_cfg())
         .unwrap()
         .optimise(&mut NoObserver)
@@ -160,12 +168,12 @@ fn an_impossible_limit_ends_infeasible_with_the_least_violation() {
     assert!(m < 0.0);
     // the reported violation is the one of the returned plan, recomputed from its tube
     let env = sensitivity_tubes::Envelope::new(
-        &pb.uncertainty,
+        pb.uncertainty(),
         TubeShape::Hyperbox,
         &ev.trajectory.u,
         &ev.trajectory.theta,
         3,
-        pb.tube_skip,
+        pb.tube_skip(),
     )
     .unwrap();
     let v: f64 = env
@@ -174,7 +182,7 @@ fn an_impossible_limit_ends_infeasible_with_the_least_violation() {
         .zip(&env.lower)
         .enumerate()
         .map(|(i, (a, b))| {
-            let lim = pb.limits[i % 3];
+            let lim = pb.symmetric_input_limits().unwrap()[i % 3];
             ((a.abs().max(b.abs()) - lim) / lim).max(0.0)
         })
         .sum();
@@ -239,18 +247,17 @@ fn bad_configuration_is_a_typed_error() {
         }),
         Error::InvalidOrder { .. }
     ));
-    let mut wrong = pb.clone();
-    wrong.limits = vec![16.0, 0.0, 16.0];
+    // an impossible limit is refused where it is made
     assert!(matches!(
-        Planner::new(&wrong, small_cfg()).err().unwrap(),
-        Error::ImpossibleLimit { index: 1, .. }
+        InputLimits::symmetric(vec![16.0, 0.0, 16.0]),
+        Err(Error::ImpossibleLimit { index: 1, .. })
     ));
 }
 
 #[test]
 fn batch_evaluation_matches_single_evaluation() {
     let pb = mass::paper_problem(Integrator::Rk4, 9).unwrap();
-    let g = pb.family.min_norm_guess().unwrap();
+    let g = pb.family().min_norm_guess().unwrap();
     let mut cands = Vec::new();
     for k in 0..10 {
         cands.extend(g.iter().map(|v| v + 0.05 * k as f64));
@@ -263,9 +270,9 @@ fn batch_evaluation_matches_single_evaluation() {
         };
         10
     ];
-    planner::evaluate_batch(&pb, TubeShape::Hyperbox, 1e3, &cands, &mut scores).unwrap();
+    scoring::evaluate_batch(&pb, TubeShape::Hyperbox, 1e3, &cands, &mut scores).unwrap();
     for k in 0..10 {
-        let r = pb.family.curve(&cands[k * 9..(k + 1) * 9]).unwrap();
+        let r = pb.family().curve(&cands[k * 9..(k + 1) * 9]).unwrap();
         let ev = pb.evaluate(&r, &[TubeShape::Hyperbox]).unwrap();
         // tabulated basis vs direct evaluation: equal up to round-off in τ
         assert!((scores[k].objective - ev.cost).abs() <= 1e-10 * ev.cost);
@@ -298,8 +305,8 @@ fn an_interrupt_stops_at_the_next_iteration_with_the_best_plan_so_far() {
 fn a_coarse_warm_up_hands_over_its_search_and_the_plan_is_scored_on_the_fine_grid() {
     let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
     let coarse = pb.coarsened(4).unwrap();
-    assert_eq!(coarse.grid.samples, 251);
-    assert_eq!(coarse.tube_skip, 1);
+    assert_eq!(coarse.grid().samples, 251);
+    assert_eq!(coarse.tube_skip(), 1);
     let mut p = Planner::with_warmup(&pb, &coarse, 30, small_cfg()).unwrap();
     let mut phases = Vec::new();
     let plan = {
@@ -344,7 +351,7 @@ fn a_coarse_warm_up_hands_over_its_search_and_the_plan_is_scored_on_the_fine_gri
 
 #[test]
 fn the_ur10e_default_path_plan_is_bit_identical_for_one_and_two_threads() {
-    let pb = sensitivity_tubes::systems::ur::UrProblem::ur10e(Integrator::Euler).unwrap();
+    let pb = sensitivity_tubes::problems::ur::ur10e_problem(Integrator::Euler).unwrap();
     let run = |threads| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -358,7 +365,7 @@ fn the_ur10e_default_path_plan_is_bit_identical_for_one_and_two_threads() {
                 };
                 let mut p = Planner::new(&pb, cfg).unwrap();
                 // the hand tangent on batches of lanes
-                assert_eq!(p.path(), sensitivity_tubes::planner::Path::Lanes);
+                assert_eq!(p.path(), Path::Lanes);
                 p.optimise(&mut NoObserver).unwrap()
             })
     };
@@ -405,7 +412,7 @@ fn active_covariance_reaches_the_certified_mass_optimum_with_fewer_rollouts() {
 #[test]
 fn a_restart_starts_again_at_the_initial_guess_and_keeps_the_best_plan() {
     let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
-    let guess = pb.family.min_norm_guess().unwrap();
+    let guess = pb.family().min_norm_guess().unwrap();
     let n = guess.len();
     let cfg = PlannerConfig {
         // restart whenever the run has a feasible best and 5 iterations have passed

@@ -548,8 +548,8 @@ fn validation_errors_write_nothing() {
 fn mass_planning_run_reads_back() {
     use sensitivity_tubes::montecarlo::{self, MonteCarlo};
     use sensitivity_tubes::planner::{Planner, PlannerConfig};
+    use sensitivity_tubes::problems::mass;
     use sensitivity_tubes::record::{PlannerLog, record_montecarlo, record_plan};
-    use sensitivity_tubes::systems::mass;
     use sensitivity_tubes::{Envelope, Integrator, Reference, TubeShape};
 
     let dir = scratch("mass_run");
@@ -570,7 +570,7 @@ fn mass_planning_run_reads_back() {
     let points = 20;
     let plan = {
         let mut log = PlannerLog::new(&mut rec, 4, |free: &[f64], out: &mut Vec<[f64; 3]>| {
-            let r = pb.family.curve(free).expect("curve");
+            let r = pb.family().curve(free).expect("curve");
             let (mut y, mut dy, mut ddy) = ([0.0; 3], [0.0; 3], [0.0; 3]);
             for j in 0..points {
                 r.eval(
@@ -582,9 +582,8 @@ fn mass_planning_run_reads_back() {
                 out.push(y);
             }
         });
-        let plan = planner.optimise(&mut log).expect("optimise");
-        log.finish().expect("no recording error");
-        plan
+        // a recording error would stop the run with that error
+        planner.optimise(&mut log).expect("optimise")
     };
     let shapes = [
         TubeShape::Hyperbox,
@@ -594,20 +593,20 @@ fn mass_planning_run_reads_back() {
     let ev = pb.evaluate(&plan.reference, &shapes).expect("evaluate");
     let tr = &ev.trajectory;
     record_plan(&mut rec, &pb, tr, 50.0).expect("plan");
-    let (pos, half) = mass::position_tube(tr, &pb.uncertainty);
+    let (pos, half) = mass::position_tube(tr, pb.uncertainty());
     rec.scene(&tr.t, &pos, &half).expect("scene");
     let rep = montecarlo::validate(
-        &pb.system,
+        pb.system(),
         &plan.reference,
-        &pb.grid,
+        pb.grid(),
         tr,
-        &pb.uncertainty,
-        &pb.limits,
+        pb.uncertainty(),
+        pb.symmetric_input_limits().expect("symmetric limits"),
         &MonteCarlo {
             samples: 3,
             vertices: false,
             shapes: shapes.to_vec(),
-            tube_skip: pb.tube_skip,
+            tube_skip: pb.tube_skip(),
             keep: 3,
             ..MonteCarlo::default()
         },
@@ -616,7 +615,7 @@ fn mass_planning_run_reads_back() {
     record_montecarlo(&mut rec, tr, &rep).expect("draws");
     let done = rec.finish().expect("finish");
 
-    let n = pb.grid.samples as u64;
+    let n = pb.grid().samples as u64;
     let by_topic = read_back(&done.path);
     let counts: BTreeMap<String, u64> = by_topic
         .iter()
@@ -631,8 +630,15 @@ fn mass_planning_run_reads_back() {
     assert_eq!(counts["/montecarlo/draw_2"], n);
 
     // an input-tube message decodes to the rollout's values and its hyperbox tube
-    let env = Envelope::new(&pb.uncertainty, TubeShape::Hyperbox, &tr.u, &tr.theta, 3, 3)
-        .expect("envelope");
+    let env = Envelope::new(
+        pb.uncertainty(),
+        TubeShape::Hyperbox,
+        &tr.u,
+        &tr.theta,
+        3,
+        3,
+    )
+    .expect("envelope");
     let i = 600;
     let m = InputTubeMirror::decode(&by_topic["/plan/inputs"][i].1[..]).expect("decode");
     assert_eq!(m.sample, i as u64);
@@ -664,33 +670,39 @@ fn mass_planning_run_reads_back() {
 /// `J(q)Π_q` and the plan, read back and compared with the forward kinematics.
 #[test]
 fn ur10e_recording_reads_back() {
+    use sensitivity_tubes::problems::ur::ur10e_problem;
     use sensitivity_tubes::record::record_plan;
-    use sensitivity_tubes::systems::ur::{self, UrProblem};
+    use sensitivity_tubes::systems::ur;
+    use sensitivity_tubes::task::InputLimits;
     use sensitivity_tubes::{Integrator, rollout};
 
     let dir = scratch("ur10e_run");
     let path = dir.join("ur10e.mcap");
-    let mut pb = UrProblem::ur10e(Integrator::Euler).expect("problem");
-    pb.limits = vec![47.84; 6];
+    let pb = ur10e_problem(Integrator::Euler)
+        .expect("problem")
+        .to_builder()
+        .set(InputLimits::symmetric(vec![47.84; 6]).expect("limits"))
+        .build()
+        .expect("problem");
     let r = pb
-        .family
-        .curve(&pb.family.min_norm_guess().expect("guess"))
+        .family()
+        .curve(&pb.family().min_norm_guess().expect("guess"))
         .expect("curve");
-    let tr = rollout(&pb.system, &r, &pb.grid).expect("rollout");
+    let tr = rollout(pb.system(), &r, pb.grid()).expect("rollout");
     let mut rec = Recorder::create(&path).expect("create");
     record_plan(&mut rec, &pb, &tr, 10.0).expect("plan");
-    let (flange, half) = ur::flange_tube(&pb.system, &tr, &pb.uncertainty);
+    let (flange, half) = ur::flange_tube(pb.system(), &tr, pb.uncertainty());
     rec.scene(&tr.t, &flange, &half).expect("scene");
     let links: Vec<_> = (0..tr.len())
         .map(|i| {
             let x = tr.x_at(i);
-            ur::link_poses(&pb.system, &std::array::from_fn(|j| x[j]))
+            ur::link_poses(pb.system(), &std::array::from_fn(|j| x[j]))
         })
         .collect();
     rec.arm(&tr.t, &links, 0.05).expect("arm");
     let done = rec.finish().expect("finish");
     let by_topic = read_back(&done.path);
-    let n = pb.grid.samples as u64;
+    let n = pb.grid().samples as u64;
     for topic in [
         "/plan/inputs",
         "/plan/states",
@@ -703,7 +715,7 @@ fn ur10e_recording_reads_back() {
     }
     // the flange path starts at the forward kinematics of q0 and its tube is empty there
     let x0 = tr.x_at(0);
-    let fk = ur::link_poses(&pb.system, &std::array::from_fn(|j| x0[j]));
+    let fk = ur::link_poses(pb.system(), &std::array::from_fn(|j| x0[j]));
     assert_eq!(flange[0], fk[6].0.to_array());
     assert_eq!(half[0], [0.0; 3]);
     assert!(
@@ -722,7 +734,7 @@ fn ur10e_recording_reads_back() {
     // the arm at sample 150 is drawn through the link origins of the forward kinematics
     let arm = SceneUpdate::decode(&by_topic["/scene/arm"][150].1[..]).expect("arm");
     let x = tr.x_at(150);
-    let fk = ur::link_poses(&pb.system, &std::array::from_fn(|j| x[j]));
+    let fk = ur::link_poses(pb.system(), &std::array::from_fn(|j| x[j]));
     let spheres: Vec<[f64; 3]> = arm.entities[0]
         .spheres
         .iter()

@@ -3,8 +3,8 @@
 mod common;
 
 use common::{PidPendulum, pendulum_grid, pendulum_reference, rel_err};
+use sensitivity_tubes::problems::mass;
 use sensitivity_tubes::sensitivity::{Outcome, Workspace, simulate, simulate_perturbed};
-use sensitivity_tubes::systems::mass;
 use sensitivity_tubes::{ClosedLoop, Grid, Integrator, Reference, rollout};
 
 /// Finite-difference columns of x_i, ξ_i, u_i and the terminal state for one parameter.
@@ -84,20 +84,20 @@ fn check<const NP: usize, Sys: ClosedLoop<NP>, R: Reference>(sys: &Sys, r: &R, g
 fn mass_sensitivity_matches_finite_differences_euler() {
     let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
     let r = pb
-        .family
+        .family()
         .curve(&[0.2, 0.9, -0.1, 1.5, 2.0, 3.3, -0.4, -0.8, -1.2])
         .unwrap();
-    check(&pb.system, &r, &pb.grid);
+    check(pb.system(), &r, pb.grid());
 }
 
 #[test]
 fn mass_sensitivity_matches_finite_differences_rk4() {
     let pb = mass::paper_problem(Integrator::Rk4, 9).unwrap();
     let r = pb
-        .family
+        .family()
         .curve(&[0.2, 0.9, -0.1, 1.5, 2.0, 3.3, -0.4, -0.8, -1.2])
         .unwrap();
-    check(&pb.system, &r, &pb.grid);
+    check(pb.system(), &r, pb.grid());
 }
 
 #[test]
@@ -119,17 +119,17 @@ fn pid_pendulum_with_integrator_matches_finite_differences_both_integrators() {
 fn perturbed_simulation_at_nominal_equals_the_nominal_rollout() {
     let pb = mass::paper_problem(Integrator::Rk4, 9).unwrap();
     let r = pb
-        .family
-        .curve(&pb.family.min_norm_guess().unwrap())
+        .family()
+        .curve(&pb.family().min_norm_guess().unwrap())
         .unwrap();
-    let tr = rollout(&pb.system, &r, &pb.grid).unwrap();
-    let mut ws = Workspace::new(pb.system.dims());
+    let tr = rollout(pb.system(), &r, pb.grid()).unwrap();
+    let mut ws = Workspace::new(pb.system().dims());
     let (mut x, mut u) = (vec![], vec![]);
     let out = simulate_perturbed(
-        &pb.system,
+        pb.system(),
         &r,
-        &pb.system.nominal(),
-        &pb.grid,
+        &pb.system().nominal(),
+        pb.grid(),
         None,
         &mut ws,
         &mut x,
@@ -152,13 +152,13 @@ fn paper_euler_ordering_reaches_one_step_past_tf() {
 
 #[test]
 fn spring_chain_sensitivity_matches_finite_differences() {
-    use sensitivity_tubes::systems::spring_chain;
+    use sensitivity_tubes::problems::spring_chain;
     for integ in [Integrator::Euler, Integrator::Rk4] {
         let pb = spring_chain::problem::<4>(integ, 0.01, 1.0).unwrap();
-        let free: Vec<f64> = (0..pb.family.n_free())
+        let free: Vec<f64> = (0..pb.family().n_free())
             .map(|j| 0.2 + 0.1 * (j % 5) as f64)
             .collect();
-        let r = pb.family.curve(&free).unwrap();
-        check(&pb.system, &r, &pb.grid);
+        let r = pb.family().curve(&free).unwrap();
+        check(pb.system(), &r, pb.grid());
     }
 }

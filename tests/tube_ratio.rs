@@ -5,7 +5,7 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use sensitivity_tubes::systems::ur::UrProblem;
+use sensitivity_tubes::problems::ur::ur10e_problem;
 use sensitivity_tubes::{Integrator, TubeShape, rollout};
 
 const ORDERS: [f64; 7] = [1.0, 2.0, 3.0, 5.0, 10.0, 20.0, 50.0];
@@ -22,17 +22,17 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 #[test]
 fn ratio_statistics_of_the_ur10e_input_tubes() {
-    let pb = UrProblem::ur10e(Integrator::Euler).unwrap();
-    let unc = &pb.uncertainty;
-    let guess = pb.family.min_norm_guess().unwrap();
+    let pb = ur10e_problem(Integrator::Euler).unwrap();
+    let unc = pb.uncertainty();
+    let guess = pb.family().min_norm_guess().unwrap();
     let normal = Normal::new(0.0, 0.25).unwrap();
     let mut ratios: Vec<Vec<f64>> = vec![Vec::new(); ORDERS.len()];
     for seed in 0..3u64 {
         // The min-norm guess with its free control points perturbed (the examples' generator).
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let free: Vec<f64> = guess.iter().map(|g| g + normal.sample(&mut rng)).collect();
-        let reference = pb.family.curve(&free).unwrap();
-        let tr = rollout(&pb.system, &reference, &pb.grid).unwrap();
+        let reference = pb.family().curve(&free).unwrap();
+        let tr = rollout(pb.system(), &reference, pb.grid()).unwrap();
         assert_eq!(tr.len(), 201);
         let alpha_b: Vec<f64> = tr
             .theta

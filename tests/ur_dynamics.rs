@@ -2,14 +2,15 @@
 //! closed-loop sensitivity against finite differences, and the paper's golden numbers.
 
 use nalgebra::{SMatrix, SymmetricEigen};
+use sensitivity_tubes::problems::ur::{
+    UR_SUPERQUADRIC_ORDER, paper_torque_limit, ur5e_paper_problem, ur10e_problem,
+};
 use sensitivity_tubes::sensitivity::{Workspace, simulate_perturbed};
 use sensitivity_tubes::systems::chain::{
     ChainData, SerialChain, coriolis_times_qdot, crba, forward_dynamics, forward_kinematics,
     gravity, ldlt_solve, nonlinear_effects, rnea,
 };
-use sensitivity_tubes::systems::ur::{
-    UR_SUPERQUADRIC_ORDER, UrProblem, paper_torque_limit, ur5e_paper, ur10e,
-};
+use sensitivity_tubes::systems::ur::{ur5e_paper, ur10e};
 use sensitivity_tubes::{
     ClosedLoop, Dual, Grid, Integrator, Reference, Trajectory, TubeShape, Uncertainty, rollout,
 };
@@ -312,14 +313,14 @@ fn peak_torque_tube(tr: &Trajectory<6>, unc: &Uncertainty<6>, shape: TubeShape) 
 
 #[test]
 fn closed_loop_sensitivity_matches_finite_differences() {
-    let problem = UrProblem::ur10e(Integrator::Euler).expect("problem");
+    let problem = ur10e_problem(Integrator::Euler).expect("problem");
     let reference = problem
-        .family
-        .curve(&problem.family.min_norm_guess().expect("guess"))
+        .family()
+        .curve(&problem.family().min_norm_guess().expect("guess"))
         .expect("curve");
     for integrator in [Integrator::Euler, Integrator::Rk4] {
         let grid = Grid::new(integrator, 0.005, 0.2).expect("grid");
-        let sys = &problem.system;
+        let sys = problem.system();
         let tr: Trajectory<6> = rollout(sys, &reference, &grid).expect("rollout");
         let dims = sys.dims();
         let pn = sys.nominal();
@@ -356,15 +357,15 @@ fn closed_loop_sensitivity_matches_finite_differences() {
 
 #[test]
 fn ur10e_golden_values_at_the_min_norm_guess() {
-    let problem = UrProblem::ur10e(Integrator::Euler).expect("problem");
-    assert_eq!(problem.grid.samples, 201);
-    assert_eq!(problem.family.n_free(), 18);
+    let problem = ur10e_problem(Integrator::Euler).expect("problem");
+    assert_eq!(problem.grid().samples, 201);
+    assert_eq!(problem.family().n_free(), 18);
     let reference = problem
-        .family
-        .curve(&problem.family.min_norm_guess().expect("guess"))
+        .family()
+        .curve(&problem.family().min_norm_guess().expect("guess"))
         .expect("curve");
-    let tr: Trajectory<6> = rollout(&problem.system, &reference, &problem.grid).expect("rollout");
-    let unc = &problem.uncertainty;
+    let tr: Trajectory<6> = rollout(problem.system(), &reference, problem.grid()).expect("rollout");
+    let unc = problem.uncertainty();
     let norm = spectral_norm_pwp(&tr, unc);
     let box_peak = peak_torque_tube(&tr, unc, TubeShape::Hyperbox);
     let sq = TubeShape::superquadric(UR_SUPERQUADRIC_ORDER).expect("k = 10");
@@ -382,17 +383,17 @@ fn ur10e_golden_values_at_the_min_norm_guess() {
 
 #[test]
 fn ur5e_paper_golden_values_at_the_min_norm_guess() {
-    let problem = UrProblem::ur5e_paper(Integrator::Euler).expect("problem");
+    let problem = ur5e_paper_problem(Integrator::Euler).expect("problem");
     let reference = problem
-        .family
-        .curve(&problem.family.min_norm_guess().expect("guess"))
+        .family()
+        .curve(&problem.family().min_norm_guess().expect("guess"))
         .expect("curve");
     // The reference really goes from q0 to qf at rest.
     let (mut y, mut dy, mut ddy) = ([0.0; 6], [0.0; 6], [0.0; 6]);
     reference.eval(1.0, &mut y, &mut dy, &mut ddy);
     assert!((y[0] - std::f64::consts::FRAC_PI_2).abs() < 1e-12 && dy[0].abs() < 1e-12);
-    let tr: Trajectory<6> = rollout(&problem.system, &reference, &problem.grid).expect("rollout");
-    let unc = &problem.uncertainty;
+    let tr: Trajectory<6> = rollout(problem.system(), &reference, problem.grid()).expect("rollout");
+    let unc = problem.uncertainty();
     let norm = spectral_norm_pwp(&tr, unc);
     let sq = TubeShape::superquadric(UR_SUPERQUADRIC_ORDER).expect("k = 10");
     let sq_peak = peak_torque_tube(&tr, unc, sq);
@@ -442,14 +443,15 @@ fn implicit_forward_dynamics_agrees_with_the_generic_path() {
         "implicit vs generic forward dynamics: {worst:e}"
     );
 
-    let mut pb = UrProblem::ur10e(Integrator::Euler).expect("problem");
+    let pb = ur10e_problem(Integrator::Euler).expect("problem");
     let r = pb
-        .family
-        .curve(&pb.family.min_norm_guess().expect("guess"))
+        .family()
+        .curve(&pb.family().min_norm_guess().expect("guess"))
         .expect("curve");
-    let generic = rollout(&pb.system, &r, &pb.grid).expect("rollout");
-    pb.system.implicit_dynamics = true;
-    let fast = rollout(&pb.system, &r, &pb.grid).expect("rollout");
+    let generic = rollout(pb.system(), &r, pb.grid()).expect("rollout");
+    let mut implicit = pb.system().clone();
+    implicit.implicit_dynamics = true;
+    let fast = rollout(&implicit, &r, pb.grid()).expect("rollout");
     let flat = |t: &[[f64; 6]]| t.iter().flatten().copied().collect::<Vec<f64>>();
     assert!(rel_err(&fast.x, &generic.x) < 1e-12);
     assert!(rel_err(&flat(&fast.pi), &flat(&generic.pi)) < 1e-12);

@@ -2,81 +2,12 @@
 #![allow(dead_code)]
 
 use indicatif::{ProgressBar, ProgressStyle};
-use rand::SeedableRng;
-use rand_distr::{Distribution, Normal};
-use sensitivity_tubes::montecarlo::{Report, mix};
-use sensitivity_tubes::planner::{IterationView, Observer};
-use sensitivity_tubes::systems::ur::UrProblem;
-use sensitivity_tubes::{Error, Evaluation, Integrator, SplineReference, TubeShape};
+use sensitivity_tubes::montecarlo::Report;
+use sensitivity_tubes::planner::{IterationView, Observer, PlanResult};
+use sensitivity_tubes::problems::ur::{self, UrProblem};
+use sensitivity_tubes::{Error, Integrator, TubeShape};
 use serde_json::{Value, json};
 use std::process::ExitCode;
-
-/// `--tube` values.
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-pub enum TubeArg {
-    /// Exact hyperbox (eq. 8).
-    Box,
-    /// Superquadric of order `--k`.
-    Superquadric,
-    /// Ellipsoid (eq. 9).
-    Ellipsoid,
-}
-
-impl TubeArg {
-    pub fn shape(self, k: f64) -> Result<TubeShape, sensitivity_tubes::Error> {
-        match self {
-            TubeArg::Box => Ok(TubeShape::Hyperbox),
-            TubeArg::Ellipsoid => Ok(TubeShape::Ellipsoid),
-            TubeArg::Superquadric => TubeShape::superquadric(k),
-        }
-    }
-}
-
-/// `--integrator` values.
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-pub enum IntegratorArg {
-    /// Forward Euler in the paper's ordering.
-    Euler,
-    /// Classical Runge–Kutta 4.
-    Rk4,
-}
-
-impl From<IntegratorArg> for Integrator {
-    fn from(a: IntegratorArg) -> Self {
-        match a {
-            IntegratorArg::Euler => Integrator::Euler,
-            IntegratorArg::Rk4 => Integrator::Rk4,
-        }
-    }
-}
-
-/// `--path` values: how candidates are scored (`planner::Path`; all exact).
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-pub enum PathArg {
-    /// The fastest path the problem supports.
-    Auto,
-    /// Forward-mode AD rollouts (the oracle).
-    Generic,
-    /// The system's hand-written tangent (DESIGN §9.5), one candidate at a time.
-    Hand,
-    /// The hand-written tangent on 8 candidates at once (SIMD lanes).
-    Lanes,
-    /// Superposition (closed loops affine in the reference).
-    Affine,
-}
-
-impl From<PathArg> for sensitivity_tubes::planner::Path {
-    fn from(a: PathArg) -> Self {
-        use sensitivity_tubes::planner::Path;
-        match a {
-            PathArg::Auto => Path::Auto,
-            PathArg::Generic => Path::Generic,
-            PathArg::Hand => Path::Hand,
-            PathArg::Lanes => Path::Lanes,
-            PathArg::Affine => Path::Affine,
-        }
-    }
-}
 
 /// `--model` values of the arm examples.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -92,8 +23,8 @@ impl ModelArg {
     /// torques as limits.
     pub fn problem(self, integrator: Integrator) -> Result<UrProblem, Error> {
         match self {
-            ModelArg::Ur10e => UrProblem::ur10e(integrator),
-            ModelArg::Ur5ePaper => UrProblem::ur5e_paper(integrator),
+            ModelArg::Ur10e => ur::ur10e_problem(integrator),
+            ModelArg::Ur5ePaper => ur::ur5e_paper_problem(integrator),
         }
     }
     /// Name as on the command line.
@@ -105,67 +36,6 @@ impl ModelArg {
     }
 }
 
-/// Settings of the random reference generator shared by `tube_ratio` and `campaign`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct RandomReferenceConfig {
-    /// Accepted references wanted.
-    pub count: usize,
-    /// Seed; candidate `j` draws from its own stream `mix(seed, j)`.
-    pub seed: u64,
-    /// Standard deviation of the Gaussian perturbation of the free control points (rad).
-    pub sigma: f64,
-    /// Give up after `count * max_attempts_per_reference` candidates.
-    pub max_attempts_per_reference: usize,
-}
-
-impl RandomReferenceConfig {
-    /// `count` references with seed `seed`, `σ = 0.25 rad`, up to 50 candidates per accepted
-    /// reference.
-    pub fn new(count: usize, seed: u64) -> Self {
-        Self {
-            count,
-            seed,
-            sigma: 0.25,
-            max_attempts_per_reference: 50,
-        }
-    }
-}
-
-/// One accepted random reference with its nominal rollout and sensitivity.
-pub struct RandomReference {
-    /// Index of the candidate it came from (its random stream).
-    pub candidate: usize,
-    /// The reference.
-    pub reference: SplineReference,
-    /// Rollout with sensitivity (`Θ` rows in `evaluation.trajectory.theta`).
-    pub evaluation: Evaluation<6>,
-}
-
-/// What the generator did.
-pub struct RandomReferences {
-    /// The accepted references, in candidate order.
-    pub accepted: Vec<RandomReference>,
-    /// Candidates drawn in all.
-    pub candidates: usize,
-    /// Rejected because the nominal torque exceeded the rated effort on some joint.
-    pub rejected_effort: usize,
-    /// Rejected because the nominal rollout diverged.
-    pub rejected_diverged: usize,
-}
-
-impl RandomReferences {
-    /// One line saying how the references were drawn.
-    pub fn describe(&self, model: &str, seed: u64, sigma: f64) -> String {
-        format!(
-            "{model}: {} random references (seed {seed}, sigma {sigma} rad; {} candidates, {} over the rated torque, {} diverged)",
-            self.accepted.len(),
-            self.candidates,
-            self.rejected_effort,
-            self.rejected_diverged
-        )
-    }
-}
-
 /// Set the global thread pool (`0`: all cores) and return its size.
 pub fn init_threads(threads: usize) -> Result<usize, Box<dyn std::error::Error>> {
     if threads > 0 {
@@ -174,92 +44,6 @@ pub fn init_threads(threads: usize) -> Result<usize, Box<dyn std::error::Error>>
             .build_global()?;
     }
     Ok(rayon::current_num_threads())
-}
-
-/// "Feasible-looking" random references of the arm problem `pb` (the one generator of the
-/// tube-ratio study and the containment campaign; the authors' generator is unpublished).
-///
-/// Every candidate is the authors' min-norm initial guess (degree-8 Bézier from rest at `q0`
-/// to rest at `q_f`) with each of its free control points (3 per joint, 18 in all) shifted by
-/// an independent `N(0, σ²)` draw, in rad, so the boundary conditions hold by construction.
-/// A candidate is rejected when its nominal rollout diverges or when its nominal torque
-/// `max_t |τ_j(t)|` exceeds the limit `pb.limits[j]` (the rated effort of the model) on some
-/// joint; the tubes are not part of the test (they are what is being studied). Candidate `j`
-/// draws from the stream `mix(seed, j)`, so the set depends on the seed only.
-///
-/// Errors: `count = 0`, `σ` not positive and finite, a rollout error other than divergence, or
-/// fewer than `count` acceptances within the attempt budget.
-pub fn random_references(
-    pb: &UrProblem,
-    cfg: &RandomReferenceConfig,
-) -> Result<RandomReferences, Box<dyn std::error::Error>> {
-    if cfg.count == 0 {
-        return Err(Error::Zero {
-            what: "number of references",
-        }
-        .into());
-    }
-    if !(cfg.sigma.is_finite() && cfg.sigma > 0.0) {
-        return Err(Error::OutOfRange {
-            what: "reference perturbation sigma (rad, must be positive)",
-            value: cfg.sigma,
-        }
-        .into());
-    }
-    let guess = pb.family.min_norm_guess()?;
-    let normal = Normal::new(0.0, cfg.sigma)?;
-    let budget = cfg
-        .count
-        .saturating_mul(cfg.max_attempts_per_reference.max(1));
-    let mut out = RandomReferences {
-        accepted: Vec::with_capacity(cfg.count),
-        candidates: 0,
-        rejected_effort: 0,
-        rejected_diverged: 0,
-    };
-    while out.accepted.len() < cfg.count {
-        if out.candidates >= budget {
-            return Err(format!(
-                "only {} of {} random references accepted after {} candidates ({} over the rated torque, {} diverged); lower sigma",
-                out.accepted.len(),
-                cfg.count,
-                out.candidates,
-                out.rejected_effort,
-                out.rejected_diverged
-            )
-            .into());
-        }
-        let candidate = out.candidates;
-        out.candidates += 1;
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(mix(cfg.seed, candidate as u64));
-        let free: Vec<f64> = guess.iter().map(|g| g + normal.sample(&mut rng)).collect();
-        let reference = pb.family.curve(&free)?;
-        let evaluation = match pb.evaluate(&reference, &[]) {
-            Ok(ev) => ev,
-            Err(Error::Diverged { .. }) => {
-                out.rejected_diverged += 1;
-                continue;
-            }
-            Err(e) => return Err(e.into()),
-        };
-        let nu = pb.limits.len();
-        let over = evaluation
-            .trajectory
-            .u
-            .iter()
-            .enumerate()
-            .any(|(idx, v)| v.abs() > pb.limits[idx % nu]);
-        if over {
-            out.rejected_effort += 1;
-            continue;
-        }
-        out.accepted.push(RandomReference {
-            candidate,
-            reference,
-            evaluation,
-        });
-    }
-    Ok(out)
 }
 
 /// A progress bar fed by the planner's observer interface.
@@ -279,13 +63,10 @@ impl Progress {
         );
         Self { bar }
     }
-    pub fn finish(&self) {
-        self.bar.finish_and_clear();
-    }
 }
 
 impl Observer for Progress {
-    fn observe(&mut self, v: &IterationView<'_>) {
+    fn observe(&mut self, v: &IterationView<'_>) -> Result<(), Error> {
         self.bar.set_position(v.stats.iteration as u64 + 1);
         self.bar.set_message(format!(
             "best {:.6e}  feasible {:3.0}%  sigma {:.1e}",
@@ -293,15 +74,11 @@ impl Observer for Progress {
             100.0 * v.stats.feasible_fraction,
             v.stats.sigma
         ));
+        Ok(())
     }
-}
-
-/// Chain two observers.
-pub struct Both<'a, A: Observer, B: Observer>(pub &'a mut A, pub &'a mut B);
-impl<A: Observer, B: Observer> Observer for Both<'_, A, B> {
-    fn observe(&mut self, v: &IterationView<'_>) {
-        self.0.observe(v);
-        self.1.observe(v);
+    fn finish(&mut self, _result: &PlanResult) -> Result<(), Error> {
+        self.bar.finish_and_clear();
+        Ok(())
     }
 }
 
@@ -311,12 +88,12 @@ impl<A: Observer, B: Observer> Observer for Both<'_, A, B> {
 /// and the convergence curve (per iteration: rollouts, best feasible objective, wall time).
 #[allow(clippy::too_many_arguments)]
 pub fn plan_json<const NP: usize>(
-    plan: &sensitivity_tubes::planner::PlanResult,
+    plan: &PlanResult,
     ev: &sensitivity_tubes::Evaluation<NP>,
     shapes: &[TubeShape; 3],
     shape: TubeShape,
     threads: usize,
-    integrator: IntegratorArg,
+    integrator: Integrator,
     seed: u64,
 ) -> Value {
     let hb = ev.margin_of(TubeShape::Hyperbox);
@@ -341,6 +118,8 @@ pub fn plan_json<const NP: usize>(
         },
         "integrator": format!("{integrator:?}"),
         "seed": seed,
+        "path": plan.path.name(),
+        "path_fallback": plan.fallback,
         "stop": format!("{:?}", plan.stop),
         "restarts": plan.restarts,
         "coefficients": plan.reference.to_monomials(),
@@ -441,7 +220,7 @@ pub fn optimise<Sys: sensitivity_tubes::ClosedLoop<NP>, const NP: usize>(
     iterations: usize,
     rec: Option<&mut sensitivity_tubes::record::Recorder>,
     map: impl Fn(&[f64]) -> [f64; 3],
-) -> Result<sensitivity_tubes::planner::PlanResult, sensitivity_tubes::Error> {
+) -> Result<PlanResult, sensitivity_tubes::Error> {
     // Ctrl-C ends the optimisation at the next iteration; the example then validates and
     // records the best plan so far, so the log is complete and readable.
     let flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
@@ -457,49 +236,21 @@ pub fn optimise<Sys: sensitivity_tubes::ClosedLoop<NP>, const NP: usize>(
         planner.set_interrupt(flag);
     }
     let mut progress = Progress::new(iterations);
-    let plan = match rec {
+    match rec {
         Some(r) => {
             r.set_iteration_step(
-                ((problem.grid.tf * 1e9) as u64 / iterations.max(1) as u64).max(1),
+                ((problem.grid().tf * 1e9) as u64 / iterations.max(1) as u64).max(1),
             )?;
             let mut log = sensitivity_tubes::record::PlannerLog::new(
                 r,
                 6,
                 |free: &[f64], out: &mut Vec<[f64; 3]>| {
-                    reference_path(&problem.family, free, 30, &map, out)
+                    sensitivity_tubes::record::reference_path(problem.family(), free, 30, &map, out)
                 },
             );
-            let plan = planner.optimise(&mut Both(&mut progress, &mut log))?;
-            log.finish()?;
-            plan
+            planner.optimise(&mut (&mut progress, &mut log))
         }
-        None => planner.optimise(&mut progress)?,
-    };
-    progress.finish();
-    Ok(plan)
-}
-
-/// `points` samples of the reference with free coordinates `free`, mapped to 3D by `map`.
-pub fn reference_path(
-    family: &sensitivity_tubes::CurveFamily,
-    free: &[f64],
-    points: usize,
-    map: &impl Fn(&[f64]) -> [f64; 3],
-    out: &mut Vec<[f64; 3]>,
-) {
-    use sensitivity_tubes::Reference;
-    if let Ok(r) = family.curve(free) {
-        let ny = family.ny();
-        let (mut y, mut dy, mut ddy) = (vec![0.0; ny], vec![0.0; ny], vec![0.0; ny]);
-        for j in 0..points {
-            r.eval(
-                family.tf() * j as f64 / (points - 1) as f64,
-                &mut y,
-                &mut dy,
-                &mut ddy,
-            );
-            out.push(map(&y));
-        }
+        None => planner.optimise(&mut progress),
     }
 }
 

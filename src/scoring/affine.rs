@@ -1,6 +1,6 @@
 //! Exact scoring by superposition, for closed loops that are **affine in the reference**.
 //!
-//! DESIGN §9.5 taken to its end. When the controller cancels the nominal model, the nominal
+//! docs/DESIGN.md §9.5 taken to its end. When the controller cancels the nominal model, the nominal
 //! closed loop is the linear error dynamics, and when moreover `∂f/∂p` is linear in `(x, u)`
 //! (the point mass: `∂f/∂m = −(u − b ż)/m²`, `∂f/∂b = −ż/m`), the whole discrete nominal
 //! trajectory — `x_i`, `u_i`, `Π_i`, `Θ_i` (eq. 3–5) and so the scaled tube rows
@@ -19,11 +19,12 @@
 //! `[f64; LANES]` per coordinate), so every multiply-add runs across candidates in SIMD lanes;
 //! on x86-64 the kernel is compiled for AVX-512 and AVX2+FMA as well and picked at run time.
 
+use super::Score;
 use crate::dual::Dual;
 use crate::error::{Error, Result};
-use crate::planner::Score;
-use crate::problem::{Objective, Problem};
+use crate::problem::Problem;
 use crate::sensitivity::{ClosedLoop, Outcome, Tangent, Workspace, simulate_nominal};
+use crate::task::{Task, TaskTerm, TerminalKernel, excess};
 use crate::tube::TubeShape;
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
@@ -75,8 +76,39 @@ pub struct AffineModel<const NP: usize> {
     /// `Π(t_f)`, `n_x × NP` dense rows of `n + 1` (constant first).
     terminal: Vec<f64>,
     nx: usize,
-    objective: Objective,
+    /// The task's kernel terms (the objective is their sum, plus the peak if `peak`).
+    kernels: Vec<TerminalKernel>,
+    peak: bool,
     uncertainty: crate::tube::Uncertainty<NP>,
+}
+
+/// The first term of `task` that the affine path does not score (`None`: it scores them
+/// all): it supports terminal kernels, one tube peak, and one set each of symmetric input
+/// and state limits.
+pub(super) fn unsupported_term<const NP: usize>(task: &Task<NP>) -> Option<&str> {
+    let (mut peak, mut input, mut state) = (0, 0, 0);
+    for t in task.terms() {
+        let ok = match t {
+            TaskTerm::Kernel(_) => true,
+            TaskTerm::TubePeak(_) => {
+                peak += 1;
+                peak == 1
+            }
+            TaskTerm::InputLimits(l) => {
+                input += 1;
+                input == 1 && l.0.symmetric_limits().is_some()
+            }
+            TaskTerm::StateLimits(l) => {
+                state += 1;
+                state == 1 && l.0.symmetric_limits().is_some()
+            }
+            _ => false,
+        };
+        if !ok {
+            return Some(t.name());
+        }
+    }
+    None
 }
 
 /// Everything one generic rollout gives the affine model, flattened in the model's row order.
@@ -92,16 +124,16 @@ fn probe<Sys: ClosedLoop<NP>, const NP: usize>(
     free: &[f64],
     channels: &[usize],
 ) -> Result<Probe<NP>> {
-    let unc = &problem.uncertainty;
+    let unc = problem.uncertainty();
     let ns = unc.n_scaled();
-    let nx = problem.system.dims().nx;
-    problem.family.fill(free, reference.control_points_mut());
-    let mut rows = Vec::with_capacity(problem.grid.samples * channels.len() * (1 + ns));
+    let nx = problem.system().dims().nx;
+    problem.family().fill(free, reference.control_points_mut());
+    let mut rows = Vec::with_capacity(problem.grid().samples * channels.len() * (1 + ns));
     let mut a = vec![0.0; ns];
     let out = simulate_nominal(
-        &problem.system,
+        problem.system(),
         &*reference,
-        &problem.grid,
+        problem.grid(),
         Tangent::Automatic,
         ws,
         |s| {
@@ -139,19 +171,29 @@ impl<const NP: usize> AffineModel<NP> {
     ///
     /// Errors: [`Error::NotAffine`] when the closed loop is not affine in the reference (the
     /// deviation exceeds [`AFFINE_TOLERANCE`] relative to the largest magnitude of each output
-    /// row); [`Error::Diverged`] when a probe rollout diverges; problem validation errors.
+    /// row); [`Error::Diverged`] when a probe rollout diverges; [`Error::Unsupported`] when
+    /// the task has a term the path does not score (the [`Scorer`](super::Scorer) falls back
+    /// instead); problem validation errors.
     pub fn new<Sys: ClosedLoop<NP>>(problem: &Problem<Sys, NP>) -> Result<Self> {
         problem.validate()?;
-        let n = problem.family.n_free();
+        if unsupported_term(problem.task()).is_some() {
+            return Err(Error::Unsupported {
+                what: "a task term on the affine path",
+            });
+        }
+        let n = problem.family().n_free();
         if n == 0 {
             return Err(Error::Zero {
                 what: "free coordinates of the reference",
             });
         }
-        let d = problem.system.dims();
+        let d = problem.system().dims();
         let mut channel_ids: Vec<usize> = (0..d.nu).collect();
-        let mut limits = problem.limits.clone();
-        if let Some(xl) = &problem.state_limits {
+        let mut limits = problem
+            .symmetric_input_limits()
+            .map_or(vec![f64::INFINITY; d.nu], <[f64]>::to_vec);
+        if let Some(xl) = problem.task().state_limits() {
+            let xl = xl.0.symmetric_limits().unwrap_or_default();
             for (i, &l) in xl.iter().enumerate() {
                 if l.is_finite() {
                     channel_ids.push(d.nu + i);
@@ -159,10 +201,10 @@ impl<const NP: usize> AffineModel<NP> {
                 }
             }
         }
-        let g = &problem.grid;
+        let g = problem.grid();
         let mut reference = problem.scoring_reference()?;
         let mut ws = Workspace::new(d);
-        let base = problem.family.min_norm_guess()?;
+        let base = problem.family().min_norm_guess()?;
         let p0 = probe(problem, &mut reference, &mut ws, &base, &channel_ids)?;
         let nrows = p0.rows.len();
         // dense columns G_j = r(θ_b + e_j) − r(θ_b)
@@ -181,7 +223,7 @@ impl<const NP: usize> AffineModel<NP> {
             }
         }
         // per channel, the union of the non-zero columns over its rows and samples
-        let ns = problem.uncertainty.n_scaled();
+        let ns = problem.uncertainty().n_scaled();
         let per = 1 + ns;
         let nch = channel_ids.len();
         let mut chans = Vec::with_capacity(nch);
@@ -223,15 +265,28 @@ impl<const NP: usize> AffineModel<NP> {
             n,
             base,
             samples: g.samples,
-            skip: problem.tube_skip,
+            skip: problem.tube_skip(),
             ns,
             channels: chans,
             coefs,
             stride,
             terminal,
             nx: d.nx,
-            objective: problem.objective,
-            uncertainty: problem.uncertainty.clone(),
+            kernels: problem
+                .task()
+                .terms()
+                .iter()
+                .filter_map(|t| match t {
+                    TaskTerm::Kernel(k) => Some(*k),
+                    _ => None,
+                })
+                .collect(),
+            peak: problem
+                .task()
+                .terms()
+                .iter()
+                .any(|t| matches!(t, TaskTerm::TubePeak(_))),
+            uncertainty: problem.uncertainty().clone(),
         };
         // verification against the generic path at two random points
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed_af1e);
@@ -296,7 +351,7 @@ impl<const NP: usize> AffineModel<NP> {
     }
 
     /// Score candidates (`K × n_free`, row-major) exactly as
-    /// [`planner::evaluate`](crate::planner::evaluate) does, [`LANES`] at a time. Errors:
+    /// [`evaluate`](super::evaluate) does, [`LANES`] at a time. Errors:
     /// [`Error::DimensionMismatch`] for a wrongly sized candidate matrix.
     pub fn score(
         &self,
@@ -361,18 +416,23 @@ impl<const NP: usize> AffineModel<NP> {
                 out[l] = if c.iter().any(|v| !v.is_finite()) {
                     Score::DIVERGED
                 } else {
-                    let objective = match self.objective {
-                        Objective::Kernel(norm) => {
-                            for (r, row) in term.iter_mut().enumerate() {
-                                for (j, v) in row.iter_mut().enumerate() {
-                                    let t = &self.terminal[(r * NP + j) * (n + 1)..][..n + 1];
-                                    *v = t[0] + (0..n).map(|q| t[1 + q] * d[q][l]).sum::<f64>();
-                                }
+                    // the terms in task order: the kernels, and the peak
+                    let mut objective = 0.0;
+                    if !self.kernels.is_empty() {
+                        for (r, row) in term.iter_mut().enumerate() {
+                            for (j, v) in row.iter_mut().enumerate() {
+                                let t = &self.terminal[(r * NP + j) * (n + 1)..][..n + 1];
+                                *v = t[0] + (0..n).map(|q| t[1 + q] * d[q][l]).sum::<f64>();
                             }
-                            self.uncertainty.kernel_norm(norm, term.iter())
                         }
-                        Objective::TubePeak => peak[l],
-                    };
+                        for k in &self.kernels {
+                            objective +=
+                                k.weight * self.uncertainty.kernel_norm(k.norm, term.iter());
+                        }
+                    }
+                    if self.peak {
+                        objective += peak[l];
+                    }
                     Score::from_parts(objective, viol[l], penalty)
                 };
             }
@@ -480,7 +540,7 @@ impl<const NP: usize> AffineModel<NP> {
                     if input {
                         peak[l] = peak[l].max(b);
                     }
-                    viol[l] += crate::planner::excess(b, lim);
+                    viol[l] += excess(b, lim);
                 }
             }
         }

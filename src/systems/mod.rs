@@ -1,4 +1,6 @@
-//! Closed-loop systems: plants with their tracking controllers, generic over the scalar.
+//! Closed-loop systems: plants with their tracking controllers and the dynamics they are
+//! written on, generic over the scalar. The problems posed on them are in
+//! [`crate::problems`].
 
 pub mod chain;
 pub mod mass;
@@ -7,4 +9,5 @@ pub mod ur;
 
 pub use chain::{Link, SerialChain};
 pub use mass::PointMass;
-pub use ur::{UrArm, UrProblem};
+pub use spring_chain::SpringChain;
+pub use ur::UrArm;

@@ -13,11 +13,7 @@
 //! springs couple the sensitivity columns.
 
 use crate::dual::Scalar;
-use crate::error::Result;
-use crate::problem::{Objective, Problem};
-use crate::reference::{Boundary, CurveFamily, SplineBasis};
-use crate::sensitivity::{ClosedLoop, Dims, Grid, Integrator, RefPoint};
-use crate::tube::{KernelNorm, Uncertainty};
+use crate::sensitivity::{ClosedLoop, Dims, RefPoint};
 
 /// The chain of `NP` masses.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -90,29 +86,4 @@ impl<const NP: usize> ClosedLoop<NP> for SpringChain<NP> {
     fn affine_in_reference(&self) -> bool {
         true
     }
-}
-
-/// A planning problem on the chain: every mass from 0 to 1 m in `tf` seconds at rest at both
-/// ends (degree-8 Bézier references), masses ± 20 %, `|u_i| ≤ 50 N`, step `ts`.
-pub fn problem<const NP: usize>(
-    integrator: Integrator,
-    ts: f64,
-    tf: f64,
-) -> Result<Problem<SpringChain<NP>, NP>> {
-    let system = SpringChain::<NP>::default();
-    Ok(Problem {
-        uncertainty: Uncertainty::relative(system.masses, 0.2)?,
-        grid: Grid::new(integrator, ts, tf)?,
-        family: CurveFamily::new(
-            SplineBasis::new(8, 9)?,
-            tf,
-            &Boundary::rest(&[0.0; NP]),
-            &Boundary::rest(&[1.0; NP]),
-        )?,
-        limits: vec![50.0; NP],
-        tube_skip: 0,
-        objective: Objective::Kernel(KernelNorm::Frobenius),
-        state_limits: None,
-        system,
-    })
 }

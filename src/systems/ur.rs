@@ -21,18 +21,14 @@
 //!   evaluated as one inverse-dynamics call `rnea(q, q̇, q̈_d + K_p q̃ + K_d q̃̇, p_n)`;
 //!   `K_p = 100`, `K_d = 10`.
 //!
-//! Problem (DESIGN §6): `q0 = [0, −3π/5, 3π/5, −π/2, −π/2, 0]`, `q_f` = `q0` with joint 1 at
-//! `π/2`, `t_f = 1 s`, at rest at both ends, masses ±20 %, superquadric order 10, forward Euler
-//! with `t_s = 5 ms` (201 samples).
+//! The paper's problem on these arms is [`crate::problems::ur`].
 
-use std::f64::consts::{FRAC_PI_2, PI};
+use std::f64::consts::FRAC_PI_2;
 
 use crate::dual::{Dual, Real, Scalar};
 use crate::error::{Error, Result};
-use crate::problem::{Objective, Problem};
-use crate::reference::{Boundary, CurveFamily, SplineBasis};
-use crate::sensitivity::{ClosedLoop, Dims, Grid, Integrator, RefPoint, TangentScratch};
-use crate::tube::{KernelNorm, Uncertainty};
+use crate::sensitivity::{ClosedLoop, Dims, RefPoint, TangentScratch};
+use crate::tube::Uncertainty;
 
 use super::chain::{
     ChainData, Link, SerialChain, forward_dynamics, forward_dynamics_implicit,
@@ -149,17 +145,6 @@ pub fn ur5e_paper() -> SerialChain {
 pub const UR10E_EFFORT: [f64; 6] = [330.0, 330.0, 150.0, 54.0, 54.0, 54.0];
 /// Rated joint torques of the UR5e in Nm (`config/ur5e/joint_limits.yaml`).
 pub const UR5E_EFFORT: [f64; 6] = [150.0, 150.0, 150.0, 28.0, 28.0, 28.0];
-/// Start configuration of the paper's arm problem, `[0, −3π/5, 3π/5, −π/2, −π/2, 0]` (rad).
-pub const UR_Q0: [f64; 6] = [0.0, -0.6 * PI, 0.6 * PI, -FRAC_PI_2, -FRAC_PI_2, 0.0];
-/// Goal configuration: [`UR_Q0`] with joint 1 at `π/2` (rad).
-pub const UR_QF: [f64; 6] = [FRAC_PI_2, -0.6 * PI, 0.6 * PI, -FRAC_PI_2, -FRAC_PI_2, 0.0];
-/// Horizon of the paper's arm problem (s).
-pub const UR_TF: f64 = 1.0;
-/// Relative uncertainty of the link masses in the paper's arm problem (±20 %).
-pub const UR_MASS_UNCERTAINTY: f64 = 0.20;
-/// Superquadric order of the paper's arm problem.
-pub const UR_SUPERQUADRIC_ORDER: f64 = 10.0;
-
 /// A six-joint arm with its computed-torque controller (closed loop of paper eq. 49–50).
 #[derive(Debug, Clone, PartialEq)]
 pub struct UrArm {
@@ -272,7 +257,7 @@ impl ClosedLoop<6> for UrArm {
         let (tau, _) = self.computed_torque(x, r, &mut data);
         u[..6].copy_from_slice(&tau);
     }
-    /// DESIGN §9.5: at `p = p_n` the computed torque cancels the plant, so `q̈ = v =
+    /// docs/DESIGN.md §9.5: at `p = p_n` the computed torque cancels the plant, so `q̈ = v =
     /// q̈_d + K_p q̃ + K_d q̃̇` for every state, `∂q̈/∂x = (−K_p, −K_d)` is constant and only
     /// `∂q̈/∂p = −M⁻¹ Y(q, q̇, v)` needs the model (on `f64`,
     /// [`forward_dynamics_mass_derivative_after_rnea`], reusing the controller's RNEA). The input `τ` and `Θ` come from the controller's
@@ -307,58 +292,6 @@ impl ClosedLoop<6> for UrArm {
         }
         true
     }
-    fn has_closed_loop_tangent(&self) -> bool {
-        true
-    }
-}
-
-/// The paper's arm problem (Sec. IV-B, eq. 46) as a [`Problem`]: link masses `p_n ± 20 %`,
-/// Euler or RK4 at `t_s = 5 ms` over `t_f = 1 s` (201 samples), degree-8 Bézier references
-/// from rest at `q0` to rest at `q_f`, objective `‖Π(t_f) W Π(t_f)ᵀ‖₂`, no tube skip.
-pub type UrProblem = Problem<UrArm, 6>;
-
-impl Problem<UrArm, 6> {
-    /// The arm problem for `model` with the given torque limits `τ_max` (Nm) and integrator.
-    pub fn new(model: SerialChain, limits: [f64; 6], integrator: Integrator) -> Result<Self> {
-        for (index, &value) in limits.iter().enumerate() {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(Error::ImpossibleLimit { index, value });
-            }
-        }
-        let system = UrArm::new(model, UR_Q0)?;
-        let family = CurveFamily::new(
-            SplineBasis::new(8, 9)?,
-            UR_TF,
-            &Boundary::rest(&UR_Q0),
-            &Boundary::rest(&UR_QF),
-        )?;
-        Ok(Self {
-            uncertainty: Uncertainty::relative(system.nominal(), UR_MASS_UNCERTAINTY)?,
-            system,
-            grid: Grid::new(integrator, 0.005, UR_TF)?,
-            family,
-            limits: limits.to_vec(),
-            tube_skip: 0,
-            objective: Objective::Kernel(KernelNorm::Spectral),
-            state_limits: None,
-        })
-    }
-    /// The problem on the real UR10e ([`ur10e`]) with its rated torques (replace `limits`
-    /// with the paper's rule, [`paper_torque_limit`], for the paper's problem).
-    pub fn ur10e(integrator: Integrator) -> Result<Self> {
-        Self::new(ur10e(), UR10E_EFFORT, integrator)
-    }
-    /// The problem on the authors' point-mass UR5e ([`ur5e_paper`]) with its rated torques.
-    pub fn ur5e_paper(integrator: Integrator) -> Result<Self> {
-        Self::new(ur5e_paper(), UR5E_EFFORT, integrator)
-    }
-}
-
-/// The paper's torque-limit rule: `0.92 · ⌊max_{t,j} (|u_j(t)| + α_Q,j(t))⌋` from the peak of
-/// the superquadric torque tube (`k = 10`) at the initial guess (UR5e model: 25.15 → 23.0 Nm;
-/// UR10e: 52.79 → 47.84 Nm).
-pub fn paper_torque_limit(peak: f64) -> f64 {
-    0.92 * peak.floor()
 }
 
 /// The flange position along a rollout and its hyperbox tube half-extents per axis: the

@@ -1,0 +1,135 @@
+//! The paper's 3D-mass problem (Sec. IV-A) on [`PointMass`], and the authors' published
+//! solutions.
+//!
+//! Paper settings (docs/DESIGN.md §6): `p_n = (10, 5)`, ±25 %, `|u_i| ≤ 16 N`,
+//! `z: 0 → (1, 3, −1)` in 5 s at rest at both ends, superquadric order 50, forward Euler with
+//! `t_s = 5 ms`.
+
+use crate::error::Result;
+use crate::problem::Problem;
+use crate::reference::{Boundary, CurveFamily, SplineBasis, SplineReference};
+use crate::sensitivity::{ClosedLoop, Grid, Integrator};
+use crate::systems::PointMass;
+use crate::task::{InputLimits, TerminalKernel};
+use crate::tube::{KernelNorm, Uncertainty};
+
+/// Final position of the paper's mass problem.
+pub const MASS_GOAL: [f64; 3] = [1.0, 3.0, -1.0];
+/// Horizon of the paper's mass problem (s).
+pub const MASS_TF: f64 = 5.0;
+
+/// The paper's mass problem (Sec. IV-A, docs/DESIGN.md §6) with `n` control points per axis (clamped
+/// degree-8 B-spline; `n = 9` is the paper's degree-8 polynomial as a Bézier curve): `p_n ± 25
+/// %`, `t_s = 5 ms`, 16 N, `α = 0` on the first 3 samples, Frobenius objective.
+pub fn paper_problem(integrator: Integrator, n: usize) -> Result<Problem<PointMass, 2>> {
+    let system = PointMass::default();
+    let family = CurveFamily::new(
+        SplineBasis::new(8, n)?,
+        MASS_TF,
+        &Boundary::rest(&[0.0; 3]),
+        &Boundary::rest(&MASS_GOAL),
+    )?;
+    Problem::builder(
+        system,
+        Uncertainty::relative(system.nominal(), 0.25)?,
+        Grid::new(integrator, 0.005, MASS_TF)?,
+        family,
+    )
+    .tube_skip(3)
+    .term(TerminalKernel::new(KernelNorm::Frobenius))
+    .term(InputLimits::symmetric(vec![16.0; 3])?)
+    .build()
+}
+
+/// The authors' published solutions of the mass problem (their repository
+/// `apupa/sensitivity_tubes`, recomputed with CasADi/Ipopt; `data/mass_paper_reference.json`):
+/// monomial coefficients in absolute time `t ∈ [0, 5]` s, **descending** powers `t⁸ … t⁰`,
+/// rows x, y, z. `RES_SQ`: Ipopt with the superquadric `k = 50` (cost 3.5481972e-08).
+pub const RES_SQ: [[f64; 9]; 3] = [
+    [
+        -0.00014171942856048,
+        0.002951090445419543,
+        -0.024575307236317845,
+        0.10503532743243599,
+        -0.244677240058793,
+        0.27585810488708173,
+        0.0,
+        0.0,
+        0.0,
+    ],
+    [
+        -0.0004529154661695949,
+        0.009232501439851768,
+        -0.07450799119876605,
+        0.3046489847157199,
+        -0.6736803953956456,
+        0.7347236908036163,
+        0.0,
+        0.0,
+        0.0,
+    ],
+    [
+        0.0001417194310700833,
+        -0.0029510904995194084,
+        0.024575307694723124,
+        -0.10503532933053959,
+        0.24467724386685635,
+        -0.2758581078055626,
+        0.0,
+        0.0,
+        0.0,
+    ],
+];
+
+/// The authors' hyperbox point (Ipopt did not converge; cost 4.9003804e-05); layout as
+/// [`RES_SQ`].
+pub const RES_BOX: [[f64; 9]; 3] = [
+    [
+        7.050548890808538e-07,
+        0.000305661637556174,
+        -0.005475178707796013,
+        0.037317116372163,
+        -0.12236687594339375,
+        0.17806198888640887,
+        0.0,
+        0.0,
+        0.0,
+    ],
+    [
+        -1.768916610591457e-05,
+        0.0012492667304722764,
+        -0.01810880162510039,
+        0.11211347243805772,
+        -0.34672932365320347,
+        0.492896947987933,
+        0.0,
+        0.0,
+        0.0,
+    ],
+    [
+        -7.050548894875599e-07,
+        -0.0003056616375480082,
+        0.005475178707731682,
+        -0.03731711637191455,
+        0.12236687594292205,
+        -0.17806198888605285,
+        0.0,
+        0.0,
+        0.0,
+    ],
+];
+
+/// A published solution as a reference curve.
+pub fn paper_solution(coefficients: &[[f64; 9]; 3]) -> Result<SplineReference> {
+    let c: Vec<Vec<f64>> = coefficients.iter().map(|r| r.to_vec()).collect();
+    SplineReference::from_monomials(&c, MASS_TF)
+}
+
+/// The mass's position `z_i` and its hyperbox tube half-extents per axis along a rollout
+/// (`α_B` of the position rows of `Π_i`), for drawing the path and its tube.
+pub fn position_tube(
+    traj: &crate::Trajectory<2>,
+    uncertainty: &Uncertainty<2>,
+) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    crate::task::position_tube(traj, uncertainty, [0, 1, 2], crate::TubeShape::Hyperbox, 0)
+}

@@ -1,0 +1,159 @@
+//! The generic scoring path: one rollout with sensitivity per candidate, by AD (the oracle)
+//! or on the system's hand-written tangent ([`Path::Hand`](super::Path::Hand)).
+
+use super::Score;
+use crate::dual::Dual;
+use crate::error::{Error, Result};
+use crate::problem::Problem;
+use crate::reference::{Reference, SplineReference};
+use crate::sensitivity::{
+    ClosedLoop, Outcome, Tangent, Workspace, has_hand_tangent, simulate_nominal,
+};
+use crate::task::Tally;
+use crate::tube::TubeShape;
+
+/// Per-thread scratch of [`evaluate`]: the reference being scored, the rollout workspace,
+/// the task's tally and how the tangents are obtained.
+#[derive(Clone)]
+pub struct Scratch<const NP: usize> {
+    reference: SplineReference,
+    ws: Workspace<Dual<NP>>,
+    tally: Tally<NP>,
+    tangent: Tangent,
+}
+
+impl<const NP: usize> Scratch<NP> {
+    /// Scratch for `problem` with AD tangents.
+    pub fn new<Sys: ClosedLoop<NP>>(problem: &Problem<Sys, NP>) -> Result<Self> {
+        Self::with_tangent(problem, Tangent::Automatic)
+    }
+    /// Scratch for `problem` with the tangents obtained as `tangent` says.
+    ///
+    /// Errors: [`Error::Unsupported`] for [`Tangent::Hand`] on a system without one.
+    pub fn with_tangent<Sys: ClosedLoop<NP>>(
+        problem: &Problem<Sys, NP>,
+        tangent: Tangent,
+    ) -> Result<Self> {
+        if tangent == Tangent::Hand && !has_hand_tangent(problem.system()) {
+            return Err(Error::Unsupported {
+                what: "a hand-written closed-loop tangent",
+            });
+        }
+        let reference = problem.scoring_reference()?;
+        let d = problem.system().dims();
+        Ok(Self {
+            reference,
+            ws: Workspace::new(d),
+            tally: new_tally(problem, TubeShape::Hyperbox),
+            tangent,
+        })
+    }
+}
+
+/// The task's tally for `problem` under `shape`.
+pub(super) fn new_tally<Sys: ClosedLoop<NP>, const NP: usize>(
+    problem: &Problem<Sys, NP>,
+    shape: TubeShape,
+) -> Tally<NP> {
+    Tally::new(
+        problem.task(),
+        problem.system().dims(),
+        problem.grid().ts,
+        problem.tube_skip(),
+        shape,
+    )
+}
+
+/// Score one candidate (free coordinates `free`): one rollout with sensitivity, the tube
+/// radii every term asks for at every sample, the task's costs and violations, the penalty.
+/// Allocation-free given the scratch.
+pub fn evaluate<Sys: ClosedLoop<NP>, const NP: usize>(
+    problem: &Problem<Sys, NP>,
+    shape: TubeShape,
+    penalty: f64,
+    free: &[f64],
+    scratch: &mut Scratch<NP>,
+) -> Score {
+    if free.iter().any(|v| !v.is_finite()) {
+        return Score::DIVERGED;
+    }
+    problem
+        .family()
+        .fill(free, scratch.reference.control_points_mut());
+    let Scratch {
+        reference,
+        ws,
+        tally,
+        tangent,
+    } = scratch;
+    score_rollout(problem, shape, penalty, &*reference, *tangent, ws, tally)
+}
+
+/// Score any reference of the right size (not only one of the problem's family) on the
+/// generic path, with fresh working memory: for checks and reports, not for the hot loop.
+pub fn evaluate_reference<Sys: ClosedLoop<NP>, const NP: usize, R: Reference + ?Sized>(
+    problem: &Problem<Sys, NP>,
+    shape: TubeShape,
+    penalty: f64,
+    reference: &R,
+) -> Result<Score> {
+    problem.validate()?;
+    crate::error::check_len(
+        "reference outputs",
+        problem.system().dims().ny,
+        reference.ny(),
+    )?;
+    let mut ws = Workspace::new(problem.system().dims());
+    let mut tally = new_tally(problem, shape);
+    Ok(score_rollout(
+        problem,
+        shape,
+        penalty,
+        reference,
+        Tangent::Automatic,
+        &mut ws,
+        &mut tally,
+    ))
+}
+
+fn score_rollout<Sys: ClosedLoop<NP>, const NP: usize, R: Reference + ?Sized>(
+    problem: &Problem<Sys, NP>,
+    shape: TubeShape,
+    penalty: f64,
+    reference: &R,
+    tangent: Tangent,
+    ws: &mut Workspace<Dual<NP>>,
+    tally: &mut Tally<NP>,
+) -> Score {
+    let (task, unc) = (problem.task(), problem.uncertainty());
+    let nx = problem.system().dims().nx;
+    tally.reset(shape);
+    let out = simulate_nominal(
+        problem.system(),
+        reference,
+        problem.grid(),
+        tangent,
+        ws,
+        |s| {
+            tally.sample_duals(
+                task,
+                unc,
+                s.i,
+                s.t,
+                s.x.iter().copied(),
+                s.u.iter().copied(),
+            );
+            true
+        },
+    );
+    if out != Ok(Outcome::Completed) {
+        return Score::DIVERGED;
+    }
+    let (objective, violation) = tally.finish(
+        task,
+        unc,
+        problem.grid().tf,
+        ws.state()[..nx].iter().copied(),
+    );
+    Score::from_parts(objective, violation, penalty)
+}
