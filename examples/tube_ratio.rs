@@ -219,235 +219,162 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             "k": kmap,
         }),
     )?;
-    std::fs::write(
+    box_plot(
         &svg_path,
-        box_plot_svg(
-            &stats,
-            &volumes,
-            &format!(
-                "Tube radius ratio r = {} of the {} input tubes ({} random references)",
-                alpha_ratio(),
-                args.model.name(),
-                refs.accepted.len()
-            ),
+        &stats,
+        &volumes,
+        &format!(
+            "Tube radius ratio r = α_Q / α_B of the {} input tubes ({} random references)",
+            args.model.name(),
+            refs.accepted.len()
         ),
     )?;
     println!("wrote {csv_path}, {json_path}, {svg_path}");
     Ok(())
 }
 
-/// `α_Q / α_B` with SVG subscripts.
-fn alpha_ratio() -> &'static str {
-    r#"α<tspan font-size="70%" dy="4">Q</tspan><tspan dy="-4"> / α</tspan><tspan font-size="70%" dy="4">B</tspan><tspan dy="-4"></tspan>"#
-}
+/// The box plot, drawn with `plotters` into the SVG file `path`: one box per order (left
+/// axis, `r_α`; box from q1 to q3, bar at the median, dashed whiskers to min and max), the
+/// volume ratio as a dotted line with markers (right axis).
+fn box_plot(
+    path: &str,
+    stats: &[Summary],
+    volumes: &[f64],
+    title: &str,
+) -> Result<(), Box<dyn std::error::Error>> {
+    use plotters::element::DashedPathElement;
+    use plotters::prelude::*;
 
-/// A hand-written SVG box plot: one box per order (left axis, `r_α`; whiskers at min and
-/// max), the volume ratio as a dotted line with markers (right axis).
-fn box_plot_svg(stats: &[Summary], volumes: &[f64], title: &str) -> String {
-    let (w, h) = (960.0, 600.0);
-    let (x0, x1, y0, y1) = (100.0, 840.0, 80.0, 500.0);
-    // Left axis: from a tenth below the smallest ratio to 1.
+    let blue = RGBColor(0x1f, 0x4e, 0x9c);
+    let light_blue = RGBColor(0xcf, 0xe0, 0xf7);
+    let red = RGBColor(0xc0, 0x39, 0x2b);
+    let grey = RGBColor(0x99, 0x99, 0x99);
+    let grid = RGBColor(0xdd, 0xdd, 0xdd);
+
+    // Left axis: from a tenth below the smallest ratio to 1, ticks every 0.1.
     let lo = (stats.iter().fold(1.0f64, |m, s| m.min(s.min)) * 10.0).floor() / 10.0;
     let lo = lo.clamp(0.0, 0.9);
-    let yl = |v: f64| y1 - (v - lo) / (1.0 - lo) * (y1 - y0);
-    let yr = |v: f64| y1 - v * (y1 - y0);
-    let n = stats.len() as f64;
-    let slot = (x1 - x0) / n;
-    let xc = |i: usize| x0 + (i as f64 + 0.5) * slot;
-    let blue = "#1f4e9c";
-    let red = "#c0392b";
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="DejaVu Sans, Arial, sans-serif">"#
-    );
-    let _ = writeln!(s, r#"<rect width="{w}" height="{h}" fill="white"/>"#);
-    let _ = writeln!(
-        s,
-        r#"<text x="{}" y="40" text-anchor="middle" font-size="19" font-weight="bold">{}</text>"#,
-        w / 2.0,
-        title
-    );
-    // Grid and left ticks.
     let steps = ((1.0 - lo) / 0.1).round() as usize;
-    for t in 0..=steps {
-        let v = lo + t as f64 * 0.1;
-        let y = yl(v);
-        let _ = writeln!(
-            s,
-            r##"<line x1="{x0}" y1="{y:.1}" x2="{x1}" y2="{y:.1}" stroke="#dddddd"/>"##
-        );
-        let _ = writeln!(
-            s,
-            r#"<text x="{}" y="{:.1}" text-anchor="end" font-size="14" fill="{blue}">{v:.1}</text>"#,
-            x0 - 8.0,
-            y + 5.0
-        );
-    }
-    // Right ticks (volume ratio 0..1).
-    for t in 0..=5 {
-        let v = t as f64 * 0.2;
-        let y = yr(v);
-        let _ = writeln!(
-            s,
-            r#"<line x1="{x1}" y1="{y:.1}" x2="{}" y2="{y:.1}" stroke="{red}"/>"#,
-            x1 + 5.0
-        );
-        let _ = writeln!(
-            s,
-            r#"<text x="{}" y="{:.1}" font-size="14" fill="{red}">{v:.1}</text>"#,
-            x1 + 9.0,
-            y + 5.0
-        );
-    }
-    // Axes frame.
-    let _ = writeln!(
-        s,
-        r#"<line x1="{x0}" y1="{y0}" x2="{x0}" y2="{y1}" stroke="{blue}" stroke-width="1.5"/>"#
-    );
-    let _ = writeln!(
-        s,
-        r#"<line x1="{x1}" y1="{y0}" x2="{x1}" y2="{y1}" stroke="{red}" stroke-width="1.5"/>"#
-    );
-    let _ = writeln!(
-        s,
-        r#"<line x1="{x0}" y1="{y1}" x2="{x1}" y2="{y1}" stroke="black" stroke-width="1.5"/>"#
-    );
-    let _ = writeln!(
-        s,
-        r##"<line x1="{x0}" y1="{y0}" x2="{x1}" y2="{y0}" stroke="#999999"/>"##
-    );
-    // Boxes.
-    let bw = 0.45 * slot;
-    for (i, (st, k)) in stats.iter().zip(ORDERS).enumerate() {
-        let x = xc(i);
-        let _ = writeln!(
-            s,
-            r#"<line x1="{x:.1}" y1="{:.1}" x2="{x:.1}" y2="{:.1}" stroke="black" stroke-dasharray="4,3"/>"#,
-            yl(st.max),
-            yl(st.q3)
-        );
-        let _ = writeln!(
-            s,
-            r#"<line x1="{x:.1}" y1="{:.1}" x2="{x:.1}" y2="{:.1}" stroke="black" stroke-dasharray="4,3"/>"#,
-            yl(st.q1),
-            yl(st.min)
-        );
-        for v in [st.min, st.max] {
-            let _ = writeln!(
-                s,
-                r#"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="black" stroke-width="1.5"/>"#,
-                x - bw / 4.0,
-                yl(v),
-                x + bw / 4.0,
-                yl(v)
-            );
-        }
-        let _ = writeln!(
-            s,
-            r##"<rect x="{:.1}" y="{:.1}" width="{bw:.1}" height="{:.1}" fill="#cfe0f7" stroke="{blue}" stroke-width="1.5"/>"##,
-            x - bw / 2.0,
-            yl(st.q3),
-            (yl(st.q1) - yl(st.q3)).max(0.5)
-        );
-        let _ = writeln!(
-            s,
-            r#"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="{blue}" stroke-width="3"/>"#,
-            x - bw / 2.0,
-            yl(st.median),
-            x + bw / 2.0,
-            yl(st.median)
-        );
-        let _ = writeln!(
-            s,
-            r#"<text x="{x:.1}" y="{:.1}" text-anchor="middle" font-size="15">{k}</text>"#,
-            y1 + 22.0
-        );
-    }
-    // Volume ratio, dotted.
-    let pts: Vec<String> = volumes
-        .iter()
-        .enumerate()
-        .map(|(i, v)| format!("{:.1},{:.1}", xc(i), yr(*v)))
-        .collect();
-    let _ = writeln!(
-        s,
-        r#"<polyline points="{}" fill="none" stroke="{red}" stroke-width="2.5" stroke-dasharray="2,5" stroke-linecap="round"/>"#,
-        pts.join(" ")
-    );
-    for (i, v) in volumes.iter().enumerate() {
-        let _ = writeln!(
-            s,
-            r#"<circle cx="{:.1}" cy="{:.1}" r="4" fill="{red}"/>"#,
-            xc(i),
-            yr(*v)
-        );
-    }
-    // Axis labels.
-    let _ = writeln!(
-        s,
-        r#"<text x="{}" y="{}" text-anchor="middle" font-size="16">superquadric order k</text>"#,
-        (x0 + x1) / 2.0,
-        y1 + 50.0
-    );
-    let _ = writeln!(
-        s,
-        r#"<text transform="translate(40,{}) rotate(-90)" text-anchor="middle" font-size="16" fill="{blue}">radius ratio r = {}</text>"#,
-        (y0 + y1) / 2.0,
-        alpha_ratio()
-    );
-    let _ = writeln!(
-        s,
-        r#"<text transform="translate({},{}) rotate(90)" text-anchor="middle" font-size="16" fill="{red}">volume ratio V<tspan font-size="11" dy="4">Q</tspan><tspan dy="-4"> / V</tspan><tspan font-size="11" dy="4">B</tspan><tspan dy="-4"> (eq. 45)</tspan></text>"#,
-        x1 + 62.0,
-        (y0 + y1) / 2.0
-    );
-    // Legend.
-    let (lx, ly) = (x0 + 450.0, y1 - 110.0);
-    let _ = writeln!(
-        s,
-        r##"<rect x="{lx}" y="{ly}" width="270" height="92" fill="white" stroke="#999999"/>"##
-    );
-    let _ = writeln!(
-        s,
-        r##"<rect x="{}" y="{}" width="22" height="14" fill="#cfe0f7" stroke="{blue}"/>"##,
-        lx + 12.0,
-        ly + 12.0
-    );
-    let _ = writeln!(
-        s,
-        r#"<text x="{}" y="{}" font-size="13">r: box q1–q3, bar = median</text>"#,
-        lx + 42.0,
-        ly + 24.0
-    );
-    let _ = writeln!(
-        s,
-        r#"<line x1="{}" y1="{}" x2="{}" y2="{}" stroke="black" stroke-dasharray="4,3"/>"#,
-        lx + 23.0,
-        ly + 36.0,
-        lx + 23.0,
-        ly + 54.0
-    );
-    let _ = writeln!(
-        s,
-        r#"<text x="{}" y="{}" font-size="13">r: whiskers at min and max</text>"#,
-        lx + 42.0,
-        ly + 50.0
-    );
-    let _ = writeln!(
-        s,
-        r#"<line x1="{}" y1="{}" x2="{}" y2="{}" stroke="{red}" stroke-width="2.5" stroke-dasharray="2,5" stroke-linecap="round"/>"#,
-        lx + 10.0,
-        ly + 74.0,
-        lx + 36.0,
-        ly + 74.0
-    );
-    let _ = writeln!(
-        s,
-        r#"<text x="{}" y="{}" font-size="13">volume ratio (right axis)</text>"#,
-        lx + 42.0,
-        ly + 78.0
-    );
-    s.push_str("</svg>\n");
-    s
+    // One slot per order, centred on the integers 0..n (plotters puts the n ticks of a range
+    // of width n on them).
+    let n = stats.len();
+    let x_range = -0.5..n as f64 - 0.5;
+    let x_label = |x: &f64| {
+        ORDERS
+            .get(x.round() as usize)
+            .map_or_else(String::new, |k| format!("{k}"))
+    };
+    let tick_label = |v: &f64| format!("{v:.1}");
+
+    let root = SVGBackend::new(path, (960, 600)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 19).into_font().style(FontStyle::Bold))
+        .margin(20)
+        .x_label_area_size(60)
+        .y_label_area_size(70)
+        .right_y_label_area_size(80)
+        .build_cartesian_2d(x_range.clone(), lo..1.0)?
+        .set_secondary_coord(x_range, 0.0..1.0);
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(n)
+        .y_labels(steps + 1)
+        .bold_line_style(grid)
+        .light_line_style(TRANSPARENT)
+        .axis_style(BLACK.stroke_width(2))
+        .x_label_formatter(&x_label)
+        .y_label_formatter(&tick_label)
+        .x_label_style(("sans-serif", 15))
+        .y_label_style(("sans-serif", 14).into_font().color(&blue))
+        .x_desc("superquadric order k")
+        .y_desc("radius ratio r = α_Q / α_B")
+        .axis_desc_style(("sans-serif", 16))
+        .draw()?;
+    chart
+        .configure_secondary_axes()
+        .axis_style(red.stroke_width(2))
+        .y_labels(6)
+        .y_label_formatter(&tick_label)
+        .label_style(("sans-serif", 14).into_font().color(&red))
+        .y_desc("volume ratio V_Q / V_B (eq. 45)")
+        .axis_desc_style(("sans-serif", 16).into_font().color(&red))
+        .draw()?;
+
+    // Boxes (q1..q3), outlined, with the median as a thick bar.
+    let half = 0.45 / 2.0;
+    chart
+        .draw_series(stats.iter().enumerate().map(|(i, s)| {
+            let x = i as f64;
+            Rectangle::new([(x - half, s.q3), (x + half, s.q1)], light_blue.filled())
+        }))?
+        .label("r: box q1–q3, bar = median")
+        .legend(move |(x, y)| {
+            EmptyElement::at((x, y))
+                + Rectangle::new([(0, -7), (22, 7)], light_blue.filled())
+                + Rectangle::new([(0, -7), (22, 7)], blue.stroke_width(1))
+        });
+    chart.draw_series(stats.iter().enumerate().map(|(i, s)| {
+        let x = i as f64;
+        Rectangle::new([(x - half, s.q3), (x + half, s.q1)], blue.stroke_width(2))
+    }))?;
+    chart.draw_series(stats.iter().enumerate().map(|(i, s)| {
+        let x = i as f64;
+        PathElement::new(
+            [(x - half, s.median), (x + half, s.median)],
+            blue.stroke_width(3),
+        )
+    }))?;
+    // Whiskers: dashed from the box to min and max, capped.
+    chart
+        .draw_series(stats.iter().enumerate().flat_map(|(i, s)| {
+            let x = i as f64;
+            [
+                DashedPathElement::new([(x, s.q3), (x, s.max)], 4, 3, BLACK),
+                DashedPathElement::new([(x, s.q1), (x, s.min)], 4, 3, BLACK),
+            ]
+        }))?
+        .label("r: whiskers at min and max")
+        .legend(|(x, y)| DashedPathElement::new([(x + 11, y - 6), (x + 11, y + 6)], 3, 2, BLACK));
+    chart.draw_series(stats.iter().enumerate().flat_map(|(i, s)| {
+        let x = i as f64;
+        [s.min, s.max].map(|v| {
+            PathElement::new(
+                [(x - half / 2.0, v), (x + half / 2.0, v)],
+                BLACK.stroke_width(2),
+            )
+        })
+    }))?;
+    // Volume ratio on the right axis, dotted, with markers.
+    chart
+        .draw_secondary_series(std::iter::once(DashedPathElement::new(
+            volumes.iter().enumerate().map(|(i, &v)| (i as f64, v)),
+            2,
+            5,
+            red.stroke_width(3),
+        )))?
+        .label("volume ratio (right axis)")
+        .legend(move |(x, y)| {
+            EmptyElement::at((x, y))
+                + DashedPathElement::new([(0, 0), (26, 0)], 2, 5, red.stroke_width(3))
+                + Circle::new((13, 0), 4, red.filled())
+        });
+    chart.draw_secondary_series(
+        volumes
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| Circle::new((i as f64, v), 4, red.filled())),
+    )?;
+
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .margin(20)
+        .background_style(WHITE)
+        .border_style(grey)
+        .label_font(("sans-serif", 13))
+        .draw()?;
+    root.present()?;
+    Ok(())
 }
