@@ -50,7 +50,7 @@ struct Args {
     iterations: usize,
     /// Coarse-to-fine: the first --warmup iterations score candidates on a time grid this many
     /// times coarser than the paper's (1: off, the default; 2, 4, 5, 8, 10 divide the
-    /// horizon); the rest, and the plan, on the paper's grid. Measured in README: it helps
+    /// horizon); the rest, and the plan, on the paper's grid. Measured in docs/history.md: it helps
     /// the UR10e a little and hurts the UR5e-paper.
     #[arg(long, default_value_t = 1)]
     coarse: usize,
@@ -90,7 +90,7 @@ struct Args {
     #[arg(long, default_value = "auto")]
     path: Path,
     /// Initial exploration scale in rad (default 0.5, or 1.0 with --min-bound: the minimax
-    /// problem needs a wider first search; measured in README).
+    /// problem needs a wider first search; measured in docs/history.md).
     #[arg(long)]
     sigma0: Option<f64>,
     /// Summary JSON path.

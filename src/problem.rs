@@ -4,7 +4,7 @@
 //! The paper's problem is `min_a ‖Π(a, t_f) W Π(a, t_f)ᵀ‖_γ` subject to the boundary
 //! conditions (by construction of the [`CurveFamily`]) and the robust input constraint
 //! `−u_max + α_Θ(a) ≤ u(a) ≤ u_max − α_Θ(a)`, i.e. `|u_i| + α_i ≤ u_max,i` at every sample:
-//! here a task of a [`TerminalKernel`] and [`InputLimits`]. Any other objective or constraint
+//! here a task of a [`TerminalKernel`](crate::task::TerminalKernel) and [`InputLimits`]. Any other objective or constraint
 //! is another [`TaskTerm`].
 //!
 //! A problem is built in one checked way, [`Problem::builder`]:

@@ -1,4 +1,4 @@
-//! Reference trajectories `y_d(t)` with pinned boundary conditions (DESIGN §4).
+//! Reference trajectories `y_d(t)` with pinned boundary conditions (docs/DESIGN.md §4).
 //!
 //! One clamped B-spline of degree `d` with `n` control points per output, in normalised time
 //! `τ = t/t_f ∈ [0, 1]`. With `n = d + 1` it is the Bézier curve of degree `d`: the same

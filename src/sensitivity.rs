@@ -66,7 +66,7 @@ pub trait ClosedLoop<const NP: usize>: Sync {
         _dxi: &mut [S],
     ) {
     }
-    /// Optional hand-written closed-loop tangent (DESIGN §9.5), the fast alternative to
+    /// Optional hand-written closed-loop tangent (docs/DESIGN.md §9.5), the fast alternative to
     /// automatic differentiation for the sensitivity rollout at `p = p_n` without saturation.
     ///
     /// Given the stacked state `z = (x, ξ)` as duals whose tangents are the rows of
@@ -97,7 +97,7 @@ pub trait ClosedLoop<const NP: usize>: Sync {
     }
     /// Whether the nominal closed loop and its sensitivity are affine in the reference for
     /// every reference (linear error dynamics and `∂f/∂p` linear in `(x, u)`, as for the point
-    /// mass), so candidates can be scored by superposition ([`crate::affine`]). The default is
+    /// mass), so candidates can be scored by superposition ([`crate::scoring::AffineModel`]). The default is
     /// `false`; a system that says `true` is still verified numerically before that path is
     /// used, and the automatic path choice only tries it for systems that say `true`.
     fn affine_in_reference(&self) -> bool {
@@ -112,14 +112,14 @@ pub enum Tangent {
     /// [`ClosedLoop::control`] (the oracle; works for every system).
     #[default]
     Automatic,
-    /// The system's hand-written [`ClosedLoop::closed_loop_tangent`] (DESIGN §9.5).
+    /// The system's hand-written [`ClosedLoop::closed_loop_tangent`] (docs/DESIGN.md §9.5).
     Hand,
 }
 
 /// Time integration scheme of the closed loop (and so of its sensitivity).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Integrator {
-    /// Forward Euler in the paper's ordering (DESIGN §6): at sample `i`, `u_i = H(z_i)` and
+    /// Forward Euler in the paper's ordering (docs/DESIGN.md §6): at sample `i`, `u_i = H(z_i)` and
     /// `Θ_i` come from `Π_i` *before* the update, then `z_{i+1} = z_i + t_s F(z_i)`; the loop
     /// runs over all `N = t_f/t_s + 1` samples, so the terminal sensitivity is `Π_N`, after the
     /// last update (time `t_f + t_s`). This reproduces the authors' numbers.
@@ -181,7 +181,7 @@ impl Grid {
 /// Working memory that a hand-written [`ClosedLoop::closed_loop_tangent`] keeps between the
 /// steps of a rollout: one value of any type, made by `Default` on first use and then reused
 /// (a rigid-body workspace of dual numbers, say, whose zero-fill on every step of the UR
-/// arm's lanes tangent was 9 % of the step: measured in README). The tangent must overwrite
+/// arm's lanes tangent was 9 % of the step: measured in docs/history.md). The tangent must overwrite
 /// what it reads, as the value carries the previous step's contents. A [`Workspace`] owns
 /// one; a clone starts empty.
 ///

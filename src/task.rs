@@ -1012,6 +1012,10 @@ impl<const NP: usize> Task<NP> {
 /// Allocates only when made.
 #[derive(Debug, Clone)]
 pub struct Tally<const NP: usize> {
+    /// Some term reads the state values (`false`: they are not copied per sample).
+    read_x: bool,
+    /// Some term reads the previous input.
+    read_prev: bool,
     want_x: Vec<bool>,
     want_u: Vec<bool>,
     x: Vec<f64>,
@@ -1040,7 +1044,20 @@ impl<const NP: usize> Tally<NP> {
                 want_u[k] = true;
             }
         }
+        let any = |f: fn(&TaskTerm<NP>) -> bool| task.terms().iter().any(f);
         Self {
+            read_x: any(|t| {
+                !matches!(
+                    t,
+                    TaskTerm::Kernel(_)
+                        | TaskTerm::TubePeak(_)
+                        | TaskTerm::InputLimits(_)
+                        | TaskTerm::Goal(_)
+                        | TaskTerm::Effort(_)
+                        | TaskTerm::Smoothness(_)
+                )
+            }),
+            read_prev: any(|t| matches!(t, TaskTerm::Smoothness(_) | TaskTerm::Custom(_))),
             want_x,
             want_u,
             x: vec![0.0; dims.nx],
@@ -1063,7 +1080,7 @@ impl<const NP: usize> Tally<NP> {
     }
     /// Sample `i` at time `t` with states `x` and inputs `u` as dual numbers (tangents: the
     /// rows of `Π_i` and `Θ_i`).
-    #[inline]
+    #[inline(always)]
     pub fn sample_duals(
         &mut self,
         task: &Task<NP>,
@@ -1075,6 +1092,9 @@ impl<const NP: usize> Tally<NP> {
     ) {
         let tube = i >= self.skip;
         for (k, v) in x.enumerate() {
+            if !self.read_x {
+                break;
+            }
             self.x[k] = v.re;
             if self.want_x[k] {
                 self.xr[k] = if tube {
@@ -1097,9 +1117,9 @@ impl<const NP: usize> Tally<NP> {
         self.visit(task, i, t);
     }
     /// Run the terms on the values and radii in place.
-    #[inline]
+    #[inline(always)]
     fn visit(&mut self, task: &Task<NP>, i: usize, t: f64) {
-        if i == 0 {
+        if i == 0 && self.read_prev {
             self.u_prev.copy_from_slice(&self.u);
         }
         let view = SampleView {
@@ -1115,7 +1135,9 @@ impl<const NP: usize> Tally<NP> {
         for (term, acc) in task.terms().iter().zip(&mut self.acc) {
             term.sample(&view, acc);
         }
-        self.u_prev.copy_from_slice(&self.u);
+        if self.read_prev {
+            self.u_prev.copy_from_slice(&self.u);
+        }
     }
     /// The accumulators after the samples (for a fast path that fills some itself).
     #[inline]

@@ -1,4 +1,4 @@
-//! Sensitivity-tube radii (paper eq. 8–10, with the errata of DESIGN §2) and envelopes.
+//! Sensitivity-tube radii (paper eq. 8–10, with the errata of docs/DESIGN.md §2) and envelopes.
 //!
 //! For a direction `n` and a sensitivity matrix `Π` (or `Θ` for inputs), let
 //! `a = W^½ Πᵀ n` (length `n_p`, `W = diag(Δp_max²)`, eq. 19). The worst-case linearised

@@ -33,7 +33,7 @@ pub type UrProblem = Problem<UrArm, 6>;
 
 /// The arm problem for `model` with the given torque limits `τ_max` (Nm) and integrator.
 ///
-/// Errors: [`Error::ImpossibleLimit`](crate::Error::ImpossibleLimit) for a limit that is not
+/// Errors: [`Error::ImpossibleLimit`] for a limit that is not
 /// positive and finite; model errors of [`UrArm::new`].
 pub fn paper_problem(
     model: SerialChain,

@@ -128,7 +128,7 @@ pub fn evaluate_lanes<Sys: ClosedLoop<NP>, const NP: usize>(
     // The common case on whole lanes: per lane exactly the operations of the input-limit and
     // tube-peak terms on `f64` (`α = Σ_j |Θ_j Δp_j|` in order, `b = |u| + α`, its running peak
     // and summed excess).
-    let fast = whole_lanes(problem, shape);
+    let fast = whole_lanes(problem, shape).map(|(hw, limits)| (*hw, limits));
     let skip = problem.tube_skip();
     let (mut peak, mut integral) = ([0.0f64; LANES], [0.0f64; LANES]);
     simulate_nominal_lanes(problem.system(), reference, problem.grid(), ws, |s| {
@@ -139,9 +139,10 @@ pub fn evaluate_lanes<Sys: ClosedLoop<NP>, const NP: usize>(
             Some((hw, limits)) => {
                 let tube = s.i >= skip;
                 for (k, u) in s.u.iter().enumerate() {
+                    let limit = limits.map_or(f64::INFINITY, |l| l[k]);
                     let mut a = [0.0f64; LANES];
                     if tube {
-                        for (e, &h) in u.eps.iter().zip(hw) {
+                        for (e, &h) in u.eps.iter().zip(&hw) {
                             for l in 0..LANES {
                                 a[l] += (e.0[l] * h).abs();
                             }
@@ -150,9 +151,8 @@ pub fn evaluate_lanes<Sys: ClosedLoop<NP>, const NP: usize>(
                     for l in 0..LANES {
                         let b = u.re.0[l].abs() + a[l];
                         peak[l] = peak[l].max(b);
-                        if let Some(lim) = limits {
-                            integral[l] += excess(b, lim[k]);
-                        }
+                        // an infinite limit adds 0 (`excess` of NaN)
+                        integral[l] += excess(b, limit);
                     }
                 }
             }

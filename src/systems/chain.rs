@@ -573,7 +573,7 @@ fn regressor_backward<R: Real, const N: usize>(
     y
 }
 
-/// `∂q̈/∂m = −M(q, m)⁻¹ Y(q, q̇, q̈)` (DESIGN §9.5): the derivative of the forward dynamics in
+/// `∂q̈/∂m = −M(q, m)⁻¹ Y(q, q̇, q̈)` (docs/DESIGN.md §9.5): the derivative of the forward dynamics in
 /// the link masses at the acceleration `q̈` it produced, from one CRBA, one [`mass_regressor`]
 /// and one `LDLᵀ` factorisation with `N` right-hand sides, all on `f64`. `None` when `M` is not
 /// positive definite.

@@ -274,7 +274,7 @@ impl ClosedLoop<6> for UrArm {
     ) -> bool {
         // the controller's RNEA on duals gives τ and Θ (as `control` does) ...  The dual
         // workspace is kept between steps (every field it reads is rewritten first): its 25 kB
-        // zero-fill per step was 9 % of a lanes step (measured in README).
+        // zero-fill per step was 9 % of a lanes step (measured in docs/history.md).
         let (data, values) = scratch.get::<(ChainData<Dual<6, T>, 6>, ChainData<T, 6>)>();
         let (tau, v) = self.computed_torque(z, r, data);
         u[..6].copy_from_slice(&tau);
