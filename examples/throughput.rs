@@ -5,9 +5,9 @@
 //!
 //! `cargo run --release --example throughput -- --system all --seconds 2 [--scaling]`
 //!
-//! Implementation paths (`planner::Path`), every one a system supports: `generic`
+//! Implementation paths (`scoring::Path`), every one a system supports: `generic`
 //! (forward-mode AD through plant and controller), `hand` (the system's hand-written tangent,
-//! DESIGN §9.5) and `affine` (superposition, 8 candidates per SIMD register, for closed loops
+//! docs/DESIGN.md §9.5) and `affine` (superposition, 8 candidates per SIMD register, for closed loops
 //! affine in the reference); for the UR10e also `implicit` (generic, with the plant's forward
 //! dynamics differentiated by the implicit-function theorem). Each system in the paper's
 //! discretisation (Euler) and in RK4; RK4 keys end in `_rk4`.

@@ -1,6 +1,6 @@
 //! Every fast scoring path against the generic AD path (the oracle): Π, Θ, the tube radii and
 //! the score agree to 1e-12 relative, on the mass, the UR10e, the spring chain and a system
-//! without the DESIGN §9.5 structure (the PID pendulum, for which the fast paths refuse).
+//! without the docs/DESIGN.md §9.5 structure (the PID pendulum, for which the fast paths refuse).
 
 #![allow(clippy::needless_range_loop)]
 
