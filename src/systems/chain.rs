@@ -206,6 +206,13 @@ fn cross_cv<S: Real>(c: [f64; 3], v: [S; 3]) -> [S; 3] {
     ]
 }
 
+/// `−a`, written out: `array::map` is not always inlined (measured: four `try_map` calls per
+/// link cost the UR10e lanes step a fifth of its time in one binary and nothing in another).
+#[inline(always)]
+fn neg<S: Real>(a: [S; 3]) -> [S; 3] {
+    [-a[0], -a[1], -a[2]]
+}
+
 #[inline(always)]
 fn add<S: Real>(a: [S; 3], b: [S; 3]) -> [S; 3] {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
@@ -432,12 +439,12 @@ fn rnea_forward<S: Real, const N: usize>(
         );
         let ap = g.rot_t(sc, acc);
         acc = add(
-            add(ap, cross_cv(g.p, wd).map(|v| -v)),
-            cross(w, cross_cv(g.p, w).map(|v| -v)),
+            add(ap, neg(cross_cv(g.p, wd))),
+            cross(w, neg(cross_cv(g.p, w))),
         );
         // ω̇ × c + ω × (ω × c), written with constant c on the left: −c × ω̇ etc.
-        let wc = cross_cv(l.com, w).map(|v| -v); // ω × c
-        let ac = add(add(acc, cross_cv(l.com, wd).map(|v| -v)), cross(w, wc));
+        let wc = neg(cross_cv(l.com, w)); // ω × c
+        let ac = add(add(acc, neg(cross_cv(l.com, wd))), cross(w, wc));
         data.unit_force[i] = ac;
         let ic = l.inertia_matrix();
         data.moment[i] = add(mat_cv(&ic, wd), cross(w, mat_cv(&ic, w)));
