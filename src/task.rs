@@ -997,12 +997,69 @@ impl<const NP: usize> Task<NP> {
             _ => None,
         })
     }
+    /// For a task that reads only the inputs' bound `|u_i| + α_i` — terminal kernels, at most
+    /// one tube peak and at most one set of *symmetric* input limits, as the paper's tasks —
+    /// `Some(limits)` (`None` inside when there are no limits): the scoring paths then fold
+    /// the per-sample work into one pass over the inputs (the same operations as the terms,
+    /// so the same numbers bit for bit) and set the accumulators with
+    /// [`Tally::set_input_bound`]. `None` for any other task.
+    pub fn input_bound_only(&self) -> Option<Option<&[f64]>> {
+        let (mut peaks, mut limits) = (0, None);
+        for t in &self.terms {
+            match t {
+                TaskTerm::Kernel(_) => {}
+                TaskTerm::TubePeak(_) => peaks += 1,
+                TaskTerm::InputLimits(l) if limits.is_none() => {
+                    limits = Some(l.0.symmetric_limits()?)
+                }
+                _ => return None,
+            }
+        }
+        (peaks <= 1).then_some(limits)
+    }
     /// Checks every term against the system's sizes.
     ///
     /// Errors: [`Error::Zero`] for a task without any cost term is *not* raised: a pure
     /// feasibility task is allowed (its objective is 0).
     pub fn validate(&self, dims: Dims) -> Result<()> {
         self.terms.iter().try_for_each(|t| t.validate(dims))
+    }
+}
+
+/// A small buffer written on every sample, with a cache line of padding on both sides: the
+/// tallies of the rayon workers are made one after another, and unpadded their few-byte
+/// buffers shared cache lines across threads (measured: the mass's generic path on 2 threads
+/// at 0.64× of the unpadded-free layout before the task layer).
+#[derive(Debug, Clone)]
+struct Padded<T> {
+    v: Vec<T>,
+    pad: usize,
+    len: usize,
+}
+
+impl<T: Clone> Padded<T> {
+    fn new(value: T, len: usize) -> Self {
+        let pad = 64usize.div_ceil(std::mem::size_of::<T>().max(1));
+        Self {
+            v: vec![value; len + 2 * pad],
+            pad,
+            len,
+        }
+    }
+}
+
+impl<T> std::ops::Deref for Padded<T> {
+    type Target = [T];
+    #[inline(always)]
+    fn deref(&self) -> &[T] {
+        &self.v[self.pad..self.pad + self.len]
+    }
+}
+
+impl<T> std::ops::DerefMut for Padded<T> {
+    #[inline(always)]
+    fn deref_mut(&mut self) -> &mut [T] {
+        &mut self.v[self.pad..self.pad + self.len]
     }
 }
 
@@ -1018,13 +1075,13 @@ pub struct Tally<const NP: usize> {
     read_prev: bool,
     want_x: Vec<bool>,
     want_u: Vec<bool>,
-    x: Vec<f64>,
-    u: Vec<f64>,
-    u_prev: Vec<f64>,
-    xr: Vec<f64>,
-    ur: Vec<f64>,
-    pi: Vec<[f64; NP]>,
-    acc: Vec<Accumulator>,
+    x: Padded<f64>,
+    u: Padded<f64>,
+    u_prev: Padded<f64>,
+    xr: Padded<f64>,
+    ur: Padded<f64>,
+    pi: Padded<[f64; NP]>,
+    acc: Padded<Accumulator>,
     ts: f64,
     skip: usize,
     shape: TubeShape,
@@ -1060,13 +1117,13 @@ impl<const NP: usize> Tally<NP> {
             read_prev: any(|t| matches!(t, TaskTerm::Smoothness(_) | TaskTerm::Custom(_))),
             want_x,
             want_u,
-            x: vec![0.0; dims.nx],
-            u: vec![0.0; dims.nu],
-            u_prev: vec![0.0; dims.nu],
-            xr: vec![f64::NAN; dims.nx],
-            ur: vec![f64::NAN; dims.nu],
-            pi: vec![[0.0; NP]; dims.nx],
-            acc: vec![Accumulator::default(); task.terms().len()],
+            x: Padded::new(0.0, dims.nx),
+            u: Padded::new(0.0, dims.nu),
+            u_prev: Padded::new(0.0, dims.nu),
+            xr: Padded::new(f64::NAN, dims.nx),
+            ur: Padded::new(f64::NAN, dims.nu),
+            pi: Padded::new([0.0; NP], dims.nx),
+            acc: Padded::new(Accumulator::default(), task.terms().len()),
             ts,
             skip: tube_skip,
             shape,
@@ -1132,17 +1189,25 @@ impl<const NP: usize> Tally<NP> {
             x_radius: &self.xr,
             u_radius: &self.ur,
         };
-        for (term, acc) in task.terms().iter().zip(&mut self.acc) {
+        for (term, acc) in task.terms().iter().zip(self.acc.iter_mut()) {
             term.sample(&view, acc);
         }
         if self.read_prev {
             self.u_prev.copy_from_slice(&self.u);
         }
     }
-    /// The accumulators after the samples (for a fast path that fills some itself).
+    /// For a task of [`Task::input_bound_only`], whose samples a scoring path folded itself:
+    /// the tube peak's cost is `peak = max_{t,i} (|u_i| + α_i)`, the input limits' violation
+    /// `integral = Σ_t Σ_i (|u_i| + α_i − u_max,i)₊ / u_max,i`.
     #[inline]
-    pub(crate) fn accumulators_mut(&mut self) -> &mut [Accumulator] {
-        &mut self.acc
+    pub fn set_input_bound(&mut self, task: &Task<NP>, peak: f64, integral: f64) {
+        for (term, acc) in task.terms().iter().zip(self.acc.iter_mut()) {
+            match term {
+                TaskTerm::TubePeak(_) => acc.cost = peak,
+                TaskTerm::InputLimits(_) => acc.violation = integral,
+                _ => {}
+            }
+        }
     }
     /// The terminal contributions with the final state `x` (duals: tangents = `Π(t_f)`) at
     /// time `t`, then `(objective, violation)`: the sums over the terms.
@@ -1166,7 +1231,7 @@ impl<const NP: usize> Tally<NP> {
             shape: self.shape,
         };
         let (mut objective, mut violation) = (0.0, 0.0);
-        for (term, acc) in task.terms().iter().zip(&mut self.acc) {
+        for (term, acc) in task.terms().iter().zip(self.acc.iter_mut()) {
             term.terminal(&view, acc);
             objective += acc.cost;
             violation += acc.violation;

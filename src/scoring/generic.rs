@@ -9,7 +9,7 @@ use crate::reference::{Reference, SplineReference};
 use crate::sensitivity::{
     ClosedLoop, Outcome, Tangent, Workspace, has_hand_tangent, simulate_nominal,
 };
-use crate::task::Tally;
+use crate::task::{Tally, excess};
 use crate::tube::TubeShape;
 
 /// Per-thread scratch of [`evaluate`]: the reference being scored, the rollout workspace,
@@ -128,6 +128,10 @@ fn score_rollout<Sys: ClosedLoop<NP>, const NP: usize, R: Reference + ?Sized>(
     let (task, unc) = (problem.task(), problem.uncertainty());
     let nx = problem.system().dims().nx;
     tally.reset(shape);
+    // the paper's tasks in one pass over the inputs, the same operations as their terms
+    let bound_only = task.input_bound_only();
+    let skip = problem.tube_skip();
+    let (mut peak, mut integral) = (0.0f64, 0.0f64);
     let out = simulate_nominal(
         problem.system(),
         reference,
@@ -135,19 +139,35 @@ fn score_rollout<Sys: ClosedLoop<NP>, const NP: usize, R: Reference + ?Sized>(
         tangent,
         ws,
         |s| {
-            tally.sample_duals(
-                task,
-                unc,
-                s.i,
-                s.t,
-                s.x.iter().copied(),
-                s.u.iter().copied(),
-            );
+            match bound_only {
+                Some(limits) => {
+                    let tube = s.i >= skip;
+                    for (k, u) in s.u.iter().enumerate() {
+                        let a = if tube { unc.radius(shape, &u.eps) } else { 0.0 };
+                        let b = u.re.abs() + a;
+                        peak = peak.max(b);
+                        let limit = limits.map_or(f64::INFINITY, |l| l[k]);
+                        // an infinite limit adds 0 (`excess` of NaN)
+                        integral += excess(b, limit);
+                    }
+                }
+                None => tally.sample_duals(
+                    task,
+                    unc,
+                    s.i,
+                    s.t,
+                    s.x.iter().copied(),
+                    s.u.iter().copied(),
+                ),
+            }
             true
         },
     );
     if out != Ok(Outcome::Completed) {
         return Score::DIVERGED;
+    }
+    if bound_only.is_some() {
+        tally.set_input_bound(task, peak, integral);
     }
     let (objective, violation) = tally.finish(
         task,

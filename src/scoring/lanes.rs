@@ -7,9 +7,9 @@ use crate::dual::{Dual, LANES, Lanes};
 use crate::error::{Error, Result};
 use crate::problem::Problem;
 use crate::reference::LaneReference;
-use crate::sensitivity::{ClosedLoop, Workspace, simulate_nominal_lanes};
-use crate::task::{Tally, TaskTerm, excess};
-use crate::tube::TubeShape;
+use crate::sensitivity::{ClosedLoop, Sample, Workspace, simulate_nominal_lanes};
+use crate::task::{Tally, Task, excess};
+use crate::tube::{TubeShape, Uncertainty};
 
 /// Per-thread scratch of [`evaluate_lanes`]: the [`LANES`] references, the rollout workspace,
 /// one candidate's control points and one tally per lane.
@@ -58,9 +58,8 @@ fn poison<const NP: usize>(acc: &mut Lanes, vs: &[Dual<NP, Lanes>]) {
     }
 }
 
-/// The common case scored on whole lanes: the hyperbox over an axis-aligned box, and a task
-/// of terminal kernels, at most one tube peak and at most one set of symmetric input limits.
-/// Returns the box half widths and the input limits (if any).
+/// The common case scored on whole lanes: the hyperbox over an axis-aligned box and a task
+/// of [`Task::input_bound_only`]. Returns the box half widths and the input limits (if any).
 fn whole_lanes<Sys: ClosedLoop<NP>, const NP: usize>(
     problem: &Problem<Sys, NP>,
     shape: TubeShape,
@@ -69,16 +68,28 @@ fn whole_lanes<Sys: ClosedLoop<NP>, const NP: usize>(
         TubeShape::Hyperbox => problem.uncertainty().box_half_widths()?,
         _ => return None,
     };
-    let (mut peaks, mut limits) = (0, None);
-    for t in problem.task().terms() {
-        match t {
-            TaskTerm::Kernel(_) => {}
-            TaskTerm::TubePeak(_) => peaks += 1,
-            TaskTerm::InputLimits(l) if limits.is_none() => limits = Some(l.0.symmetric_limits()?),
-            _ => return None,
-        }
+    Some((hw, problem.task().input_bound_only()?))
+}
+
+/// The general case: every lane's sample through its own tally (out of line, so the common
+/// case's visitor stays small enough to inline into the integrator loop).
+#[inline(never)]
+fn sample_per_lane<const NP: usize>(
+    task: &Task<NP>,
+    unc: &Uncertainty<NP>,
+    s: &Sample<'_, Dual<NP, Lanes>>,
+    tallies: &mut [Tally<NP>],
+) {
+    for (l, tally) in tallies.iter_mut().enumerate() {
+        tally.sample_duals(
+            task,
+            unc,
+            s.i,
+            s.t,
+            s.x.iter().map(|v| lane(v, l)),
+            s.u.iter().map(|v| lane(v, l)),
+        );
     }
-    (peaks <= 1).then_some((hw, limits))
 }
 
 /// Score up to [`LANES`] candidates (`candidates`: `m × n_free`, row-major, `1 ≤ m ≤ LANES`)
@@ -89,6 +100,7 @@ fn whole_lanes<Sys: ClosedLoop<NP>, const NP: usize>(
 ///
 /// Errors: [`Error::Unsupported`] for a system without a hand-written tangent,
 /// [`Error::DimensionMismatch`] for a bad candidate matrix.
+#[inline]
 pub fn evaluate_lanes<Sys: ClosedLoop<NP>, const NP: usize>(
     problem: &Problem<Sys, NP>,
     shape: TubeShape,
@@ -156,30 +168,13 @@ pub fn evaluate_lanes<Sys: ClosedLoop<NP>, const NP: usize>(
                     }
                 }
             }
-            None => {
-                for (l, tally) in tallies.iter_mut().enumerate().take(m) {
-                    tally.sample_duals(
-                        task,
-                        unc,
-                        s.i,
-                        s.t,
-                        s.x.iter().map(|v| lane(v, l)),
-                        s.u.iter().map(|v| lane(v, l)),
-                    );
-                }
-            }
+            None => sample_per_lane(task, unc, s, &mut tallies[..m]),
         }
         true
     })?;
     if fast.is_some() {
         for (l, tally) in tallies.iter_mut().enumerate().take(m) {
-            for (term, acc) in task.terms().iter().zip(tally.accumulators_mut()) {
-                match term {
-                    TaskTerm::TubePeak(_) => acc.cost = peak[l],
-                    TaskTerm::InputLimits(_) => acc.violation = integral[l],
-                    _ => {}
-                }
-            }
+            tally.set_input_bound(task, peak[l], integral[l]);
         }
     }
     poison(&mut bad, ws.state());
