@@ -7,10 +7,10 @@ use crate::error::{Error, Result};
 use crate::problem::Problem;
 use crate::reference::{Reference, SplineReference};
 use crate::sensitivity::{
-    ClosedLoop, Outcome, Tangent, Workspace, has_hand_tangent, simulate_nominal,
+    ClosedLoop, Outcome, Sample, Tangent, Workspace, has_hand_tangent, simulate_nominal,
 };
-use crate::task::{Tally, excess};
-use crate::tube::TubeShape;
+use crate::task::{Tally, Task, excess};
+use crate::tube::{TubeShape, Uncertainty};
 
 /// Per-thread scratch of [`evaluate`]: the reference being scored, the rollout workspace,
 /// the task's tally and how the tangents are obtained.
@@ -116,6 +116,25 @@ pub fn evaluate_reference<Sys: ClosedLoop<NP>, const NP: usize, R: Reference + ?
     ))
 }
 
+/// The general case: the sample through the task's tally (out of line, so the common case's
+/// visitor stays small enough to inline into the integrator loop).
+#[inline(never)]
+fn sample_terms<const NP: usize>(
+    task: &Task<NP>,
+    unc: &Uncertainty<NP>,
+    s: &Sample<'_, Dual<NP>>,
+    tally: &mut Tally<NP>,
+) {
+    tally.sample_duals(
+        task,
+        unc,
+        s.i,
+        s.t,
+        s.x.iter().copied(),
+        s.u.iter().copied(),
+    );
+}
+
 fn score_rollout<Sys: ClosedLoop<NP>, const NP: usize, R: Reference + ?Sized>(
     problem: &Problem<Sys, NP>,
     shape: TubeShape,
@@ -151,14 +170,7 @@ fn score_rollout<Sys: ClosedLoop<NP>, const NP: usize, R: Reference + ?Sized>(
                         integral += excess(b, limit);
                     }
                 }
-                None => tally.sample_duals(
-                    task,
-                    unc,
-                    s.i,
-                    s.t,
-                    s.x.iter().copied(),
-                    s.u.iter().copied(),
-                ),
+                None => sample_terms(task, unc, s, tally),
             }
             true
         },

@@ -423,7 +423,8 @@ fn rnea_forward<S: Real, const N: usize>(
     let mut w = [z; 3];
     let mut wd = [z; 3];
     let mut acc = if gravity_on {
-        model.gravity.map(|g| S::cst(-g))
+        let g = model.gravity;
+        [S::cst(-g[0]), S::cst(-g[1]), S::cst(-g[2])]
     } else {
         [z; 3]
     };
@@ -617,7 +618,8 @@ pub fn forward_dynamics_mass_derivative_after_rnea<S: Real, const N: usize>(
 ) -> Option<[[S::Re; N]; N]> {
     for i in 0..N {
         values.sincos[i] = (data.sincos[i].0.real(), data.sincos[i].1.real());
-        values.unit_force[i] = data.unit_force[i].map(|v| v.real());
+        let f = &data.unit_force[i];
+        values.unit_force[i] = [f[0].real(), f[1].real(), f[2].real()];
     }
     mass_derivative_sc(model, &geometry(model), values, masses)
 }
@@ -630,7 +632,11 @@ fn mass_derivative_sc<R: Real, const N: usize>(
     data: &mut ChainData<R, N>,
     masses: &[f64; N],
 ) -> Option<[[R; N]; N]> {
-    crba_sc(model, geo, data, &masses.map(R::cst));
+    let mut m_r = [R::zero(); N];
+    for i in 0..N {
+        m_r[i] = R::cst(masses[i]);
+    }
+    crba_sc(model, geo, data, &m_r);
     let y = regressor_backward(model, geo, data);
     let mut m = data.mass_matrix;
     if !ldlt_factor(&mut m) {
@@ -638,7 +644,10 @@ fn mass_derivative_sc<R: Real, const N: usize>(
     }
     let mut out = [[R::zero(); N]; N];
     for j in 0..N {
-        let mut col: [R; N] = std::array::from_fn(|i| -y[i][j]);
+        let mut col = [R::zero(); N];
+        for i in 0..N {
+            col[i] = -y[i][j];
+        }
         ldlt_substitute(&m, &mut col);
         for i in 0..N {
             out[i][j] = col[i];
@@ -875,7 +884,10 @@ pub fn forward_dynamics<S: Real, const N: usize>(
     let geo = geometry(model);
     let bias = rnea_sc(model, &geo, data, qd, &zero, masses, true);
     crba_sc(model, &geo, data, masses);
-    let mut b: [S; N] = std::array::from_fn(|i| tau[i] - bias[i]);
+    let mut b = [S::zero(); N];
+    for i in 0..N {
+        b[i] = tau[i] - bias[i];
+    }
     let mut m = data.mass_matrix;
     ldlt_solve(&mut m, &mut b);
     data.ddq = b;

@@ -241,7 +241,8 @@ impl ClosedLoop<6> for UrArm {
     #[inline]
     fn plant<S: Scalar>(&self, x: &[S], u: &[S], p: &[S; 6], dx: &mut [S]) {
         let (q, qd) = split6(x);
-        let tau: [S; 6] = std::array::from_fn(|i| u[i]);
+        let mut tau = [S::zero(); 6];
+        tau.copy_from_slice(&u[..6]);
         let mut data = ChainData::<S, 6>::new();
         let qdd = if self.implicit_dynamics {
             forward_dynamics_implicit(&self.model, &mut data, &q, &qd, &tau, p)
