@@ -280,7 +280,7 @@ impl<Sys: ClosedLoop<NP>, const NP: usize> Problem<Sys, NP> {
         let first = shapes.first().copied().unwrap_or(TubeShape::Hyperbox);
         first.validate()?;
         let mut tally = Tally::new(&self.task, d, self.grid.ts, self.tube_skip, first);
-        let dual = |v: &[f64], rows: &[[f64; NP]], k: usize| crate::Dual::new(v[k], rows[k]);
+        let dual = |v: &[f64], rows: &[[f64; NP]], k: usize| crate::dual::Dual::new(v[k], rows[k]);
         for i in 0..trajectory.len() {
             let (x, pi, u, th) = (
                 trajectory.x_at(i),
