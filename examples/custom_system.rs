@@ -12,7 +12,7 @@ use sensitivity_tubes::planner::{Planner, PlannerConfig};
 use sensitivity_tubes::task::{Effort, InputLimits, TerminalKernel};
 use sensitivity_tubes::{
     Boundary, ClosedLoop, CurveFamily, Dims, Grid, Integrator, KernelNorm, Problem, RefPoint,
-    Scalar, SplineBasis, TubeShape, Uncertainty, record,
+    Scalar, SplineBasis, Uncertainty, record,
 };
 use serde_json::json;
 
@@ -121,10 +121,6 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     .term(Effort { weight: 1e-6 })
     .term(InputLimits::symmetric(vec![40.0, 12.0])?)
     .build()?;
-    let guess = problem
-        .family()
-        .curve(&problem.family().min_norm_guess()?)?;
-    let ev_guess = problem.evaluate(&guess, &[TubeShape::Hyperbox])?;
 
     let mut planner = Planner::new(
         &problem,
@@ -145,59 +141,36 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     };
     let plan = common::optimise(&mut planner, &problem, 300, rec.as_mut(), tip)?;
 
-    let shapes = [
-        TubeShape::Hyperbox,
-        TubeShape::Superquadric { k: 10.0 },
-        TubeShape::Ellipsoid,
-    ];
+    // validate: 500 random draws and the 8 vertices of the box, on the true nonlinear loop
+    let shapes = MonteCarlo::default().shapes; // hyperbox, superquadric k = 50, ellipsoid
     let ev = problem.evaluate(&plan.reference, &shapes)?;
     let limits = problem.symmetric_input_limits().ok_or("symmetric limits")?;
     let mc = MonteCarlo {
         samples: 500,
-        shapes: shapes.to_vec(),
         keep: 10,
         ..Default::default()
     };
-    let rep = montecarlo::validate(
-        problem.system(),
-        &plan.reference,
-        problem.grid(),
-        &ev.trajectory,
-        problem.uncertainty(),
-        limits,
-        &mc,
-    )?;
-
+    let (sys, unc, grid) = (problem.system(), problem.uncertainty(), problem.grid());
+    let rep = montecarlo::validate(sys, &plan.reference, grid, &ev.trajectory, unc, limits, &mc)?;
     println!(
-        "{:<16} {:>12} {:>16} {:>9}",
-        "reference", "objective", "box margin Nm", "feasible"
-    );
-    println!(
-        "{:<16} {:>12.5e} {:>16.4} {:>9}",
-        "min-norm guess",
-        ev_guess.cost,
-        ev_guess.margin[0].1,
-        ev_guess.violation == 0.0
-    );
-    println!(
-        "{:<16} {:>12.5e} {:>16.4} {:>9}",
-        "plan", plan.score.objective, ev.margin[0].1, plan.feasible
-    );
-    println!(
-        "planning: {} rollouts in {:.2} s",
+        "plan: objective {:.5e}, box margin {:.4} Nm, feasible {}, {} rollouts in {:.2} s",
+        plan.score.objective,
+        ev.margin[0].1,
+        plan.feasible,
         plan.rollouts,
         plan.wall.as_secs_f64()
     );
     common::print_montecarlo("Monte Carlo", &rep, "Nm");
 
+    let shapes = [shapes[0], shapes[1], shapes[2]];
+    let threads = rayon::current_num_threads();
     let summary = json!({
-        "plan": common::plan_json(&plan, &ev, &shapes, TubeShape::Hyperbox, rayon::current_num_threads(), Integrator::Rk4, 0),
-        "guess": {"cost": ev_guess.cost, "hyperbox_margin": ev_guess.margin[0].1},
+        "plan": common::plan_json(&plan, &ev, &shapes, shapes[0], threads, Integrator::Rk4, 0),
         "montecarlo": common::montecarlo_json(&rep, 0, false),
     });
     common::write_summary("logs/custom_system.summary.json", &summary)?;
     if let Some(mut r) = rec {
-        record::record_plan(&mut r, &problem, &ev.trajectory, 10.0)?;
+        record::record_plan(&mut r, &problem, &ev.trajectory, 50.0)?;
         let path: Vec<[f64; 3]> = (0..ev.trajectory.len())
             .map(|i| tip(ev.trajectory.x_at(i)))
             .collect();
