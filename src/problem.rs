@@ -220,6 +220,18 @@ impl<Sys, const NP: usize> Problem<Sys, NP> {
 }
 
 impl<Sys: ClosedLoop<NP> + Clone, const NP: usize> Problem<Sys, NP> {
+    /// The same problem with its input limits moved inwards by `back_off` per input
+    /// ([`Bounds::tightened`](crate::task::Bounds::tightened)): the planner then keeps
+    /// `|u_i| + α_i ≤ u_max,i − b_i`, a margin for what the first-order tube does not cover.
+    ///
+    /// Errors: [`Error::Unsupported`] without input limits, and `tightened`'s.
+    pub fn with_input_back_off(&self, back_off: &[f64]) -> Result<Self> {
+        let limits = self.input_limits().ok_or(Error::Unsupported {
+            what: "an input back-off on a problem without input limits",
+        })?;
+        let tight = InputLimits(limits.0.tightened(back_off)?);
+        self.to_builder().set(tight).build()
+    }
     /// The same problem on a time grid `factor` times coarser (same horizon and integrator;
     /// `tube_skip` scaled to cover the same time), for the cheap first iterations of a
     /// coarse-to-fine plan ([`Planner::with_warmup`](crate::planner::Planner::with_warmup)).

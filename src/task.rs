@@ -257,6 +257,27 @@ impl Bounds {
             symmetric: false,
         })
     }
+    /// The bounds moved inwards by `by_i ≥ 0` on each side: `[lower_i + by_i, upper_i − by_i]`
+    /// (a back-off for what the tube does not cover: linearisation error, a bounded
+    /// disturbance). Symmetric bounds stay symmetric.
+    ///
+    /// Errors: [`Error::DimensionMismatch`] for a wrong length, [`Error::OutOfRange`] for a
+    /// negative or NaN back-off, [`Error::ImpossibleLimit`] when a bound closes.
+    pub fn tightened(&self, by: &[f64]) -> Result<Self> {
+        check_len("back-off", self.len(), by.len())?;
+        if let Some(&b) = by.iter().find(|b| !(**b >= 0.0)) {
+            return Err(Error::OutOfRange {
+                what: "back-off (must be non-negative)",
+                value: b,
+            });
+        }
+        let upper: Vec<f64> = self.upper.iter().zip(by).map(|(u, b)| u - b).collect();
+        if self.symmetric {
+            return Self::symmetric(upper);
+        }
+        let lower = self.lower.iter().zip(by).map(|(l, b)| l + b).collect();
+        Self::new(lower, upper)
+    }
     /// Lower bounds.
     pub fn lower(&self) -> &[f64] {
         &self.lower
