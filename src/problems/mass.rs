@@ -133,3 +133,112 @@ pub fn position_tube(
 ) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
     crate::task::position_tube(traj, uncertainty, [0, 1, 2], crate::TubeShape::Hyperbox, 0)
 }
+
+/// The largest change of any input `u_i` that a force disturbance `|d_i(t)| ≤ magnitude`,
+/// acting for at most `duration` seconds (`None`: for ever) and unknown to the planner, can
+/// cause on [`PointMass`] with parameters anywhere in `uncertainty`: the back-off of the
+/// input limits that keeps them under such a disturbance
+/// ([`MpcConfig::back_off`](crate::mpc::MpcConfig::back_off)).
+///
+/// Plant (47) and controller (48) are linear in the state, so the disturbance's effect adds
+/// to the undisturbed closed loop exactly. Per axis its deviation `δ` obeys
+/// `m δ̈ + (b − b_n + m_n K_d) δ̇ + m_n K_p δ = d` and changes the input by
+/// `Δu = (b_n − m_n K_d) δ̇ − m_n K_p δ`. With `g_k` the response of `Δu` to a unit force over
+/// one step of `grid` (its integrator, the force held over the step), the worst
+/// disturbance of `n = duration / t_s` steps is `d = magnitude · sign(g)` on the `n` steps
+/// that weigh most, so the bound is `magnitude · max_a Σ_{k=a}^{a+n−1} |g_k|` (the
+/// peak-to-peak gain for `duration = None`). It is maximised over a 9 × 9 grid of `(m, b)` in
+/// the box that bounds `uncertainty`.
+///
+/// Errors: [`Error::OutOfRange`] for a negative or non-finite magnitude or duration, a
+/// Gaussian uncertainty, or a response that has not decayed within 20 s.
+pub fn pulse_back_off(
+    system: &PointMass,
+    uncertainty: &Uncertainty<2>,
+    magnitude: f64,
+    duration: Option<f64>,
+    grid: &Grid,
+) -> Result<f64> {
+    use crate::error::Error;
+    if !(magnitude.is_finite() && magnitude >= 0.0) {
+        return Err(Error::OutOfRange {
+            what: "disturbance magnitude (must be finite and non-negative)",
+            value: magnitude,
+        });
+    }
+    if let Some(d) = duration.filter(|d| !(d.is_finite() && *d >= 0.0)) {
+        return Err(Error::OutOfRange {
+            what: "disturbance duration (must be finite and non-negative)",
+            value: d,
+        });
+    }
+    let vertices = uncertainty.vertices();
+    if vertices.is_empty() {
+        return Err(Error::OutOfRange {
+            what: "disturbance back-off of a Gaussian uncertainty (use a box)",
+            value: f64::NAN,
+        });
+    }
+    let bound = |j: usize| {
+        vertices
+            .iter()
+            .map(|v| v[j])
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                (lo.min(v), hi.max(v))
+            })
+    };
+    let (mb, bb) = (bound(0), bound(1));
+    let ts = grid.ts;
+    let steps = (20.0 / ts).ceil() as usize;
+    let window = duration.map_or(steps, |d| ((d / ts).ceil() as usize).clamp(1, steps));
+    let (mn, bn, kp, kd) = (system.m_n, system.b_n, system.kp, system.kd);
+    let mut worst = 0.0f64;
+    let mut g = vec![0.0; steps];
+    for a in 0..9 {
+        for c in 0..9 {
+            let m = mb.0 + (mb.1 - mb.0) * a as f64 / 8.0;
+            let b = bb.0 + (bb.1 - bb.0) * c as f64 / 8.0;
+            // (δ, δ̇)' = f(δ, δ̇, d)
+            let f =
+                |z: [f64; 2], d: f64| [z[1], (d - (b - bn + mn * kd) * z[1] - mn * kp * z[0]) / m];
+            let step = |z: [f64; 2], d: f64| match grid.integrator {
+                Integrator::Euler => {
+                    let k = f(z, d);
+                    [z[0] + ts * k[0], z[1] + ts * k[1]]
+                }
+                Integrator::Rk4 => {
+                    let add = |z: [f64; 2], k: [f64; 2], h: f64| [z[0] + h * k[0], z[1] + h * k[1]];
+                    let k1 = f(z, d);
+                    let k2 = f(add(z, k1, 0.5 * ts), d);
+                    let k3 = f(add(z, k2, 0.5 * ts), d);
+                    let k4 = f(add(z, k3, ts), d);
+                    [
+                        z[0] + ts / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+                        z[1] + ts / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+                    ]
+                }
+            };
+            let mut z = step([0.0; 2], 1.0);
+            for gk in g.iter_mut() {
+                *gk = ((bn - mn * kd) * z[1] - mn * kp * z[0]).abs();
+                z = step(z, 0.0);
+            }
+            let total: f64 = g.iter().sum();
+            let tail: f64 = g[steps - steps / 10..].iter().sum();
+            if !(total.is_finite() && tail <= 1e-9 * total) {
+                return Err(Error::OutOfRange {
+                    what: "disturbance response: not decayed within 20 s at mass",
+                    value: m,
+                });
+            }
+            let mut s: f64 = g[..window].iter().sum();
+            let mut best = s;
+            for k in window..steps {
+                s += g[k] - g[k - window];
+                best = best.max(s);
+            }
+            worst = worst.max(best);
+        }
+    }
+    Ok(magnitude * worst)
+}
