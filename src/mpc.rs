@@ -22,8 +22,13 @@
 //!   accumulated so far. The one-period prediction to `t_k + T_r` is a rollout with
 //!   sensitivity, so the cycle starts from the predicted state with the `Π(t_k + T_r)` that
 //!   the parameters cause during the latency. The alternative
-//!   ([`MpcConfig::carry_sensitivity`]) carries over the previous plan's `Π(t_k + T_r)`;
-//!   `docs/DESIGN.md` §11 compares them.
+//!   ([`MpcConfig::carry_sensitivity`]) carries the total `Π(t_k + T_r)` over: that of the
+//!   nominal closed loop on the references executed since `t = 0`; `docs/DESIGN.md` §11
+//!   compares them.
+//! * **Back-off** ([`MpcConfig::back_off`]). The tube cycles may plan against input limits
+//!   moved inwards, for what the first-order tube leaves out: its linearisation error
+//!   (measured offline by [`certify`](crate::certify::certify)) and a bounded disturbance
+//!   (for the mass, [`pulse_back_off`](crate::problems::mass::pulse_back_off)).
 //! * **Horizon.** The whole remaining motion, or a fixed window ([`MpcConfig::window`]) that
 //!   rejoins the reference in force at its end ([`Schedule::piece`] gives the warm start).
 //! * **Budget, anytime.** Each cycle runs the planner with a fixed budget
@@ -312,9 +317,16 @@ pub struct MpcConfig<const NP: usize> {
     /// Plants run at once (each on one thread, its planner on that thread; 1: one plant at a
     /// time with the planner on all threads). Results do not depend on it.
     pub plant_threads: usize,
-    /// Carry the sensitivity over: each cycle starts from the previous plan's
-    /// `Π(t_k + T_r)` (its state rows; the controller-state rows 0) instead of `Π = 0`.
+    /// Carry the sensitivity over: each cycle starts from the total `Π(t_k + T_r)` of the
+    /// nominal closed loop on the executed references since `t = 0` (its state rows; the
+    /// controller-state rows 0) instead of the `Π` of the latency from the measured state.
     pub carry_sensitivity: bool,
+    /// Back-off of the input limits in the cycles of [`Mode::Tube`], per input (empty: none):
+    /// they plan against `u_max,i − b_i` ([`Problem::with_input_back_off`]) while the true
+    /// plants are judged against `u_max,i`. A margin for what the first-order tube does not
+    /// cover: its linearisation error (as [`certify`](crate::certify::certify) measures it)
+    /// and a bounded disturbance the planner does not model. Nominal cycles never back off.
+    pub back_off: Vec<f64>,
     /// Keep each cycle's planned reference and its rollout with sensitivity
     /// ([`CycleStats::plan`]), for recording; costly, meant for one showcased plant.
     pub keep_plans: bool,
@@ -637,6 +649,14 @@ pub fn run_plant<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
     check_len("output states", dims.ny, cfg.output_states.len())?;
     let limits = limits_of(problem);
     let sat = cfg.saturate.then_some(limits.as_slice());
+    // the problem the cycles plan on
+    let backed_off;
+    let planning = if mode == Mode::Tube && !cfg.back_off.is_empty() {
+        backed_off = problem.with_input_back_off(&cfg.back_off)?;
+        &backed_off
+    } else {
+        problem
+    };
     let mut tl = TrueLoop::<Sys, NP>::new(sys, &g, sat);
     let (mut x0, mut xi0) = (vec![0.0; dims.nx], vec![0.0; dims.nxi]);
     sys.initial_state(&mut x0, &mut xi0);
@@ -660,18 +680,15 @@ pub fn run_plant<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
     );
     let mut u = vec![0.0; dims.nu];
     let mut cycles = Vec::new();
-    // the rollout with sensitivity of the reference in force (for carrying Π over)
-    let mut in_force: Option<(f64, Trajectory<NP>)> =
-        if cfg.carry_sensitivity && mode != Mode::Offline {
-            Some((
-                0.0,
-                problem
-                    .evaluate(initial, &[TubeShape::Hyperbox])?
-                    .trajectory,
-            ))
-        } else {
-            None
-        };
+    // for carrying Π over: the nominal closed loop on the executed schedule from t = 0 and
+    // its total sensitivity Π (state rows; the controller-state rows are not carried), at
+    // the cycle's measurement time, advanced one period per cycle
+    let nz = dims.nx + dims.nxi;
+    let mut total_pi = vec![0.0; nz * NP];
+    if !sys.initial_sensitivity(&mut total_pi) {
+        total_pi.iter_mut().for_each(|v| *v = 0.0);
+    }
+    let mut total = (z.clone(), total_pi);
     for i in 0..n {
         let t = g.time(i);
         // a cycle: measure at t, plan for t + T_r
@@ -696,25 +713,33 @@ pub fn run_plant<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
                 let pr = crate::sensitivity::rollout(&measured, &shifted, &pgrid)?;
                 let xp = pr.x_at(per);
                 let xip = &pr.xi[per * dims.nxi..(per + 1) * dims.nxi];
-                let nz = (dims.nx + dims.nxi) * NP;
-                let pi0 = match &in_force {
-                    Some((start, tr)) if cfg.carry_sensitivity => {
-                        let k = (((t_switch - start) / g.ts).round() as usize).min(tr.len() - 1);
-                        let mut v: Vec<f64> = tr.pi_at(k).iter().flatten().copied().collect();
-                        v.resize(nz, 0.0);
-                        v
-                    }
-                    _ => {
-                        let mut v: Vec<f64> = pr.pi_at(per).iter().flatten().copied().collect();
-                        v.resize(nz, 0.0);
-                        v
-                    }
+                let pi0 = if cfg.carry_sensitivity {
+                    // the total sensitivity at the switch: the nominal closed loop from t = 0
+                    let from_start = StartAt {
+                        inner: sys.clone(),
+                        t0: t,
+                        x0: total.0[..dims.nx].to_vec(),
+                        xi0: total.0[dims.nx..].to_vec(),
+                        pi0: total.1.clone(),
+                    };
+                    let tr = crate::sensitivity::rollout(&from_start, &shifted, &pgrid)?;
+                    total.1 = tr.pi_at(per).iter().flatten().copied().collect();
+                    total.1.resize(nz * NP, 0.0);
+                    total.0 = tr.x_at(per).to_vec();
+                    total
+                        .0
+                        .extend_from_slice(&tr.xi[per * dims.nxi..(per + 1) * dims.nxi]);
+                    total.1.clone()
+                } else {
+                    let mut v: Vec<f64> = pr.pi_at(per).iter().flatten().copied().collect();
+                    v.resize(nz * NP, 0.0);
+                    v
                 };
                 let t_end = cfg.window.map_or(g.tf, |w| {
                     let e = t_switch + w;
                     if g.tf - e < cfg.min_horizon { g.tf } else { e }
                 });
-                let pb = cycle_problem(problem, mode, &schedule, t_switch, t_end, xp, xip, pi0)?;
+                let pb = cycle_problem(planning, mode, &schedule, t_switch, t_end, xp, xip, pi0)?;
                 let t_end = t_switch + pb.grid().tf;
                 let warm_curve = schedule.piece(t_switch, t_end, pb.family().basis())?;
                 let warm = pb.family().free_of(&warm_curve)?;
@@ -728,20 +753,11 @@ pub fn run_plant<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
                 planner.reset(&warm)?;
                 let res = planner.optimise(&mut NoObserver)?;
                 let planning_ms = started.elapsed().as_secs_f64() * 1e3;
-                let traj = (cfg.keep_plans || (cfg.carry_sensitivity && res.feasible))
-                    .then(|| pb.evaluate(&res.reference, &[TubeShape::Hyperbox]))
-                    .transpose()?
-                    .map(|ev| ev.trajectory);
-                if res.feasible
-                    && cfg.carry_sensitivity
-                    && let Some(tr) = &traj
-                {
-                    in_force = Some((t_switch, tr.clone()));
-                }
                 let plan = cfg
                     .keep_plans
-                    .then(|| traj.map(|tr| (res.reference.clone(), tr)))
-                    .flatten();
+                    .then(|| pb.evaluate(&res.reference, &[TubeShape::Hyperbox]))
+                    .transpose()?
+                    .map(|ev| (res.reference.clone(), ev.trajectory));
                 if res.feasible {
                     schedule.push(t_switch, res.reference)?;
                     if let Some(rest) = after {

@@ -182,6 +182,7 @@ fn the_harness_is_deterministic_for_any_number_of_plant_threads() {
         saturate: false,
         plant_threads: 1,
         carry_sensitivity: false,
+        back_off: vec![],
         keep_plans: false,
     };
     let one = mpc::run_plants(&pb, Mode::Tube, &initial, &plants, &cfg, 3).unwrap();
@@ -229,4 +230,89 @@ fn start_at_forwards_the_inner_system() {
     let (mut x0, mut xi0) = (vec![0.0; 6], vec![]);
     s.initial_state(&mut x0, &mut xi0);
     assert_eq!(x0, vec![1.0; 6]);
+}
+
+/// `pulse_back_off` against brute force: the full closed loop of the harness, once with a
+/// one-step force on z and once without, gives the response `g_k` of `u_z` to one step of
+/// force; the worst pulse of `n` steps then changes `u_z` by the largest sum of `n`
+/// consecutive `|g_k|`, and a constant pulse by no more.
+#[test]
+fn the_pulse_back_off_is_the_worst_response_of_the_full_closed_loop() {
+    let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    let reference = mass::paper_solution(&mass::RES_SQ).unwrap();
+    let ts = pb.grid().ts;
+    let p = [7.5, 6.25]; // a vertex of the paper's box
+    let cfg = |pulse: Option<(f64, f64, Vec<f64>)>| MpcConfig {
+        period: 1.0,
+        planner: PlannerConfig::default(),
+        min_horizon: 1.0,
+        window: None,
+        output_states: vec![0, 1, 2],
+        obstacles: vec![],
+        disturbance: Disturbance { pulse, step: None },
+        saturate: false,
+        plant_threads: 1,
+        carry_sensitivity: false,
+        back_off: vec![],
+        keep_plans: false,
+    };
+    let run = |pulse| mpc::run_plant(&pb, Mode::Offline, &reference, p, &cfg(pulse), 0).unwrap();
+    let free = run(None);
+    let start = 0.5 - 0.25 * ts;
+    let one = run(Some((start, ts, vec![0.0, 0.0, 1.0])));
+    let g: Vec<f64> = one
+        .u
+        .chunks(3)
+        .zip(free.u.chunks(3))
+        .map(|(a, b)| (a[2] - b[2]).abs())
+        .collect();
+    let n = 40; // 0.2 s
+    let brute = g
+        .windows(n)
+        .map(|w| w.iter().sum::<f64>())
+        .fold(0.0, f64::max);
+    // the parameter set shrunk to the vertex
+    let unc = sensitivity_tubes::Uncertainty::boxed(p, [1e-12, 1e-12]).unwrap();
+    let bound =
+        mass::pulse_back_off(pb.system(), &unc, 2.0, Some(n as f64 * ts), pb.grid()).unwrap();
+    assert!(rel(bound, 2.0 * brute) < 1e-6, "{bound} vs {}", 2.0 * brute);
+    // a constant 2 N pulse of 0.2 s stays within it and uses most of it
+    let pulsed = run(Some((start, n as f64 * ts, vec![0.0, 0.0, 2.0])));
+    let worst = pulsed
+        .u
+        .chunks(3)
+        .zip(free.u.chunks(3))
+        .map(|(a, b)| (a[2] - b[2]).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        worst <= bound * (1.0 + 1e-9) && worst > 0.5 * bound,
+        "{worst} vs {bound}"
+    );
+    // over the whole box the bound is at least the vertex's, and it refuses bad input
+    let boxed =
+        mass::pulse_back_off(pb.system(), pb.uncertainty(), 2.0, Some(0.2), pb.grid()).unwrap();
+    assert!(boxed >= bound * (1.0 - 1e-9));
+    assert!(mass::pulse_back_off(pb.system(), pb.uncertainty(), -1.0, None, pb.grid()).is_err());
+    assert!(
+        mass::pulse_back_off(
+            pb.system(),
+            pb.uncertainty(),
+            1.0,
+            Some(f64::NAN),
+            pb.grid()
+        )
+        .is_err()
+    );
+}
+
+/// An input back-off moves the limits inwards, and refuses one that closes them, a negative
+/// one and one of the wrong length.
+#[test]
+fn an_input_back_off_moves_the_limits_inwards() {
+    let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    let tight = pb.with_input_back_off(&[0.5, 0.0, 2.0]).unwrap();
+    assert_eq!(tight.symmetric_input_limits().unwrap(), &[15.5, 16.0, 14.0]);
+    assert!(pb.with_input_back_off(&[0.0, 0.0, 16.0]).is_err());
+    assert!(pb.with_input_back_off(&[0.0, -1.0, 0.0]).is_err());
+    assert!(pb.with_input_back_off(&[0.0; 2]).is_err());
 }
