@@ -80,6 +80,24 @@ fn every_fast_path_agrees_with_generic_on_every_builtin_it_supports() {
             },
         ],
     );
+    // spheres only: the affine path's sample-level broad phase skips the samples far away
+    let balls = Obstacles::new(
+        [0, 1, 2],
+        vec![
+            Obstacle::Sphere {
+                center: [0.33, 1.0, -0.33],
+                radius: 0.3,
+            },
+            Obstacle::Sphere {
+                center: [0.67, 2.0, -0.67],
+                radius: 0.2,
+            },
+            Obstacle::Sphere {
+                center: [3.0, 0.0, 2.0],
+                radius: 0.5,
+            },
+        ],
+    );
     let floor = per_sample("floor", Channels::states([2]), |s| {
         (0.0, (s.x_radius[2] - s.x[2] - 1.05).max(0.0))
     });
@@ -92,6 +110,8 @@ fn every_fast_path_agrees_with_generic_on_every_builtin_it_supports() {
         vec![spheres.clone().into()],
         vec![spheres.clone().into(), state_limits.clone().into()],
         vec![Effort { weight: 1e-3 }.into(), spheres.clone().into()],
+        vec![balls.clone().into()],
+        vec![balls.into(), state_limits.clone().into()],
     ];
     for extra in affine_tasks {
         let mut b = base.to_builder();

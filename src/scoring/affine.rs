@@ -84,6 +84,18 @@ pub struct AffineModel<const NP: usize> {
     peak: bool,
     /// The task's obstacle terms, each with the channels of its three position states.
     obstacles: Vec<(Obstacles, [usize; 3])>,
+    /// Per obstacle set and sample, `(s_i, G_i)` for the sample-level broad phase of the
+    /// hyperbox tube: the base box's clearance of every sphere, `s_i = min_o (‖p₀ − c_o‖ −
+    /// r_o − clearance) − Σ_k |α₀,k|`, and `G_i = Σ_k Σ_j (|g_kj| + Σ_s |g^s_kj|)`, so that a
+    /// candidate `d` with `‖d‖_∞ ≤ m` on the position coordinates is clear of every sphere
+    /// wherever `s_i > m G_i` (`s_i = −∞` with a box obstacle).
+    obstacle_slack: Vec<Vec<[f64; 2]>>,
+    /// Per channel and sample, `(s_i, G_i)` for the sample-level broad phase of a limit under
+    /// the hyperbox tube: `s_i = u_max − (|v₀| + Σ_s |a₀,s|)` (less a rounding margin) and
+    /// `G_i = Σ_j (|g_j| + Σ_s |g^s_j|)`, so a candidate with `‖d‖_∞ ≤ m` on the channel's
+    /// coordinates is within the limit wherever `s_i > m G_i` (empty for a channel without a
+    /// limit).
+    limit_slack: Vec<Vec<[f64; 2]>>,
     /// `t_s` times the summed weights of the effort terms (0: none).
     effort: f64,
     uncertainty: crate::tube::Uncertainty<NP>,
@@ -320,6 +332,8 @@ impl<const NP: usize> AffineModel<NP> {
                 .iter()
                 .any(|t| matches!(t, TaskTerm::TubePeak(_))),
             obstacles,
+            obstacle_slack: Vec::new(),
+            limit_slack: Vec::new(),
             effort: problem.grid().ts
                 * problem
                     .task()
@@ -332,6 +346,15 @@ impl<const NP: usize> AffineModel<NP> {
                     .sum::<f64>(),
             uncertainty: problem.uncertainty().clone(),
         };
+        let mut model = model;
+        model.obstacle_slack = model
+            .obstacles
+            .iter()
+            .map(|(o, ch)| model.slack_table(o, ch))
+            .collect();
+        model.limit_slack = (0..model.channels.len())
+            .map(|c| model.limit_table(c))
+            .collect();
         // verification against the generic path at two random points
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed_af1e);
         let mut worst = 0.0f64;
@@ -558,9 +581,19 @@ impl<const NP: usize> AffineModel<NP> {
         } else {
             vec![0.0; ns]
         };
-        for (c, dc) in self.channels.iter().zip(dc) {
+        for ((c, dc), slack) in self.channels.iter().zip(dc).zip(&self.limit_slack) {
             if !c.limited && !c.input {
                 continue;
+            }
+            // without a peak to find, samples provably within the limit add nothing
+            let broad = hyperbox && !self.peak && !slack.is_empty();
+            let mut m = [0.0f64; LANES];
+            if broad {
+                for dj in dc {
+                    for l in 0..LANES {
+                        m[l] = m[l].max(dj[l].abs());
+                    }
+                }
             }
             let w = 1 + dc.len();
             let eval = |k: &[f64]| -> [f64; LANES] {
@@ -574,6 +607,12 @@ impl<const NP: usize> AffineModel<NP> {
             };
             let (lim, input) = (c.limit, c.input);
             for i in 0..self.samples {
+                if broad {
+                    let [s0, g] = slack[i];
+                    if (0..LANES).all(|l| s0 - m[l] * g * (1.0 + 1e-9) > 0.0) {
+                        continue;
+                    }
+                }
                 let k = &self.coefs[i * self.stride + c.offset..][..w * (1 + ns)];
                 let v = eval(k);
                 let mut rad = [0.0; LANES];
@@ -634,6 +673,70 @@ impl<const NP: usize> AffineModel<NP> {
         effort
     }
 
+    /// The broad-phase table of one channel's limit ([`Self::limit_slack`]).
+    fn limit_table(&self, ch: usize) -> Vec<[f64; 2]> {
+        let c = &self.channels[ch];
+        if !(c.limited && c.limit.is_finite()) {
+            return Vec::new();
+        }
+        let w = 1 + c.cols.len();
+        (0..self.samples)
+            .map(|i| {
+                let k = &self.coefs[i * self.stride + c.offset..][..w * (1 + self.ns)];
+                let mut b0 = k[0].abs();
+                let mut g: f64 = k[1..w].iter().map(|v| v.abs()).sum();
+                if i >= self.skip {
+                    for s in 0..self.ns {
+                        let ks = &k[w * (1 + s)..][..w];
+                        b0 += ks[0].abs();
+                        g += ks[1..].iter().map(|v| v.abs()).sum::<f64>();
+                    }
+                }
+                [c.limit - b0 - 1e-9 * (c.limit + b0), g]
+            })
+            .collect()
+    }
+
+    /// The broad-phase table of one obstacle set ([`Self::obstacle_slack`]).
+    fn slack_table(&self, o: &Obstacles, ch: &[usize; 3]) -> Vec<[f64; 2]> {
+        let w = |k: usize| 1 + self.channels[ch[k]].cols.len();
+        (0..self.samples)
+            .map(|i| {
+                let mut p0 = [0.0; 3];
+                let (mut r0, mut g) = (0.0, 0.0);
+                for (k, p) in p0.iter_mut().enumerate() {
+                    let w = w(k);
+                    let c = &self.channels[ch[k]];
+                    let kk = &self.coefs[i * self.stride + c.offset..][..w * (1 + self.ns)];
+                    *p = kk[0];
+                    g += kk[1..w].iter().map(|v| v.abs()).sum::<f64>();
+                    if i >= self.skip {
+                        for s in 0..self.ns {
+                            let ks = &kk[w * (1 + s)..][..w];
+                            r0 += ks[0].abs();
+                            g += ks[1..].iter().map(|v| v.abs()).sum::<f64>();
+                        }
+                    }
+                }
+                // each sphere's clearance, less a relative safety margin for rounding (wider
+                // than the per-lane broad phase's, so a skipped sample would pass that too)
+                let mut clear = f64::INFINITY;
+                for ob in &o.obstacles {
+                    clear = clear.min(match *ob {
+                        Obstacle::Sphere { center, radius } => {
+                            let d2: f64 = (0..3).map(|k| (p0[k] - center[k]).powi(2)).sum();
+                            let d = d2.sqrt();
+                            let reach = radius + o.clearance;
+                            d - reach - 1e-8 * (1.0 + d + reach + r0)
+                        }
+                        Obstacle::Aabb { .. } => f64::NEG_INFINITY,
+                    });
+                }
+                [clear - r0, g]
+            })
+            .collect()
+    }
+
     /// Add the obstacle terms' violation of one block of candidates to `viol`.
     #[inline(never)]
     fn obstacle_violation(
@@ -644,8 +747,26 @@ impl<const NP: usize> AffineModel<NP> {
         lane: &mut [f64],
         viol: &mut [f64; LANES],
     ) {
-        for (obstacles, ch) in &self.obstacles {
+        for ((obstacles, ch), slack) in self.obstacles.iter().zip(&self.obstacle_slack) {
+            // ‖d‖_∞ per lane over the position channels' coordinates
+            let mut m = [0.0f64; LANES];
+            for &c in ch {
+                for dj in &dc[c] {
+                    for l in 0..LANES {
+                        m[l] = m[l].max(dj[l].abs());
+                    }
+                }
+            }
+            let hyperbox = shape == TubeShape::Hyperbox;
             for i in 0..self.samples {
+                // sample-level broad phase: every lane's box provably clear of every sphere
+                // (with a relative safety margin for rounding) contributes nothing
+                if hyperbox {
+                    let [s0, g] = slack[i];
+                    if (0..LANES).all(|l| s0 - m[l] * g * (1.0 + 1e-9) > 0.0) {
+                        continue;
+                    }
+                }
                 let mut p = [[0.0; LANES]; 3];
                 let mut r = [[0.0; LANES]; 3];
                 for k in 0..3 {
