@@ -265,7 +265,7 @@ impl Bounds {
     /// negative or NaN back-off, [`Error::ImpossibleLimit`] when a bound closes.
     pub fn tightened(&self, by: &[f64]) -> Result<Self> {
         check_len("back-off", self.len(), by.len())?;
-        if let Some(&b) = by.iter().find(|b| !(**b >= 0.0)) {
+        if let Some(&b) = by.iter().find(|b| b.is_nan() || **b < 0.0) {
             return Err(Error::OutOfRange {
                 what: "back-off (must be non-negative)",
                 value: b,
