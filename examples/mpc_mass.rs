@@ -61,6 +61,15 @@ struct Args {
     /// the planner on every core).
     #[arg(long, default_value_t = 1)]
     plant_threads: usize,
+    /// First-order tubes only: no back-off of the limits for the pulse or for the tube's
+    /// linearisation error (no certification).
+    #[arg(long)]
+    first_order: bool,
+    /// No replanning once less than this remains of the motion (s): the tracking loop
+    /// settles in about 4 / (ζ ω_n) = 0.8 s, and a reference changed later than that is not
+    /// tracked by `t_f`.
+    #[arg(long, default_value_t = 1.0)]
+    min_horizon: f64,
     /// Start each cycle's sensitivity from the previous plan's instead of from zero.
     #[arg(long)]
     carry_sensitivity: bool,
@@ -115,8 +124,30 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let pb = b.build()?;
     let limit = pb.symmetric_input_limits().ok_or("input limits")?[0];
 
+    // the planner knows a bound on the pulse (|d_z| <= pulse for at most its duration), not
+    // when it comes: the robust plans keep the largest input change it can cause free on z
+    let pulse_back_off = if args.first_order || args.pulse == 0.0 {
+        0.0
+    } else {
+        mass::pulse_back_off(
+            pb.system(),
+            pb.uncertainty(),
+            args.pulse.abs(),
+            Some(args.pulse_at[1]),
+            pb.grid(),
+        )?
+    };
+    println!("pulse back-off on z: {pulse_back_off:.4} N");
     // the offline plans, robust and nominal, that every mode starts from
-    let (robust, nominal) = common::offline_plans(&pb, args.offline_iterations, args.seed)?;
+    let plans = common::offline_plans(
+        &pb,
+        &[0.0, 0.0, pulse_back_off],
+        !args.first_order,
+        args.offline_iterations,
+        args.seed,
+        "N",
+    )?;
+    let (robust, nominal) = (&plans.robust, &plans.nominal);
 
     let cfg = MpcConfig {
         period: args.period,
@@ -129,7 +160,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             recheck_all: false,
             ..PlannerConfig::default()
         },
-        min_horizon: 0.25,
+        min_horizon: args.min_horizon,
         window: (args.window > 0.0).then_some(args.window),
         output_states: vec![0, 1, 2],
         obstacles: vec![obstacles.clone()],
@@ -146,6 +177,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         saturate: false,
         plant_threads: args.plant_threads,
         carry_sensitivity: args.carry_sensitivity,
+        back_off: plans.back_off.clone(),
         keep_plans: false,
     };
     let plants = PlantSet::uniform(&pb, args.plants, args.seed)?;
@@ -157,8 +189,8 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let limits = vec![limit; 3];
     let (rows, modes) = common::run_modes(
         &pb,
-        &robust,
-        &nominal,
+        robust,
+        nominal,
         &plants,
         &cfg,
         args.seed,
@@ -189,6 +221,8 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         "sensitivity_at_switch": if args.carry_sensitivity { "carried over" } else { "zero" },
         "pulse": {"force_n": args.pulse, "start_s": args.pulse_at[0], "duration_s": args.pulse_at[1], "axis": "z"},
         "offline_plan": {"cost": robust.score.objective, "feasible": robust.feasible, "shape": TubeShape::Hyperbox.name()},
+        "back_off": {"pulse_z": pulse_back_off, "total": plans.back_off},
+        "certification": plans.certification.as_ref().map(common::certification_json),
         "offline": modes["offline"],
         "nominal": modes["nominal"],
         "tube": modes["tube"],

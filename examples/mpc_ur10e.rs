@@ -56,6 +56,13 @@ struct Args {
     /// the planner on every core).
     #[arg(long, default_value_t = 1)]
     plant_threads: usize,
+    /// First-order tubes only: no back-off of the limits for the tube's linearisation error
+    /// (no certification).
+    #[arg(long)]
+    first_order: bool,
+    /// No replanning once less than this remains of the motion (s).
+    #[arg(long, default_value_t = 0.15)]
+    min_horizon: f64,
     /// Start each cycle's sensitivity from the previous plan's instead of from zero.
     #[arg(long)]
     carry_sensitivity: bool,
@@ -141,7 +148,15 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     };
     let pb = problem(&args, limit)?;
 
-    let (robust, nominal) = common::offline_plans(&pb, args.offline_iterations, args.seed)?;
+    let plans = common::offline_plans(
+        &pb,
+        &[0.0; 6],
+        !args.first_order,
+        args.offline_iterations,
+        args.seed,
+        "Nm",
+    )?;
+    let (robust, nominal) = (&plans.robust, &plans.nominal);
 
     let cfg = MpcConfig {
         period: args.period,
@@ -154,7 +169,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             recheck_all: false,
             ..PlannerConfig::default()
         },
-        min_horizon: 0.15,
+        min_horizon: args.min_horizon,
         window: (args.window > 0.0).then_some(args.window),
         output_states: (0..6).collect(),
         obstacles: vec![],
@@ -162,6 +177,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         saturate: false,
         plant_threads: args.plant_threads,
         carry_sensitivity: args.carry_sensitivity,
+        back_off: plans.back_off.clone(),
         keep_plans: false,
     };
     let plants = PlantSet::uniform(&pb, args.plants, args.seed)?;
@@ -173,8 +189,8 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let limits = vec![limit; pb.system().dims().nu];
     let (rows, modes) = common::run_modes(
         &pb,
-        &robust,
-        &nominal,
+        robust,
+        nominal,
         &plants,
         &cfg,
         args.seed,
@@ -209,6 +225,8 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         "sensitivity_at_switch": if args.carry_sensitivity { "carried over" } else { "zero" },
         "payload_kg": {"nominal": args.payload[0], "half_width": args.payload[1]},
         "offline_plan": {"cost": robust.score.objective, "feasible": robust.feasible},
+        "back_off": plans.back_off,
+        "certification": plans.certification.as_ref().map(common::certification_json),
         "offline": modes["offline"],
         "nominal": modes["nominal"],
         "tube": modes["tube"],

@@ -625,13 +625,24 @@ pub fn serve_live(
     }
 }
 
-/// The offline plans every online mode starts from: robust (the problem) and nominal (every
-/// tube radius 0), `iterations` of 64 candidates each; prints a line.
+/// The offline plans the modes start from, and the back-off of the tube planner's cycles
+/// ([`MpcConfig::back_off`](sensitivity_tubes::mpc::MpcConfig::back_off)).
+///
+/// The robust plan is made on `pb` with its input limits backed off by `disturbance` (per
+/// input: what an unmodelled disturbance can add to `u`) and, with `certify`, certified
+/// against the first-order tube's linearisation error ([`certify`](sensitivity_tubes::certify::certify):
+/// the true closed loop at the box's vertices and fresh draws, without the disturbance); the
+/// back-off is then `disturbance` plus the certification's tightening. The nominal plan is
+/// made on `pb` with every tube radius zero and no back-off.
 pub fn offline_plans<Sys: sensitivity_tubes::ClosedLoop<NP> + Clone, const NP: usize>(
     pb: &sensitivity_tubes::Problem<Sys, NP>,
+    disturbance: &[f64],
+    certify: bool,
     iterations: usize,
     seed: u64,
-) -> Result<(PlanResult, PlanResult), sensitivity_tubes::Error> {
+    unit: &str,
+) -> Result<OfflinePlans, sensitivity_tubes::Error> {
+    use sensitivity_tubes::certify::{CertifyConfig, certify as certify_plan};
     use sensitivity_tubes::planner::{NoObserver, Planner, PlannerConfig};
     let cfg = PlannerConfig {
         samples: 64,
@@ -640,8 +651,9 @@ pub fn offline_plans<Sys: sensitivity_tubes::ClosedLoop<NP> + Clone, const NP: u
         ..PlannerConfig::default()
     };
     let nominal_pb = sensitivity_tubes::mpc::nominal_problem(pb)?;
+    let robust_pb = pb.with_input_back_off(disturbance)?;
     let t0 = std::time::Instant::now();
-    let robust = Planner::new(pb, cfg.clone())?.optimise(&mut NoObserver)?;
+    let mut robust = Planner::new(&robust_pb, cfg.clone())?.optimise(&mut NoObserver)?;
     let nominal = Planner::new(&nominal_pb, cfg)?.optimise(&mut NoObserver)?;
     println!(
         "offline plans ({:.1} s): robust cost {:.4e} feasible {}, nominal cost {:.4e} feasible {}",
@@ -651,7 +663,47 @@ pub fn offline_plans<Sys: sensitivity_tubes::ClosedLoop<NP> + Clone, const NP: u
         nominal.score.objective,
         nominal.feasible
     );
-    Ok((robust, nominal))
+    let mut back_off = disturbance.to_vec();
+    let mut certification = None;
+    if certify {
+        let t0 = std::time::Instant::now();
+        let limits = robust_pb
+            .symmetric_input_limits()
+            .ok_or(sensitivity_tubes::Error::Unsupported {
+                what: "certification without symmetric input limits",
+            })?
+            .to_vec();
+        let cc = CertifyConfig {
+            seed,
+            ..CertifyConfig::default()
+        };
+        let (certified, c) = certify_plan(&robust_pb, &robust, &limits, TubeShape::Hyperbox, &cc)?;
+        print!("({:.1} s) ", t0.elapsed().as_secs_f64());
+        print_certification(&c, unit);
+        for (b, t) in back_off.iter_mut().zip(&c.tightening) {
+            *b += t;
+        }
+        robust = certified;
+        certification = Some(c);
+    }
+    Ok(OfflinePlans {
+        robust,
+        nominal,
+        back_off,
+        certification,
+    })
+}
+
+/// What [`offline_plans`] gives.
+pub struct OfflinePlans {
+    /// The robust plan (certified, when asked).
+    pub robust: PlanResult,
+    /// The nominal plan.
+    pub nominal: PlanResult,
+    /// The tube cycles' back-off per input.
+    pub back_off: Vec<f64>,
+    /// The certification of the robust plan.
+    pub certification: Option<sensitivity_tubes::certify::Certification>,
 }
 
 /// The three modes' summaries in mode order, and their JSON.
