@@ -474,6 +474,7 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
         crate::error::check_len("initial free coordinates", self.n, initial.len())?;
         crate::error::check_finite("initial free coordinates", initial)?;
         self.initial = initial.to_vec();
+        self.scorer.set_pivot(initial)?;
         self.restart_search();
         self.best = None;
         self.least_violation = None;

@@ -31,7 +31,10 @@ fn scores(
     cand: &[f64],
     shape: TubeShape,
 ) -> (Vec<Score>, Path, bool) {
-    let s = Scorer::new(pb, path).unwrap();
+    let mut s = Scorer::new(pb, path).unwrap();
+    // the affine path's broad phases centred away from its base point: scores do not move
+    let n = pb.family().n_free();
+    s.set_pivot(&cand[2 * n..3 * n]).unwrap();
     let mut out = vec![Score::DIVERGED; cand.len() / pb.family().n_free()];
     s.score_batch(shape, 1e3, cand, &mut out).unwrap();
     (out, s.path(), s.fallback().is_some())

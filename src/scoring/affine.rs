@@ -85,17 +85,20 @@ pub struct AffineModel<const NP: usize> {
     /// The task's obstacle terms, each with the channels of its three position states.
     obstacles: Vec<(Obstacles, [usize; 3])>,
     /// Per obstacle set and sample, `(s_i, G_i)` for the sample-level broad phase of the
-    /// hyperbox tube: the base box's clearance of every sphere, `s_i = min_o (‖p₀ − c_o‖ −
+    /// hyperbox tube: the pivot's box's clearance of every sphere, `s_i = min_o (‖p₀ − c_o‖ −
     /// r_o − clearance) − Σ_k |α₀,k|`, and `G_i = Σ_k Σ_j (|g_kj| + Σ_s |g^s_kj|)`, so that a
-    /// candidate `d` with `‖d‖_∞ ≤ m` on the position coordinates is clear of every sphere
+    /// candidate `d` within `m` of the pivot (max norm, position coordinates) is clear of every sphere
     /// wherever `s_i > m G_i` (`s_i = −∞` with a box obstacle).
     obstacle_slack: Vec<Vec<[f64; 2]>>,
     /// Per channel and sample, `(s_i, G_i)` for the sample-level broad phase of a limit under
     /// the hyperbox tube: `s_i = u_max − (|v₀| + Σ_s |a₀,s|)` (less a rounding margin) and
-    /// `G_i = Σ_j (|g_j| + Σ_s |g^s_j|)`, so a candidate with `‖d‖_∞ ≤ m` on the channel's
-    /// coordinates is within the limit wherever `s_i > m G_i` (empty for a channel without a
+    /// `G_i = Σ_j (|g_j| + Σ_s |g^s_j|)` at the pivot, so a candidate within `m` of it (max
+    /// norm, the channel's coordinates) is within the limit wherever `s_i > m G_i` (empty for a channel without a
     /// limit).
     limit_slack: Vec<Vec<[f64; 2]>>,
+    /// The broad phases' pivot, as offsets from `base` per channel coordinate (the slack
+    /// tables are taken there; candidates are bounded by their distance to it).
+    pivot: Vec<Vec<f64>>,
     /// `t_s` times the summed weights of the effort terms (0: none).
     effort: f64,
     uncertainty: crate::tube::Uncertainty<NP>,
@@ -334,6 +337,7 @@ impl<const NP: usize> AffineModel<NP> {
             obstacles,
             obstacle_slack: Vec::new(),
             limit_slack: Vec::new(),
+            pivot: Vec::new(),
             effort: problem.grid().ts
                 * problem
                     .task()
@@ -347,14 +351,8 @@ impl<const NP: usize> AffineModel<NP> {
             uncertainty: problem.uncertainty().clone(),
         };
         let mut model = model;
-        model.obstacle_slack = model
-            .obstacles
-            .iter()
-            .map(|(o, ch)| model.slack_table(o, ch))
-            .collect();
-        model.limit_slack = (0..model.channels.len())
-            .map(|c| model.limit_table(c))
-            .collect();
+        let base = model.base.clone();
+        model.set_pivot(&base)?;
         // verification against the generic path at two random points
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed_af1e);
         let mut worst = 0.0f64;
@@ -581,7 +579,13 @@ impl<const NP: usize> AffineModel<NP> {
         } else {
             vec![0.0; ns]
         };
-        for ((c, dc), slack) in self.channels.iter().zip(dc).zip(&self.limit_slack) {
+        for (ci, ((c, dc), slack)) in self
+            .channels
+            .iter()
+            .zip(dc)
+            .zip(&self.limit_slack)
+            .enumerate()
+        {
             if !c.limited && !c.input {
                 continue;
             }
@@ -589,9 +593,9 @@ impl<const NP: usize> AffineModel<NP> {
             let broad = hyperbox && !self.peak && !slack.is_empty();
             let mut m = [0.0f64; LANES];
             if broad {
-                for dj in dc {
+                for (dj, p) in dc.iter().zip(&self.pivot[ci]) {
                     for l in 0..LANES {
-                        m[l] = m[l].max(dj[l].abs());
+                        m[l] = m[l].max((dj[l] - p).abs());
                     }
                 }
             }
@@ -673,25 +677,62 @@ impl<const NP: usize> AffineModel<NP> {
         effort
     }
 
+    /// Take the broad phases' slack tables at `free` (the planner sets its initial mean):
+    /// candidates near it skip most samples. Scores do not depend on it: a sample is skipped
+    /// only where it provably adds nothing. Errors: [`Error::DimensionMismatch`].
+    pub fn set_pivot(&mut self, free: &[f64]) -> Result<()> {
+        crate::error::check_len("pivot free coordinates", self.n, free.len())?;
+        self.pivot = self
+            .channels
+            .iter()
+            .map(|c| c.cols.iter().map(|&j| free[j] - self.base[j]).collect())
+            .collect();
+        self.obstacle_slack = self
+            .obstacles
+            .iter()
+            .map(|(o, ch)| self.slack_table(o, ch))
+            .collect();
+        self.limit_slack = (0..self.channels.len())
+            .map(|c| self.limit_table(c))
+            .collect();
+        Ok(())
+    }
+
+    /// `k₀ + Σ_j g_j dp_j` (the row `k` at the pivot `dp`) and `Σ_j |g_j|`.
+    fn at_pivot(k: &[f64], dp: &[f64]) -> (f64, f64) {
+        let v = k[0] + k[1..].iter().zip(dp).map(|(g, d)| g * d).sum::<f64>();
+        (v, k[1..].iter().map(|g| g.abs()).sum())
+    }
+
+    /// Value, hyperbox radius and coefficient-magnitude sum `G` of channel `ch` at sample
+    /// `i` at the pivot.
+    fn pivot_row(&self, ch: usize, i: usize) -> (f64, f64, f64) {
+        let c = &self.channels[ch];
+        let dp = &self.pivot[ch];
+        let w = 1 + c.cols.len();
+        let k = &self.coefs[i * self.stride + c.offset..][..w * (1 + self.ns)];
+        let (v, mut g) = Self::at_pivot(&k[..w], dp);
+        let mut r = 0.0;
+        if i >= self.skip {
+            for s in 0..self.ns {
+                let (a, gs) = Self::at_pivot(&k[w * (1 + s)..][..w], dp);
+                r += a.abs();
+                g += gs;
+            }
+        }
+        (v, r, g)
+    }
+
     /// The broad-phase table of one channel's limit ([`Self::limit_slack`]).
     fn limit_table(&self, ch: usize) -> Vec<[f64; 2]> {
         let c = &self.channels[ch];
         if !(c.limited && c.limit.is_finite()) {
             return Vec::new();
         }
-        let w = 1 + c.cols.len();
         (0..self.samples)
             .map(|i| {
-                let k = &self.coefs[i * self.stride + c.offset..][..w * (1 + self.ns)];
-                let mut b0 = k[0].abs();
-                let mut g: f64 = k[1..w].iter().map(|v| v.abs()).sum();
-                if i >= self.skip {
-                    for s in 0..self.ns {
-                        let ks = &k[w * (1 + s)..][..w];
-                        b0 += ks[0].abs();
-                        g += ks[1..].iter().map(|v| v.abs()).sum::<f64>();
-                    }
-                }
+                let (v, r, g) = self.pivot_row(ch, i);
+                let b0 = v.abs() + r;
                 [c.limit - b0 - 1e-9 * (c.limit + b0), g]
             })
             .collect()
@@ -699,24 +740,15 @@ impl<const NP: usize> AffineModel<NP> {
 
     /// The broad-phase table of one obstacle set ([`Self::obstacle_slack`]).
     fn slack_table(&self, o: &Obstacles, ch: &[usize; 3]) -> Vec<[f64; 2]> {
-        let w = |k: usize| 1 + self.channels[ch[k]].cols.len();
         (0..self.samples)
             .map(|i| {
                 let mut p0 = [0.0; 3];
                 let (mut r0, mut g) = (0.0, 0.0);
                 for (k, p) in p0.iter_mut().enumerate() {
-                    let w = w(k);
-                    let c = &self.channels[ch[k]];
-                    let kk = &self.coefs[i * self.stride + c.offset..][..w * (1 + self.ns)];
-                    *p = kk[0];
-                    g += kk[1..w].iter().map(|v| v.abs()).sum::<f64>();
-                    if i >= self.skip {
-                        for s in 0..self.ns {
-                            let ks = &kk[w * (1 + s)..][..w];
-                            r0 += ks[0].abs();
-                            g += ks[1..].iter().map(|v| v.abs()).sum::<f64>();
-                        }
-                    }
+                    let (v, r, gk) = self.pivot_row(ch[k], i);
+                    *p = v;
+                    r0 += r;
+                    g += gk;
                 }
                 // each sphere's clearance, less a relative safety margin for rounding (wider
                 // than the per-lane broad phase's, so a skipped sample would pass that too)
@@ -751,9 +783,9 @@ impl<const NP: usize> AffineModel<NP> {
             // ‖d‖_∞ per lane over the position channels' coordinates
             let mut m = [0.0f64; LANES];
             for &c in ch {
-                for dj in &dc[c] {
+                for (dj, p) in dc[c].iter().zip(&self.pivot[c]) {
                     for l in 0..LANES {
-                        m[l] = m[l].max(dj[l].abs());
+                        m[l] = m[l].max((dj[l] - p).abs());
                     }
                 }
             }

@@ -232,6 +232,16 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Scorer<'p, Sys, NP> {
         })
     }
 
+    /// Centre the affine path's broad phases on `free` (the search's mean): candidates near
+    /// it skip the samples where they provably add nothing. Scores never depend on it; the
+    /// other paths ignore it. Errors: [`Error::DimensionMismatch`].
+    pub fn set_pivot(&mut self, free: &[f64]) -> Result<()> {
+        match &mut self.affine {
+            Some(m) => m.set_pivot(free),
+            None => Ok(()),
+        }
+    }
+
     /// The path in use (never [`Path::Auto`]).
     pub fn path(&self) -> Path {
         self.path
