@@ -150,8 +150,9 @@ pub fn position_tube(
 /// peak-to-peak gain for `duration = None`). It is maximised over a 9 × 9 grid of `(m, b)` in
 /// the box that bounds `uncertainty`.
 ///
-/// Errors: [`Error::OutOfRange`] for a negative or non-finite magnitude or duration, a
-/// Gaussian uncertainty, or a response that has not decayed within 20 s.
+/// Errors: [`Error::OutOfRange`](crate::Error::OutOfRange) for a negative or non-finite
+/// magnitude or duration, a Gaussian uncertainty, or a response that has not decayed within
+/// 20 s.
 pub fn pulse_back_off(
     system: &PointMass,
     uncertainty: &Uncertainty<2>,
