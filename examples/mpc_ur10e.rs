@@ -63,7 +63,8 @@ struct Args {
     /// No replanning once less than this remains of the motion (s).
     #[arg(long, default_value_t = 0.15)]
     min_horizon: f64,
-    /// Start each cycle's sensitivity from the previous plan's instead of from zero.
+    /// Start each cycle from the total sensitivity since t = 0 (nominal loop on the executed
+    /// references) instead of from zero at the measured state.
     #[arg(long)]
     carry_sensitivity: bool,
     /// Seed of the plans, the plants and the cycles.

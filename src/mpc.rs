@@ -723,17 +723,14 @@ pub fn run_plant<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
                         pi0: total.1.clone(),
                     };
                     let tr = crate::sensitivity::rollout(&from_start, &shifted, &pgrid)?;
-                    total.1 = tr.pi_at(per).iter().flatten().copied().collect();
-                    total.1.resize(nz * NP, 0.0);
+                    total.1 = sensitivity_seed(&tr, per, nz);
                     total.0 = tr.x_at(per).to_vec();
                     total
                         .0
                         .extend_from_slice(&tr.xi[per * dims.nxi..(per + 1) * dims.nxi]);
                     total.1.clone()
                 } else {
-                    let mut v: Vec<f64> = pr.pi_at(per).iter().flatten().copied().collect();
-                    v.resize(nz * NP, 0.0);
-                    v
+                    sensitivity_seed(&pr, per, nz)
                 };
                 let t_end = cfg.window.map_or(g.tf, |w| {
                     let e = t_switch + w;
@@ -788,6 +785,14 @@ pub fn run_plant<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
         }
     }
     finish_outcome(problem, cfg, p, &limits, schedule, cycles, ts_out, xs, us)
+}
+
+/// `Π` of sample `k` of `tr` as a [`StartAt::pi0`] seed (row-major `n_z × NP`): the state
+/// rows, the controller-state rows 0.
+fn sensitivity_seed<const NP: usize>(tr: &Trajectory<NP>, k: usize, nz: usize) -> Vec<f64> {
+    let mut v: Vec<f64> = tr.pi_at(k).iter().flatten().copied().collect();
+    v.resize(nz * NP, 0.0);
+    v
 }
 
 fn finish_outcome<Sys: ClosedLoop<NP>, const NP: usize>(

@@ -151,8 +151,8 @@ pub fn position_tube(
 /// the box that bounds `uncertainty`.
 ///
 /// Errors: [`Error::OutOfRange`](crate::Error::OutOfRange) for a negative or non-finite
-/// magnitude or duration, a Gaussian uncertainty, or a response that has not decayed within
-/// 20 s.
+/// magnitude or duration, or a response that has not decayed within 20 s;
+/// [`Error::Unsupported`](crate::Error::Unsupported) for a Gaussian uncertainty.
 pub fn pulse_back_off(
     system: &PointMass,
     uncertainty: &Uncertainty<2>,
@@ -175,9 +175,8 @@ pub fn pulse_back_off(
     }
     let vertices = uncertainty.vertices();
     if vertices.is_empty() {
-        return Err(Error::OutOfRange {
-            what: "disturbance back-off of a Gaussian uncertainty (use a box)",
-            value: f64::NAN,
+        return Err(Error::Unsupported {
+            what: "a disturbance back-off over a Gaussian uncertainty (use a box or zonotope)",
         });
     }
     let bound = |j: usize| {

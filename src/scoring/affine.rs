@@ -87,14 +87,14 @@ pub struct AffineModel<const NP: usize> {
     /// Per obstacle set and sample, `(s_i, G_i)` for the sample-level broad phase of the
     /// hyperbox tube: the pivot's box's clearance of every sphere, `s_i = min_o (‖p₀ − c_o‖ −
     /// r_o − clearance) − Σ_k |α₀,k|`, and `G_i = Σ_k Σ_j (|g_kj| + Σ_s |g^s_kj|)`, so that a
-    /// candidate `d` within `m` of the pivot (max norm, position coordinates) is clear of every sphere
-    /// wherever `s_i > m G_i` (`s_i = −∞` with a box obstacle).
+    /// candidate within `m` of the pivot (max norm, position coordinates) is clear of every
+    /// sphere wherever `s_i > m G_i` (`s_i = −∞` with a box obstacle).
     obstacle_slack: Vec<Vec<[f64; 2]>>,
     /// Per channel and sample, `(s_i, G_i)` for the sample-level broad phase of a limit under
-    /// the hyperbox tube: `s_i = u_max − (|v₀| + Σ_s |a₀,s|)` (less a rounding margin) and
-    /// `G_i = Σ_j (|g_j| + Σ_s |g^s_j|)` at the pivot, so a candidate within `m` of it (max
-    /// norm, the channel's coordinates) is within the limit wherever `s_i > m G_i` (empty for a channel without a
-    /// limit).
+    /// the hyperbox tube: `s_i = u_max − (|v₀| + Σ_s |a₀,s|)` at the pivot (less a rounding
+    /// margin) and `G_i = Σ_j (|g_j| + Σ_s |g^s_j|)`, so a candidate within `m` of the pivot
+    /// (max norm, the channel's coordinates) is within the limit wherever `s_i > m G_i`
+    /// (empty for a channel without a limit).
     limit_slack: Vec<Vec<[f64; 2]>>,
     /// The broad phases' pivot, as offsets from `base` per channel coordinate (the slack
     /// tables are taken there; candidates are bounded by their distance to it).
