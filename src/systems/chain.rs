@@ -266,6 +266,13 @@ fn sgn<S: Real>(v: S, positive: bool) -> S {
 }
 
 impl Geometry {
+    /// No twist, no offset.
+    const IDENTITY: Geometry = Geometry {
+        twist: Twist::Zero,
+        sa: 0.0,
+        ca: 1.0,
+        p: [0.0; 3],
+    };
     #[inline(always)]
     fn of(l: &Link) -> Self {
         // the UR twists (0, ±π/2) need no sine: this runs on every dynamics call
@@ -391,7 +398,13 @@ impl Geometry {
 #[inline(always)]
 fn geometry<const N: usize>(model: &SerialChain) -> [Geometry; N] {
     let links = &model.links[..N];
-    std::array::from_fn(|i| Geometry::of(&links[i]))
+    // a loop, not `array::from_fn`: in one build that was not inlined (a call per dynamics
+    // step, and RNEA lost its inlined `sin_cos`: the UR10e hand path ran 13 % slower)
+    let mut out = [Geometry::IDENTITY; N];
+    for (g, l) in out.iter_mut().zip(links) {
+        *g = Geometry::of(l);
+    }
+    out
 }
 
 #[inline(always)]
@@ -821,6 +834,7 @@ pub fn ldlt_solve<S: Real, const N: usize>(a: &mut [[S; N]; N], b: &mut [S; N]) 
 
 /// The `LDLᵀ` factorisation of [`ldlt_solve`] in place (`L` strictly below the diagonal, `D`
 /// on it); `false` when a pivot is not positive.
+#[inline(always)]
 pub fn ldlt_factor<S: Real, const N: usize>(a: &mut [[S; N]; N]) -> bool {
     for j in 0..N {
         // t_k = L_jk D_k, d = A_jj − Σ_k L_jk² D_k, L_ij = (A_ij − Σ_k L_ik t_k) / d.
@@ -847,6 +861,7 @@ pub fn ldlt_factor<S: Real, const N: usize>(a: &mut [[S; N]; N]) -> bool {
 }
 
 /// Solve with the factors of [`ldlt_factor`]: `L y = b`, `D z = y`, `Lᵀ x = z`, in place.
+#[inline(always)]
 pub fn ldlt_substitute<S: Real, const N: usize>(a: &[[S; N]; N], b: &mut [S; N]) {
     for i in 0..N {
         for k in 0..i {
