@@ -259,11 +259,11 @@ impl<Sys: ClosedLoop<NP>, const NP: usize> Problem<Sys, NP> {
     /// by every copy.
     pub fn scoring_reference(&self) -> Result<SplineReference> {
         let g = &self.grid;
-        let table = BasisTable::new(self.family.basis(), g.tf, 0.5 * g.ts)?;
+        let table = BasisTable::shared(self.family.basis(), g.tf, 0.5 * g.ts)?;
         Ok(self
             .family
             .curve(&vec![0.0; self.family.n_free()])?
-            .with_table(std::sync::Arc::new(table)))
+            .with_table(table))
     }
 
     /// Checks sizes, terms and the tube skip.

@@ -8,6 +8,9 @@
 //! by the boundary conditions and the remaining `n − 6` are the **free coordinates** a planner
 //! samples (3 per output for degree-8 Bézier curves: 9 for the mass, as in the paper).
 
+use std::cell::RefCell;
+use std::sync::Arc;
+
 use crate::dual::{Lanes, Real};
 use crate::error::{Error, Result, check_finite, check_len};
 use nalgebra::{DMatrix, DVector};
@@ -175,6 +178,10 @@ impl SplineBasis {
     }
 }
 
+/// Tables kept per thread by [`BasisTable::shared`] (a table of a 5 s horizon at 2.5 ms is
+/// 430 kB).
+pub const SHARED_TABLES: usize = 4;
+
 /// The non-zero basis functions (and derivatives) tabulated on a uniform time grid
 /// `t_j = j · step`, shared by every candidate of a planner (the basis does not depend on the
 /// control points).
@@ -207,6 +214,37 @@ impl BasisTable {
             vals,
         })
     }
+    /// [`BasisTable::new`], shared: the last [`SHARED_TABLES`] tables made on this thread are
+    /// kept and handed out again for the same basis, horizon and step. A table is a pure
+    /// function of those, so this only saves time (the receding-horizon cycles of one window
+    /// length, [`crate::mpc`], tabulate their basis once instead of twice per cycle).
+    pub fn shared(basis: &SplineBasis, tf: f64, step: f64) -> Result<Arc<Self>> {
+        type Key = (usize, usize, u64, u64);
+        thread_local! {
+            static CACHE: RefCell<Vec<(Key, Arc<BasisTable>)>> = const { RefCell::new(Vec::new()) };
+        }
+        let key = (basis.degree, basis.n, tf.to_bits(), step.to_bits());
+        let hit = CACHE.with(|c| {
+            let mut c = c.borrow_mut();
+            let i = c.iter().position(|(k, _)| *k == key)?;
+            let entry = c.remove(i);
+            let table = entry.1.clone();
+            c.push(entry);
+            Some(table)
+        });
+        if let Some(table) = hit {
+            return Ok(table);
+        }
+        let table = Arc::new(Self::new(basis, tf, step)?);
+        CACHE.with(|c| {
+            let mut c = c.borrow_mut();
+            if c.len() == SHARED_TABLES {
+                c.remove(0);
+            }
+            c.push((key, table.clone()));
+        });
+        Ok(table)
+    }
     #[inline]
     fn lookup(&self, t: f64) -> Option<(usize, &[[f64; 3]])> {
         if t < 0.0 {
@@ -229,7 +267,7 @@ pub struct SplineReference {
     ny: usize,
     /// Control points, output-major: `ctrl[o * n + j]`.
     ctrl: Vec<f64>,
-    table: Option<std::sync::Arc<BasisTable>>,
+    table: Option<Arc<BasisTable>>,
 }
 
 impl SplineReference {
@@ -255,7 +293,7 @@ impl SplineReference {
     }
     /// Use a precomputed basis table for evaluations at its grid times (others are computed
     /// directly); the values agree with direct evaluation up to round-off in `τ`.
-    pub fn with_table(mut self, table: std::sync::Arc<BasisTable>) -> Self {
+    pub fn with_table(mut self, table: Arc<BasisTable>) -> Self {
         self.table = Some(table);
         self
     }
