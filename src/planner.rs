@@ -381,6 +381,18 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
     /// plan a Gaussian with a chance tube), and the [`Scorer`]'s errors.
     pub fn new(problem: &'p Problem<Sys, NP>, cfg: PlannerConfig) -> Result<Self> {
         cfg.validate()?;
+        let scorer = Scorer::new(problem, cfg.path)?;
+        Self::with_scorer(scorer, cfg)
+    }
+
+    /// A planner on a prepared [`Scorer`] (its problem and path; `cfg.path` is not read),
+    /// started at the problem's min-norm initial guess: for instance one from
+    /// [`Scorer::reusing`], which rebases a previous problem's affine model.
+    ///
+    /// Errors: as [`Planner::new`].
+    pub fn with_scorer(scorer: Scorer<'p, Sys, NP>, cfg: PlannerConfig) -> Result<Self> {
+        cfg.validate()?;
+        let problem = scorer.problem();
         problem.validate()?;
         problem.uncertainty().check_shape(cfg.shape)?;
         let n = problem.family().n_free();
@@ -393,7 +405,7 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
         let (rank_weights, temperature) = rank_softmax(k.div_ceil(2), cfg.ess_fraction * 2.0);
         let mut me = Self {
             problem,
-            scorer: Scorer::new(problem, cfg.path)?,
+            scorer,
             warmup: None,
             archive: Vec::new(),
             n,
@@ -454,6 +466,11 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
     /// The scoring path in use on the problem (never [`Path::Auto`]).
     pub fn path(&self) -> Path {
         self.scorer.path()
+    }
+
+    /// The scorer of the problem (its path, its affine model).
+    pub fn scorer(&self) -> &Scorer<'p, Sys, NP> {
+        &self.scorer
     }
 
     /// Why the scoring path is not the one asked for ([`Scorer::fallback`]), if it is not.

@@ -105,6 +105,11 @@ fn every_fast_path_agrees_with_generic_on_every_builtin_it_supports() {
         (0.0, (s.x_radius[2] - s.x[2] - 1.05).max(0.0))
     });
     let state_limits = StateLimits::symmetric(vec![1.2, 3.1, 1.1, 1.0, 1.5, 0.6]).unwrap();
+    let goal = Goal {
+        states: vec![0, 1],
+        target: vec![1.0, 3.0],
+        weight: 2.0,
+    };
     // terms the affine path scores: it must agree exactly where it is used
     let affine_tasks: Vec<Vec<TaskTerm<2>>> = vec![
         vec![state_limits.clone().into()],
@@ -115,6 +120,12 @@ fn every_fast_path_agrees_with_generic_on_every_builtin_it_supports() {
         vec![Effort { weight: 1e-3 }.into(), spheres.clone().into()],
         vec![balls.clone().into()],
         vec![balls.into(), state_limits.clone().into()],
+        vec![goal.clone().into()],
+        vec![
+            goal.into(),
+            Effort { weight: 1e-3 }.into(),
+            spheres.clone().into(),
+        ],
     ];
     for extra in affine_tasks {
         let mut b = base.to_builder();
@@ -132,12 +143,6 @@ fn every_fast_path_agrees_with_generic_on_every_builtin_it_supports() {
     }
     // terms only the rollout paths score: affine falls back (to lanes) and says why
     let rollout_tasks: Vec<TaskTerm<2>> = vec![
-        Goal {
-            states: vec![0, 1],
-            target: vec![1.0, 3.0],
-            weight: 2.0,
-        }
-        .into(),
         ViaPoint {
             time: 2.5,
             states: vec![0, 2],

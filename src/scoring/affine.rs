@@ -24,7 +24,7 @@ use crate::dual::Dual;
 use crate::error::{Error, Result};
 use crate::problem::Problem;
 use crate::sensitivity::{ClosedLoop, Outcome, Tangent, Workspace, simulate_nominal};
-use crate::task::{Obstacle, Obstacles, Task, TaskTerm, TerminalKernel, excess};
+use crate::task::{Goal, Obstacle, Obstacles, Task, TaskTerm, TerminalKernel, excess};
 use crate::tube::TubeShape;
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
@@ -78,6 +78,10 @@ pub struct AffineModel<const NP: usize> {
     stride: usize,
     /// `Π(t_f)`, `n_x × NP` dense rows of `n + 1` (constant first).
     terminal: Vec<f64>,
+    /// `x(t_f)`, `n_x` dense rows of `n + 1` (constant first), for the goal terms.
+    terminal_x: Vec<f64>,
+    /// The task's goal terms.
+    goals: Vec<Goal>,
     nx: usize,
     /// The task's kernel terms (the objective is their sum, plus the peak if `peak`).
     kernels: Vec<TerminalKernel>,
@@ -106,7 +110,7 @@ pub struct AffineModel<const NP: usize> {
 
 /// The first term of `task` that the affine path does not score (`None`: it scores them
 /// all): it supports terminal kernels, one tube peak, one set each of symmetric input and
-/// state limits, obstacles and the effort.
+/// state limits, obstacles, goals and the effort.
 pub(super) fn unsupported_term<const NP: usize>(task: &Task<NP>) -> Option<&str> {
     let (mut peak, mut input, mut state) = (0, 0, 0);
     for t in task.terms() {
@@ -124,7 +128,7 @@ pub(super) fn unsupported_term<const NP: usize>(task: &Task<NP>) -> Option<&str>
                 state += 1;
                 state == 1 && l.0.symmetric_limits().is_some()
             }
-            TaskTerm::Obstacles(_) | TaskTerm::Effort(_) => true,
+            TaskTerm::Obstacles(_) | TaskTerm::Effort(_) | TaskTerm::Goal(_) => true,
             _ => false,
         };
         if !ok {
@@ -138,6 +142,7 @@ pub(super) fn unsupported_term<const NP: usize>(task: &Task<NP>) -> Option<&str>
 struct Probe<const NP: usize> {
     rows: Vec<f64>,
     terminal: Vec<f64>,
+    terminal_x: Vec<f64>,
 }
 
 fn probe<Sys: ClosedLoop<NP>, const NP: usize>(
@@ -185,7 +190,45 @@ fn probe<Sys: ClosedLoop<NP>, const NP: usize>(
         .iter()
         .flat_map(|v| v.eps)
         .collect::<Vec<_>>();
-    Ok(Probe { rows, terminal })
+    let terminal_x = ws.state()[..nx].iter().map(|v| v.re).collect();
+    Ok(Probe {
+        rows,
+        terminal,
+        terminal_x,
+    })
+}
+
+/// The model's channels for `problem`: the inputs, the limited states and the obstacle terms'
+/// position states (their own channels, with no limit), with their limits, and the obstacle
+/// terms with the channels of their three position states.
+#[allow(clippy::type_complexity)]
+fn layout<Sys: ClosedLoop<NP>, const NP: usize>(
+    problem: &Problem<Sys, NP>,
+) -> (Vec<usize>, Vec<f64>, Vec<(Obstacles, [usize; 3])>) {
+    let d = problem.system().dims();
+    let mut channel_ids: Vec<usize> = (0..d.nu).collect();
+    let mut limits = problem
+        .symmetric_input_limits()
+        .map_or(vec![f64::INFINITY; d.nu], <[f64]>::to_vec);
+    if let Some(xl) = problem.task().state_limits() {
+        let xl = xl.0.symmetric_limits().unwrap_or_default();
+        for (i, &l) in xl.iter().enumerate() {
+            if l.is_finite() {
+                channel_ids.push(d.nu + i);
+                limits.push(l);
+            }
+        }
+    }
+    let mut obstacles = Vec::new();
+    for o in problem.task().obstacles() {
+        let ch = o.position.map(|s| {
+            channel_ids.push(d.nu + s);
+            limits.push(f64::INFINITY);
+            channel_ids.len() - 1
+        });
+        obstacles.push((o.clone(), ch));
+    }
+    (channel_ids, limits, obstacles)
 }
 
 impl<const NP: usize> AffineModel<NP> {
@@ -211,29 +254,7 @@ impl<const NP: usize> AffineModel<NP> {
             });
         }
         let d = problem.system().dims();
-        let mut channel_ids: Vec<usize> = (0..d.nu).collect();
-        let mut limits = problem
-            .symmetric_input_limits()
-            .map_or(vec![f64::INFINITY; d.nu], <[f64]>::to_vec);
-        if let Some(xl) = problem.task().state_limits() {
-            let xl = xl.0.symmetric_limits().unwrap_or_default();
-            for (i, &l) in xl.iter().enumerate() {
-                if l.is_finite() {
-                    channel_ids.push(d.nu + i);
-                    limits.push(l);
-                }
-            }
-        }
-        // the position states of the obstacle terms: their own channels, with no limit
-        let mut obstacles = Vec::new();
-        for o in problem.task().obstacles() {
-            let ch = o.position.map(|s| {
-                channel_ids.push(d.nu + s);
-                limits.push(f64::INFINITY);
-                channel_ids.len() - 1
-            });
-            obstacles.push((o.clone(), ch));
-        }
+        let (channel_ids, limits, obstacles) = layout(problem);
         let g = problem.grid();
         let mut reference = problem.scoring_reference()?;
         let mut ws = Workspace::new(d);
@@ -261,12 +282,16 @@ impl<const NP: usize> AffineModel<NP> {
         // dense columns G_j = r(θ_b + e_j) − r(θ_b)
         let mut dense_rows = vec![0.0; nrows * n];
         let mut dense_term = vec![0.0; p0.terminal.len() * n];
+        let mut dense_x = vec![0.0; d.nx * n];
         for (j, pj) in probes.iter().enumerate() {
             for (r, (a, b)) in pj.rows.iter().zip(&p0.rows).enumerate() {
                 dense_rows[r * n + j] = a - b;
             }
             for (r, (a, b)) in pj.terminal.iter().zip(&p0.terminal).enumerate() {
                 dense_term[r * n + j] = a - b;
+            }
+            for (r, (a, b)) in pj.terminal_x.iter().zip(&p0.terminal_x).enumerate() {
+                dense_x[r * n + j] = a - b;
             }
         }
         // per channel, the union of the non-zero columns over its rows and samples
@@ -309,7 +334,12 @@ impl<const NP: usize> AffineModel<NP> {
             terminal.push(c0);
             terminal.extend_from_slice(&dense_term[r * n..(r + 1) * n]);
         }
-        let model = Self {
+        let mut terminal_x = Vec::with_capacity(d.nx * (n + 1));
+        for (r, &c0) in p0.terminal_x.iter().enumerate() {
+            terminal_x.push(c0);
+            terminal_x.extend_from_slice(&dense_x[r * n..(r + 1) * n]);
+        }
+        let mut model = Self {
             n,
             base,
             samples: g.samples,
@@ -319,45 +349,135 @@ impl<const NP: usize> AffineModel<NP> {
             coefs,
             stride,
             terminal,
+            terminal_x,
+            goals: Vec::new(),
             nx: d.nx,
-            kernels: problem
-                .task()
-                .terms()
-                .iter()
-                .filter_map(|t| match t {
-                    TaskTerm::Kernel(k) => Some(*k),
-                    _ => None,
-                })
-                .collect(),
-            peak: problem
-                .task()
-                .terms()
-                .iter()
-                .any(|t| matches!(t, TaskTerm::TubePeak(_))),
+            kernels: Vec::new(),
+            peak: false,
             obstacles,
             obstacle_slack: Vec::new(),
             limit_slack: Vec::new(),
             pivot: Vec::new(),
-            effort: problem.grid().ts
-                * problem
-                    .task()
-                    .terms()
-                    .iter()
-                    .filter_map(|t| match t {
-                        TaskTerm::Effort(e) => Some(e.weight),
-                        _ => None,
-                    })
-                    .sum::<f64>(),
+            effort: 0.0,
             uncertainty: problem.uncertainty().clone(),
         };
-        let mut model = model;
+        model.set_terms(problem);
         let base = model.base.clone();
         model.set_pivot(&base)?;
-        // verification against the generic path at two random points
+        model.verify(problem, &mut reference, &mut ws, &channel_ids, 2)?;
+        Ok(model)
+    }
+
+    /// The model of `problem` from this model's columns `G_j`: one generic rollout at
+    /// `problem`'s min-norm guess gives the constant part, and one check against the generic
+    /// path at a random point verifies that the columns still hold. For a closed loop that is
+    /// affine in the reference and time-invariant (the point mass), the columns depend on the
+    /// grid, the reference family's free coordinates (basis and horizon) and the uncertainty,
+    /// not on the initial state, its sensitivity or the boundary values: the cycles of a
+    /// receding horizon with a fixed window ([`crate::mpc`]) rebase one model for 2 rollouts
+    /// instead of the `n + 3` of [`new`](Self::new).
+    ///
+    /// Errors: [`Error::DimensionMismatch`] when the problem's free coordinates, samples or
+    /// channels differ from this model's; [`Error::NotAffine`] when the check fails (build
+    /// the model with [`new`](Self::new)); as [`new`](Self::new).
+    pub fn rebase<Sys: ClosedLoop<NP>>(&self, problem: &Problem<Sys, NP>) -> Result<Self> {
+        problem.validate()?;
+        if unsupported_term(problem.task()).is_some() {
+            return Err(Error::Unsupported {
+                what: "a task term on the affine path",
+            });
+        }
+        let (channel_ids, limits, obstacles) = layout(problem);
+        let d = problem.system().dims();
+        let n = problem.family().n_free();
+        let same = n == self.n
+            && problem.grid().samples == self.samples
+            && channel_ids.len() == self.channels.len()
+            && problem.uncertainty().n_scaled() == self.ns
+            && d.nx == self.nx;
+        if !same {
+            return Err(Error::DimensionMismatch {
+                what: "affine model to rebase (free coordinates, samples, channels)",
+                expected: self.n,
+                got: n,
+            });
+        }
+        let mut reference = problem.scoring_reference()?;
+        let mut ws = Workspace::new(d);
+        let base = problem.family().min_norm_guess()?;
+        let p0 = probe(problem, &mut reference, &mut ws, &base, &channel_ids)?;
+        let mut m = self.clone();
+        m.base = base;
+        let (per, nch) = (1 + m.ns, m.channels.len());
+        for (ch, c) in m.channels.iter_mut().enumerate() {
+            c.limit = limits[ch];
+            c.limited = limits[ch].is_finite();
+            let w = 1 + c.cols.len();
+            for i in 0..m.samples {
+                for r in 0..per {
+                    m.coefs[i * m.stride + c.offset + r * w] = p0.rows[(i * nch + ch) * per + r];
+                }
+            }
+        }
+        for (r, &c0) in p0.terminal.iter().enumerate() {
+            m.terminal[r * (n + 1)] = c0;
+        }
+        for (r, &c0) in p0.terminal_x.iter().enumerate() {
+            m.terminal_x[r * (n + 1)] = c0;
+        }
+        m.skip = problem.tube_skip();
+        m.obstacles = obstacles;
+        m.uncertainty = problem.uncertainty().clone();
+        m.set_terms(problem);
+        let base = m.base.clone();
+        m.set_pivot(&base)?;
+        m.verify(problem, &mut reference, &mut ws, &channel_ids, 1)?;
+        Ok(m)
+    }
+
+    /// The objective terms of `problem`'s task: kernels, goals, the tube peak, the effort.
+    fn set_terms<Sys: ClosedLoop<NP>>(&mut self, problem: &Problem<Sys, NP>) {
+        let terms = problem.task().terms();
+        self.kernels = terms
+            .iter()
+            .filter_map(|t| match t {
+                TaskTerm::Kernel(k) => Some(*k),
+                _ => None,
+            })
+            .collect();
+        self.goals = terms
+            .iter()
+            .filter_map(|t| match t {
+                TaskTerm::Goal(g) => Some(g.clone()),
+                _ => None,
+            })
+            .collect();
+        self.peak = terms.iter().any(|t| matches!(t, TaskTerm::TubePeak(_)));
+        self.effort = problem.grid().ts
+            * terms
+                .iter()
+                .filter_map(|t| match t {
+                    TaskTerm::Effort(e) => Some(e.weight),
+                    _ => None,
+                })
+                .sum::<f64>();
+    }
+
+    /// Check the model against the generic path at `points` random points (the same points
+    /// for every model): [`Error::NotAffine`] when it deviates by more than
+    /// [`AFFINE_TOLERANCE`].
+    fn verify<Sys: ClosedLoop<NP>>(
+        &self,
+        problem: &Problem<Sys, NP>,
+        reference: &mut crate::reference::SplineReference,
+        ws: &mut Workspace<Dual<NP>>,
+        channel_ids: &[usize],
+        points: usize,
+    ) -> Result<()> {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed_af1e);
         let mut worst = 0.0f64;
-        for _ in 0..2 {
-            let free: Vec<f64> = model
+        for _ in 0..points {
+            let free: Vec<f64> = self
                 .base
                 .iter()
                 .map(|b| {
@@ -365,19 +485,23 @@ impl<const NP: usize> AffineModel<NP> {
                     b + z
                 })
                 .collect();
-            let truth = probe(problem, &mut reference, &mut ws, &free, &channel_ids)?;
-            let (rows_hat, term_hat) = model.outputs(&free);
+            let truth = probe(problem, reference, ws, &free, channel_ids)?;
+            let (rows_hat, term_hat) = self.outputs(&free);
             worst = worst.max(deviation(
                 &truth.rows,
                 &rows_hat,
-                channel_ids.len() * (1 + model.ns),
+                channel_ids.len() * (1 + self.ns),
             ));
             worst = worst.max(deviation(&truth.terminal, &term_hat, 1));
+            if !self.goals.is_empty() {
+                let x_hat = superpose(&self.terminal_x, &free, &self.base);
+                worst = worst.max(deviation(&truth.terminal_x, &x_hat, 1));
+            }
         }
         if worst.is_nan() || worst > AFFINE_TOLERANCE {
             return Err(Error::NotAffine { deviation: worst });
         }
-        Ok(model)
+        Ok(())
     }
 
     /// Number of free coordinates.
@@ -407,12 +531,7 @@ impl<const NP: usize> AffineModel<NP> {
                 }
             }
         }
-        let term = self
-            .terminal
-            .chunks(self.n + 1)
-            .map(|r| r[0] + r[1..].iter().zip(&d).map(|(g, v)| g * v).sum::<f64>())
-            .collect();
-        (rows, term)
+        (rows, superpose(&self.terminal, free, &self.base))
     }
 
     /// Score candidates (`K × n_free`, row-major) exactly as
@@ -489,7 +608,7 @@ impl<const NP: usize> AffineModel<NP> {
                 out[l] = if c.iter().any(|v| !v.is_finite()) {
                     Score::DIVERGED
                 } else {
-                    // the terms in task order: the kernels, and the peak
+                    // the kernels, the peak, the effort and the goals
                     let mut objective = 0.0;
                     if !self.kernels.is_empty() {
                         for (r, row) in term.iter_mut().enumerate() {
@@ -508,6 +627,15 @@ impl<const NP: usize> AffineModel<NP> {
                     }
                     if self.effort > 0.0 {
                         objective += self.effort * effort[l];
+                    }
+                    for g in &self.goals {
+                        let mut sq = 0.0;
+                        for (&k, &target) in g.states.iter().zip(&g.target) {
+                            let t = &self.terminal_x[k * (n + 1)..][..n + 1];
+                            let x = t[0] + (0..n).map(|q| t[1 + q] * d[q][l]).sum::<f64>();
+                            sq += (x - target) * (x - target);
+                        }
+                        objective += g.weight * sq;
                     }
                     Score::from_parts(objective, viol[l], penalty)
                 };
@@ -887,6 +1015,20 @@ impl<const NP: usize> AffineModel<NP> {
         }
         (v, rad)
     }
+}
+
+/// Dense rows of `n + 1` coefficients (constant first) evaluated at `free`, offsets from
+/// `base`.
+fn superpose(rows: &[f64], free: &[f64], base: &[f64]) -> Vec<f64> {
+    rows.chunks(base.len() + 1)
+        .map(|r| {
+            r[0] + r[1..]
+                .iter()
+                .zip(free.iter().zip(base))
+                .map(|(g, (f, b))| g * (f - b))
+                .sum::<f64>()
+        })
+        .collect()
 }
 
 /// Largest `|a − b|` relative to the largest `|a|` of the same row kind (`stride` kinds

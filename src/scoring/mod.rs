@@ -15,7 +15,7 @@
 //! | [`Path::Generic`] ([`evaluate`]) | nothing: AD through plant and controller | every term |
 //! | [`Path::Hand`] | a hand-written tangent ([`ClosedLoop::closed_loop_tangent`]) | every term |
 //! | [`Path::Lanes`] ([`evaluate_lanes`]) | the same, run on SIMD lanes | every term |
-//! | [`Path::Affine`] ([`AffineModel`]) | a closed loop affine in the reference | the kernel, the tube peak, symmetric input and state limits, obstacles, the effort |
+//! | [`Path::Affine`] ([`AffineModel`]) | a closed loop affine in the reference | the kernel, the tube peak, symmetric input and state limits, obstacles, goals, the effort |
 //!
 //! When the requested (or automatically chosen) path does not support a term of the task,
 //! the [`Scorer`] falls back to the fastest path that does and says why ([`Scorer::fallback`]).
@@ -186,7 +186,25 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Scorer<'p, Sys, NP> {
     /// the reference, [`Error::Unsupported`] for [`Path::Hand`] or [`Path::Lanes`] without a
     /// hand tangent, and problem validation errors.
     pub fn new(problem: &'p Problem<Sys, NP>, path: Path) -> Result<Self> {
+        Self::reusing(problem, path, None)
+    }
+
+    /// [`new`](Self::new), with the affine model rebased from `previous` when the path is
+    /// affine ([`AffineModel::rebase`]: one probe and one check instead of `n + 3` rollouts),
+    /// and built afresh when that fails. The scores are those of [`new`](Self::new) up to
+    /// round-off. For a sequence of similar problems, such as the cycles of a receding horizon.
+    ///
+    /// Errors: as [`new`](Self::new).
+    pub fn reusing(
+        problem: &'p Problem<Sys, NP>,
+        path: Path,
+        previous: Option<&AffineModel<NP>>,
+    ) -> Result<Self> {
         problem.validate()?;
+        let build = || match previous.map(|m| m.rebase(problem)) {
+            Some(Ok(m)) => Ok(m),
+            _ => AffineModel::new(problem),
+        };
         let system = problem.system();
         let hand = has_hand_tangent(system);
         let rollout_path = if hand { Path::Lanes } else { Path::Generic };
@@ -194,11 +212,11 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Scorer<'p, Sys, NP> {
         let why = |name: &str| format!("the affine path does not support the term `{name}`");
         let (path, affine, fallback) = match (path, unsupported) {
             (Path::Affine, Some(name)) => (rollout_path, None, Some(why(name))),
-            (Path::Affine, None) => (Path::Affine, Some(AffineModel::new(problem)?), None),
+            (Path::Affine, None) => (Path::Affine, Some(build()?), None),
             (Path::Auto, Some(name)) if system.affine_in_reference() => {
                 (rollout_path, None, Some(why(name)))
             }
-            (Path::Auto, None) if system.affine_in_reference() => match AffineModel::new(problem) {
+            (Path::Auto, None) if system.affine_in_reference() => match build() {
                 Ok(m) => (Path::Affine, Some(m), None),
                 Err(e @ (Error::NotAffine { .. } | Error::Diverged { .. })) => (
                     rollout_path,
@@ -245,6 +263,11 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Scorer<'p, Sys, NP> {
     /// The path in use (never [`Path::Auto`]).
     pub fn path(&self) -> Path {
         self.path
+    }
+
+    /// The affine model, on the affine path.
+    pub fn affine_model(&self) -> Option<&AffineModel<NP>> {
+        self.affine.as_ref()
     }
 
     /// Why the path in use is not the one asked for (or, for [`Path::Auto`], not the affine
