@@ -74,6 +74,14 @@ struct Args {
     /// references) instead of from zero at the measured state.
     #[arg(long)]
     carry_sensitivity: bool,
+    /// Weight of the cycles' terminal goal cost on the nominal rollout from the measured
+    /// state, `w ‖y(t_e) − y_e‖²` beside the kernel (0: none).
+    #[arg(long, default_value_t = 1.0)]
+    goal_weight: f64,
+    /// Take every cycle's best feasible plan, even when it is worse than the reference in
+    /// force on the rest of the motion (no switch guard).
+    #[arg(long)]
+    unguarded: bool,
     /// Seed of the plans, the plants and the cycles.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -179,6 +187,8 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         plant_threads: args.plant_threads,
         carry_sensitivity: args.carry_sensitivity,
         back_off: plans.back_off.clone(),
+        goal_weight: args.goal_weight,
+        guard_switch: !args.unguarded,
         keep_plans: false,
     };
     let plants = PlantSet::uniform(&pb, args.plants, args.seed)?;
@@ -223,6 +233,8 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         "pulse": {"force_n": args.pulse, "start_s": args.pulse_at[0], "duration_s": args.pulse_at[1], "axis": "z"},
         "offline_plan": {"cost": robust.score.objective, "feasible": robust.feasible, "shape": TubeShape::Hyperbox.name()},
         "back_off": {"pulse_z": pulse_back_off, "total": plans.back_off},
+        "goal_weight": args.goal_weight,
+        "guard_switch": !args.unguarded,
         "certification": plans.certification.as_ref().map(common::certification_json),
         "offline": modes["offline"],
         "nominal": modes["nominal"],

@@ -57,11 +57,12 @@ use crate::error::{Error, Result, check_finite, check_len};
 use crate::planner::{NoObserver, Planner, PlannerConfig};
 use crate::problem::Problem;
 use crate::reference::{Boundary, CurveFamily, Reference, SplineReference};
+use crate::scoring::Scorer;
 use crate::seed::mix;
 use crate::sensitivity::{
     ClosedLoop, Dims, Grid, Integrator, RefPoint, TangentScratch, Trajectory,
 };
-use crate::task::Obstacles;
+use crate::task::{Goal, Obstacles};
 use crate::tube::TubeShape;
 use crate::{Dual, Real};
 use rayon::prelude::*;
@@ -327,6 +328,21 @@ pub struct MpcConfig<const NP: usize> {
     /// cover: its linearisation error (as [`certify`](crate::certify::certify) measures it)
     /// and a bounded disturbance the planner does not model. Nominal cycles never back off.
     pub back_off: Vec<f64>,
+    /// Weight `w` of a terminal goal cost added to the cycles of [`Mode::Tube`] and
+    /// [`Mode::Nominal`] (0: none): `w ‖y(t_e) − y_e‖²` on the nominal rollout from the
+    /// measured state, with `y = x[output_states]` and `y_e` the reference's position at the
+    /// cycle's end `t_e` ([`crate::task::Goal`]). With `Π = 0` at the measurement, the terminal
+    /// kernel sees only what the parameters do from then on; the tracking error already there
+    /// shows only in the nominal rollout's end, and this term lets the cycle correct it. The
+    /// kernel `‖Π W Πᵀ‖` has the units of a squared output, so `w = 1` weighs the two alike.
+    pub goal_weight: f64,
+    /// Guard each switch: a cycle's plan replaces the reference in force only when, scored
+    /// on the rest of the motion to `t_f` from the same predicted state (the cycle's task, its
+    /// goal term included, and the planner's shape and penalty), it is feasible and its
+    /// objective is no larger than that of the reference in force (or that one is
+    /// infeasible). Otherwise the cycle keeps the previous reference
+    /// ([`CycleStats::kept_previous`]). Costs two rollouts to `t_f` per cycle.
+    pub guard_switch: bool,
     /// Keep each cycle's planned reference and its rollout with sensitivity
     /// ([`CycleStats::plan`]), for recording; costly, meant for one showcased plant.
     pub keep_plans: bool,
@@ -343,9 +359,10 @@ pub struct CycleStats<const NP: usize> {
     pub planning_ms: f64,
     /// Rollouts spent.
     pub rollouts: usize,
-    /// A feasible candidate was found (false: the previous reference was kept).
+    /// A feasible candidate was found.
     pub feasible: bool,
-    /// The previous reference was kept.
+    /// The previous reference was kept: no feasible candidate, or (with
+    /// [`MpcConfig::guard_switch`]) the plan was worse than it on the rest of the motion.
     pub kept_previous: bool,
     /// The plan's objective on the cycle's problem.
     pub cost: f64,
@@ -486,6 +503,27 @@ pub fn cycle_problem<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
         b = b.term(t.clone());
     }
     b.build()
+}
+
+/// `pb` with the terminal goal cost `w ‖x[states](t_e) − y_e‖²` of
+/// [`MpcConfig::goal_weight`] (`y_e`: the position of its family's end boundary); `pb` itself
+/// for `w = 0`.
+fn with_goal<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
+    pb: Problem<Sys, NP>,
+    states: &[usize],
+    weight: f64,
+) -> Result<Problem<Sys, NP>> {
+    if weight == 0.0 {
+        return Ok(pb);
+    }
+    let target = pb.family().boundaries().1.y.clone();
+    pb.to_builder()
+        .term(Goal {
+            states: states.to_vec(),
+            target,
+            weight,
+        })
+        .build()
 }
 
 /// The nominal problem of `problem` (every tube radius zero), for the offline plan of
@@ -647,6 +685,12 @@ pub fn run_plant<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
         }
     }
     check_len("output states", dims.ny, cfg.output_states.len())?;
+    if !(cfg.goal_weight.is_finite() && cfg.goal_weight >= 0.0) {
+        return Err(Error::OutOfRange {
+            what: "goal weight (must be >= 0 and finite)",
+            value: cfg.goal_weight,
+        });
+    }
     let limits = limits_of(problem);
     let sat = cfg.saturate.then_some(limits.as_slice());
     // the problem the cycles plan on
@@ -689,6 +733,7 @@ pub fn run_plant<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
         total_pi.iter_mut().for_each(|v| *v = 0.0);
     }
     let mut total = (z.clone(), total_pi);
+    let mut model = None;
     for i in 0..n {
         let t = g.time(i);
         // a cycle: measure at t, plan for t + T_r
@@ -736,7 +781,12 @@ pub fn run_plant<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
                     let e = t_switch + w;
                     if g.tf - e < cfg.min_horizon { g.tf } else { e }
                 });
-                let pb = cycle_problem(planning, mode, &schedule, t_switch, t_end, xp, xip, pi0)?;
+                let cycle = |t_end: f64, pi0: Vec<f64>| {
+                    let pb =
+                        cycle_problem(planning, mode, &schedule, t_switch, t_end, xp, xip, pi0)?;
+                    with_goal(pb, &cfg.output_states, cfg.goal_weight)
+                };
+                let pb = cycle(t_end, pi0.clone())?;
                 let t_end = t_switch + pb.grid().tf;
                 let warm_curve = schedule.piece(t_switch, t_end, pb.family().basis())?;
                 let warm = pb.family().free_of(&warm_curve)?;
@@ -746,20 +796,53 @@ pub fn run_plant<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
                     .transpose()?;
                 let mut pcfg = cfg.planner.clone();
                 pcfg.seed = mix(plant_seed, cycles.len() as u64);
-                let mut planner = Planner::new(&pb, pcfg)?;
+                // a fixed window keeps the affine model's columns: rebase the last one
+                let scorer = Scorer::reusing(&pb, pcfg.path, model.as_ref())?;
+                let mut planner = Planner::with_scorer(scorer, pcfg)?;
                 planner.reset(&warm)?;
                 let res = planner.optimise(&mut NoObserver)?;
-                let planning_ms = started.elapsed().as_secs_f64() * 1e3;
+                model = planner.scorer().affine_model().cloned();
                 let plan = cfg
                     .keep_plans
                     .then(|| pb.evaluate(&res.reference, &[TubeShape::Hyperbox]))
                     .transpose()?
                     .map(|ev| (res.reference.clone(), ev.trajectory));
+                let mut next = schedule.clone();
                 if res.feasible {
-                    schedule.push(t_switch, res.reference)?;
+                    next.push(t_switch, res.reference)?;
                     if let Some(rest) = after {
-                        schedule.push(t_end, rest)?;
+                        next.push(t_end, rest)?;
                     }
+                }
+                // the guard: the switch must not make the rest of the motion, to t_f, worse
+                // than the reference in force (both scored from the same predicted state)
+                let accepted = res.feasible
+                    && (!cfg.guard_switch || {
+                        let whole;
+                        let full = if t_end < g.tf - 0.5 * g.ts {
+                            whole = cycle(g.tf, pi0)?;
+                            &whole
+                        } else {
+                            &pb
+                        };
+                        let score = |s: &Schedule| {
+                            let r = Shifted {
+                                schedule: s,
+                                t0: t_switch,
+                            };
+                            crate::scoring::evaluate_reference(
+                                full,
+                                cfg.planner.shape,
+                                cfg.planner.penalty,
+                                &r,
+                            )
+                        };
+                        let (new, old) = (score(&next)?, score(&schedule)?);
+                        new.feasible() && (!old.feasible() || new.objective <= old.objective)
+                    });
+                let planning_ms = started.elapsed().as_secs_f64() * 1e3;
+                if accepted {
+                    schedule = next;
                 }
                 cycles.push(CycleStats {
                     t_measure: t,
@@ -767,7 +850,7 @@ pub fn run_plant<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
                     planning_ms,
                     rollouts: res.rollouts,
                     feasible: res.feasible,
-                    kept_previous: !res.feasible,
+                    kept_previous: !accepted,
                     cost: res.score.objective,
                     path: res.path,
                     violation: res.score.violation,

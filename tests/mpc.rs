@@ -183,6 +183,8 @@ fn the_harness_is_deterministic_for_any_number_of_plant_threads() {
         plant_threads: 1,
         carry_sensitivity: false,
         back_off: vec![],
+        goal_weight: 0.0,
+        guard_switch: false,
         keep_plans: false,
     };
     let one = mpc::run_plants(&pb, Mode::Tube, &initial, &plants, &cfg, 3).unwrap();
@@ -254,6 +256,8 @@ fn the_pulse_back_off_is_the_worst_response_of_the_full_closed_loop() {
         plant_threads: 1,
         carry_sensitivity: false,
         back_off: vec![],
+        goal_weight: 0.0,
+        guard_switch: false,
         keep_plans: false,
     };
     let run = |pulse| mpc::run_plant(&pb, Mode::Offline, &reference, p, &cfg(pulse), 0).unwrap();
@@ -315,4 +319,90 @@ fn an_input_back_off_moves_the_limits_inwards() {
     assert!(pb.with_input_back_off(&[0.0, 0.0, 16.0]).is_err());
     assert!(pb.with_input_back_off(&[0.0, -1.0, 0.0]).is_err());
     assert!(pb.with_input_back_off(&[0.0; 2]).is_err());
+}
+
+/// Two cycles of a fixed 1.5 s window from different measured states, sensitivities and
+/// boundaries: the second cycle's affine model rebased from the first scores as one built
+/// afresh, and a rebase onto a problem the columns do not fit is refused.
+#[test]
+fn a_rebased_affine_model_scores_as_a_fresh_one() {
+    use sensitivity_tubes::scoring::{AffineModel, Score};
+    use sensitivity_tubes::task::Goal;
+    use sensitivity_tubes::{ClosedLoop, Error, Uncertainty};
+    let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    let reference = mass::paper_solution(&mass::RES_BOX).unwrap();
+    let schedule = Schedule::new(reference.clone());
+    let full = rollout(pb.system(), &reference, pb.grid()).unwrap();
+    let goal = |cp: sensitivity_tubes::Problem<StartAt<_>, 2>| {
+        let target = cp.family().boundaries().1.y.clone();
+        cp.to_builder()
+            .term(Goal {
+                states: vec![0, 1, 2],
+                target,
+                weight: 1.0,
+            })
+            .build()
+            .unwrap()
+    };
+    let cycle = |k: usize, dx: f64| {
+        let t0 = pb.grid().time(k);
+        let mut x0 = full.x_at(k).to_vec();
+        x0[2] += dx;
+        let pi0: Vec<f64> = full.pi_at(k).iter().flatten().copied().collect();
+        goal(cycle_problem(&pb, Mode::Tube, &schedule, t0, t0 + 1.5, &x0, &[], pi0).unwrap())
+    };
+    let (first, second) = (cycle(200, 0.0), cycle(300, 0.01));
+    let m1 = AffineModel::new(&first).unwrap();
+    let rebased = m1.rebase(&second).unwrap();
+    let fresh = AffineModel::new(&second).unwrap();
+    let n = second.family().n_free();
+    let base = second.family().min_norm_guess().unwrap();
+    let cand: Vec<f64> = (0..24)
+        .flat_map(|c| {
+            base.iter()
+                .enumerate()
+                .map(move |(j, v)| v + 0.2 * (((c * 5 + j * 3) % 7) as f64 - 3.0) / 3.0)
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    let mut a = vec![Score::DIVERGED; cand.len() / n];
+    let mut b = a.clone();
+    rebased
+        .score(TubeShape::Hyperbox, 1e3, &cand, &mut a)
+        .unwrap();
+    fresh
+        .score(TubeShape::Hyperbox, 1e3, &cand, &mut b)
+        .unwrap();
+    for (x, y) in a.iter().zip(&b) {
+        assert!(rel(x.objective, y.objective) < 1e-10, "{x:?} vs {y:?}");
+        assert!(
+            (x.violation - y.violation).abs() <= 1e-10 * y.violation.max(1e-3),
+            "{x:?} vs {y:?}"
+        );
+    }
+    assert!(b.iter().any(|s| s.violation > 0.0) || b.iter().all(|s| s.feasible()));
+    // a shorter window: other sizes
+    let t0 = pb.grid().time(300);
+    let short = cycle_problem(
+        &pb,
+        Mode::Tube,
+        &schedule,
+        t0,
+        t0 + 1.0,
+        full.x_at(300),
+        &[],
+        vec![],
+    )
+    .unwrap();
+    assert!(matches!(
+        m1.rebase(&goal(short)),
+        Err(Error::DimensionMismatch { .. })
+    ));
+    // another parameter box: the same sizes, but the tube columns no longer fit
+    let narrow = second
+        .to_builder()
+        .uncertainty(Uncertainty::relative(pb.system().nominal(), 0.1).unwrap())
+        .build()
+        .unwrap();
+    assert!(matches!(m1.rebase(&narrow), Err(Error::NotAffine { .. })));
 }
