@@ -36,6 +36,11 @@
 //!   [`PlannerConfig::time_budget`]); the best feasible candidate found is used. When none is
 //!   feasible the previous reference stays in force and the cycle is counted
 //!   ([`CycleStats::kept_previous`]). Planning time above `T_r` is a deadline miss.
+//! * **Terminal goal and switch guard.** With `Π = 0` at the measurement the kernel does not
+//!   see the tracking error already there; a goal cost on the nominal rollout's end
+//!   ([`MpcConfig::goal_weight`]) does. A plan replaces the reference in force only if it is
+//!   no worse on the rest of the motion to `t_f` ([`MpcConfig::guard_switch`]): a window's
+//!   objective at its end can prefer a reference that ends worse.
 //! * **Modes** ([`Mode`]): the offline robust plan executed without replanning; online MPPI
 //!   with nominal constraints only (every tube radius zero: the non-robust baseline); online
 //!   MPPI with the exact hyperbox tubes.
@@ -364,6 +369,9 @@ pub struct CycleStats<const NP: usize> {
     /// The previous reference was kept: no feasible candidate, or (with
     /// [`MpcConfig::guard_switch`]) the plan was worse than it on the rest of the motion.
     pub kept_previous: bool,
+    /// A feasible plan was refused by [`MpcConfig::guard_switch`] (so the previous reference
+    /// was kept).
+    pub guard_rejected: bool,
     /// The plan's objective on the cycle's problem.
     pub cost: f64,
     /// The plan's violation (0: feasible).
@@ -851,6 +859,7 @@ pub fn run_plant<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
                     rollouts: res.rollouts,
                     feasible: res.feasible,
                     kept_previous: !accepted,
+                    guard_rejected: res.feasible && !accepted,
                     cost: res.score.objective,
                     path: res.path,
                     violation: res.score.violation,
@@ -1028,8 +1037,10 @@ pub struct ModeSummary {
     pub cycles: usize,
     /// Cycles whose planning time exceeded the period.
     pub deadline_misses: usize,
-    /// Cycles that kept the previous reference.
+    /// Cycles that kept the previous reference (no feasible plan, or refused by the guard).
     pub kept_previous: usize,
+    /// Of those, cycles whose feasible plan the guard refused ([`MpcConfig::guard_switch`]).
+    pub guard_rejected: usize,
 }
 
 /// The `q`-quantile (nearest rank) of `v`; NaN when empty.
@@ -1084,5 +1095,6 @@ pub fn summarise<const NP: usize>(
         cycles: cyc.len(),
         deadline_misses: ms.iter().filter(|&&m| m > period * 1e3).count(),
         kept_previous: cyc.iter().filter(|c| c.kept_previous).count(),
+        guard_rejected: cyc.iter().filter(|c| c.guard_rejected).count(),
     }
 }

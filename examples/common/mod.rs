@@ -438,6 +438,7 @@ pub fn mode_json(s: &sensitivity_tubes::mpc::ModeSummary, obstacles: bool) -> Va
         "cycles": s.cycles,
         "deadline_misses": s.deadline_misses,
         "kept_previous": s.kept_previous,
+        "guard_rejected": s.guard_rejected,
     });
     if obstacles {
         v["obstacle_hits"] = json!(s.obstacle_hits);
@@ -528,8 +529,11 @@ pub fn print_modes(
     println!("{:<34}{}", "cycles", cell(&|s| s.cycles.to_string()));
     println!(
         "{:<34}{}",
-        "deadline misses / kept previous",
-        cell(&|s| format!("{}/{}", s.deadline_misses, s.kept_previous))
+        "misses / kept previous (guard)",
+        cell(&|s| format!(
+            "{}/{} ({})",
+            s.deadline_misses, s.kept_previous, s.guard_rejected
+        ))
     );
 }
 
