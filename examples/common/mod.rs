@@ -462,14 +462,15 @@ pub fn print_modes(
 ) {
     let cell = |f: &dyn Fn(&sensitivity_tubes::mpc::ModeSummary) -> String| {
         rows.iter()
-            .map(|(_, s)| format!("{:>16}", f(s)))
+            // a space before each cell: wide cells stay apart
+            .map(|(_, s)| format!(" {:>15}", f(s)))
             .collect::<String>()
     };
     println!(
         "{:<34}{}",
         "",
         rows.iter()
-            .map(|(m, _)| format!("{:>16}", m.name()))
+            .map(|(m, _)| format!(" {:>15}", m.name()))
             .collect::<String>()
     );
     println!("{:<34}{}", "plants", cell(&|s| s.plants.to_string()));
