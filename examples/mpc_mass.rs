@@ -229,6 +229,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         "threads": threads,
         "plant_threads": args.plant_threads,
         "window_s": if args.window > 0.0 { serde_json::json!(args.window) } else { serde_json::Value::Null },
+        "min_horizon_s": args.min_horizon,
         "sensitivity_at_switch": if args.carry_sensitivity { "carried over" } else { "zero" },
         "pulse": {"force_n": args.pulse, "start_s": args.pulse_at[0], "duration_s": args.pulse_at[1], "axis": "z"},
         "offline_plan": {"cost": robust.score.objective, "feasible": robust.feasible, "shape": TubeShape::Hyperbox.name()},

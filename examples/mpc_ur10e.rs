@@ -60,8 +60,11 @@ struct Args {
     /// (no certification).
     #[arg(long)]
     first_order: bool,
-    /// No replanning once less than this remains of the motion (s).
-    #[arg(long, default_value_t = 0.15)]
+    /// No replanning once less than this remains of the motion (s). The last cycles' plans,
+    /// with the sensitivity restarted at the measurement, ended the motion further off the
+    /// goal than the reference in force (final error at most 0.24 rad with 0.15 s, 0.20 with
+    /// 0.3 s; the offline plan 0.21).
+    #[arg(long, default_value_t = 0.3)]
     min_horizon: f64,
     /// Start each cycle from the total sensitivity since t = 0 (nominal loop on the executed
     /// references) instead of from zero at the measured state.
@@ -233,6 +236,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         "threads": threads,
         "plant_threads": args.plant_threads,
         "window_s": if args.window > 0.0 { serde_json::json!(args.window) } else { serde_json::Value::Null },
+        "min_horizon_s": args.min_horizon,
         "sensitivity_at_switch": if args.carry_sensitivity { "carried over" } else { "zero" },
         "payload_kg": {"nominal": args.payload[0], "half_width": args.payload[1]},
         "offline_plan": {"cost": robust.score.objective, "feasible": robust.feasible},
