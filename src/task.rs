@@ -1043,17 +1043,18 @@ impl<const NP: usize> Task<NP> {
             _ => None,
         })
     }
-    /// For a task that reads only the inputs' bound `|u_i| + α_i` — terminal kernels, at most
-    /// one tube peak and at most one set of *symmetric* input limits, as the paper's tasks —
-    /// `Some(limits)` (`None` inside when there are no limits): the scoring paths then fold
-    /// the per-sample work into one pass over the inputs (the same operations as the terms,
-    /// so the same numbers bit for bit) and set the accumulators with
+    /// For a task that reads only the inputs' bound `|u_i| + α_i` on its samples — terminal
+    /// kernels and goals (nothing per sample), at most one tube peak and at most one set of
+    /// *symmetric* input limits, as the paper's tasks and the receding-horizon cycles
+    /// ([`crate::mpc`]) — `Some(limits)` (`None` inside when there are no limits): the
+    /// scoring paths then fold the per-sample work into one pass over the inputs (the same
+    /// operations as the terms, so the same numbers bit for bit) and set the accumulators with
     /// [`Tally::set_input_bound`]. `None` for any other task.
     pub fn input_bound_only(&self) -> Option<Option<&[f64]>> {
         let (mut peaks, mut limits) = (0, None);
         for t in &self.terms {
             match t {
-                TaskTerm::Kernel(_) => {}
+                TaskTerm::Kernel(_) | TaskTerm::Goal(_) => {}
                 TaskTerm::TubePeak(_) => peaks += 1,
                 TaskTerm::InputLimits(l) if limits.is_none() => {
                     limits = Some(l.0.symmetric_limits()?)

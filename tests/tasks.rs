@@ -1,6 +1,7 @@
 //! The task layer: every built-in term scored on every fast path that supports it agrees
 //! with the generic path; the obstacle distance agrees with brute force; a user's closure
-//! term works like a built-in; the planner's step loop gives what optimise gives.
+//! term works like a built-in; the planner's step loop gives what optimise gives; a goal keeps
+//! the one-pass input fold.
 
 use sensitivity_tubes::planner::{
     IterationView, NoObserver, Observer, PlanResult, Planner, PlannerConfig,
@@ -9,7 +10,7 @@ use sensitivity_tubes::problems::mass;
 use sensitivity_tubes::scoring::{Path, Score, Scorer};
 use sensitivity_tubes::task::{
     Channels, Effort, Goal, InputLimits, Obstacle, Obstacles, Smoothness, StateLimits, TaskTerm,
-    TubePeak, ViaPoint, per_sample,
+    TerminalView, TubePeak, ViaPoint, at_end, per_sample,
 };
 use sensitivity_tubes::{Integrator, Problem, TubeShape, systems::PointMass};
 
@@ -176,6 +177,51 @@ fn every_fast_path_agrees_with_generic_on_every_builtin_it_supports() {
             "{:?}",
             auto.fallback()
         );
+    }
+}
+
+/// A goal beside the paper's input limits keeps the one-pass input fold (it adds nothing per
+/// sample): the same scores, bit for bit, as the same cost written as a user's terminal
+/// closure, which sends every sample through the per-term tally.
+#[test]
+fn a_goal_keeps_the_input_fold_and_scores_as_its_closure() {
+    let base = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    let (states, target, weight) = (vec![0usize, 1], vec![1.0, 3.0], 2.0);
+    let folded = base
+        .to_builder()
+        .term(Goal {
+            states: states.clone(),
+            target: target.clone(),
+            weight,
+        })
+        .build()
+        .unwrap();
+    assert!(folded.task().input_bound_only().is_some());
+    let closure = base
+        .to_builder()
+        .term(TaskTerm::custom(at_end(
+            "goal as a closure",
+            move |v: &TerminalView<'_, 2>| {
+                let e: f64 = states
+                    .iter()
+                    .zip(&target)
+                    .map(|(&s, g)| (v.x[s] - g) * (v.x[s] - g))
+                    .sum();
+                (weight * e, 0.0)
+            },
+        )))
+        .build()
+        .unwrap();
+    assert!(closure.task().input_bound_only().is_none());
+    let cand = candidates(&base, 19);
+    for path in [Path::Generic, Path::Hand, Path::Lanes] {
+        let (a, used, _) = scores(&folded, path, &cand, TubeShape::Hyperbox);
+        let (b, _, _) = scores(&closure, path, &cand, TubeShape::Hyperbox);
+        assert_eq!(used, path);
+        for (a, b) in a.iter().zip(&b) {
+            assert_eq!(a.objective.to_bits(), b.objective.to_bits(), "{path:?}");
+            assert_eq!(a.violation.to_bits(), b.violation.to_bits(), "{path:?}");
+        }
     }
 }
 
