@@ -61,11 +61,12 @@ use std::time::Instant;
 use crate::error::{Error, Result, check_finite, check_len};
 use crate::planner::{NoObserver, Planner, PlannerConfig};
 use crate::problem::Problem;
-use crate::reference::{Boundary, CurveFamily, Reference, SplineReference};
+use crate::reference::{BasisTable, Boundary, CurveFamily, Reference, SplineReference};
 use crate::scoring::Scorer;
 use crate::seed::mix;
 use crate::sensitivity::{
-    ClosedLoop, Dims, Grid, Integrator, RefPoint, TangentScratch, Trajectory,
+    ClosedLoop, Dims, Grid, Integrator, RefPoint, Tangent, TangentScratch, Trajectory,
+    has_hand_tangent,
 };
 use crate::task::{Goal, Obstacles};
 use crate::tube::TubeShape;
@@ -346,7 +347,9 @@ pub struct MpcConfig<const NP: usize> {
     /// goal term included, and the planner's shape and penalty), it is feasible and its
     /// objective is no larger than that of the reference in force (or that one is
     /// infeasible). Otherwise the cycle keeps the previous reference
-    /// ([`CycleStats::kept_previous`]). Costs two rollouts to `t_f` per cycle.
+    /// ([`CycleStats::kept_previous`]). Costs two rollouts to `t_f` per cycle, run side by
+    /// side on the system's hand tangent when it has one (the tangent the cycle's lanes or
+    /// hand path scored its candidates with), else on AD.
     pub guard_switch: bool,
     /// Keep each cycle's planned reference and its rollout with sensitivity
     /// ([`CycleStats::plan`]), for recording; costly, meant for one showcased plant.
@@ -709,11 +712,24 @@ pub fn run_plant<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
     } else {
         problem
     };
+    // the guard scores with the tangent the cycles' fast paths use, when there is one
+    let guard_tangent = if has_hand_tangent(sys) {
+        Tangent::Hand
+    } else {
+        Tangent::Automatic
+    };
     let mut tl = TrueLoop::<Sys, NP>::new(sys, &g, sat);
     let (mut x0, mut xi0) = (vec![0.0; dims.nx], vec![0.0; dims.nxi]);
     sys.initial_state(&mut x0, &mut xi0);
     let mut z: Vec<f64> = x0.iter().chain(&xi0).copied().collect();
-    let mut schedule = Schedule::new(initial.clone());
+    // the references in force are evaluated at grid times (and half steps) by the true loop,
+    // the prediction and the guard: give them the scorers' basis tables (shared per thread,
+    // the cycle's scorer has just made the one of its horizon)
+    let tabled = |r: SplineReference| -> Result<SplineReference> {
+        let table = BasisTable::shared(r.basis(), r.tf(), 0.5 * g.ts)?;
+        Ok(r.with_table(table))
+    };
+    let mut schedule = Schedule::new(tabled(initial.clone())?);
     let pulse = |t: f64| {
         cfg.disturbance
             .pulse
@@ -817,7 +833,7 @@ pub fn run_plant<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
                     .map(|ev| (res.reference.clone(), ev.trajectory));
                 let mut next = schedule.clone();
                 if res.feasible {
-                    next.push(t_switch, res.reference)?;
+                    next.push(t_switch, tabled(res.reference)?)?;
                     if let Some(rest) = after {
                         next.push(t_end, rest)?;
                     }
@@ -843,9 +859,11 @@ pub fn run_plant<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
                                 cfg.planner.shape,
                                 cfg.planner.penalty,
                                 &r,
+                                guard_tangent,
                             )
                         };
-                        let (new, old) = (score(&next)?, score(&schedule)?);
+                        let (new, old) = rayon::join(|| score(&next), || score(&schedule));
+                        let (new, old) = (new?, old?);
                         new.feasible() && (!old.feasible() || new.objective <= old.objective)
                     });
                 let planning_ms = started.elapsed().as_secs_f64() * 1e3;

@@ -1,18 +1,18 @@
 //! The task layer: every built-in term scored on every fast path that supports it agrees
 //! with the generic path; the obstacle distance agrees with brute force; a user's closure
 //! term works like a built-in; the planner's step loop gives what optimise gives; a goal keeps
-//! the one-pass input fold.
+//! the one-pass input fold; the switch guard's score on the hand tangent is the AD one.
 
 use sensitivity_tubes::planner::{
     IterationView, NoObserver, Observer, PlanResult, Planner, PlannerConfig,
 };
-use sensitivity_tubes::problems::mass;
-use sensitivity_tubes::scoring::{Path, Score, Scorer};
+use sensitivity_tubes::problems::{mass, spring_chain};
+use sensitivity_tubes::scoring::{Path, Score, Scorer, evaluate_reference};
 use sensitivity_tubes::task::{
     Channels, Effort, Goal, InputLimits, Obstacle, Obstacles, Smoothness, StateLimits, TaskTerm,
     TerminalView, TubePeak, ViaPoint, at_end, per_sample,
 };
-use sensitivity_tubes::{Integrator, Problem, TubeShape, systems::PointMass};
+use sensitivity_tubes::{Error, Integrator, Problem, Tangent, TubeShape, systems::PointMass};
 
 fn candidates(pb: &Problem<PointMass, 2>, k: usize) -> Vec<f64> {
     let g = pb.family().min_norm_guess().unwrap();
@@ -223,6 +223,31 @@ fn a_goal_keeps_the_input_fold_and_scores_as_its_closure() {
             assert_eq!(a.violation.to_bits(), b.violation.to_bits(), "{path:?}");
         }
     }
+}
+
+/// `evaluate_reference` (the receding-horizon switch guard's score) on the hand tangent gives
+/// the AD score up to round-off, and a typed error for a system without a hand tangent.
+#[test]
+fn evaluate_reference_on_the_hand_tangent_matches_ad() {
+    let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    let cand = candidates(&pb, 3);
+    let n = pb.family().n_free();
+    for free in cand.chunks(n) {
+        let curve = pb.family().curve(free).unwrap();
+        let score = |t| evaluate_reference(&pb, TubeShape::Hyperbox, 1e3, &curve, t).unwrap();
+        let (ad, hand) = (score(Tangent::Automatic), score(Tangent::Hand));
+        assert!(close(ad.objective, hand.objective), "{ad:?} {hand:?}");
+        assert!(close(ad.violation, hand.violation), "{ad:?} {hand:?}");
+    }
+    let chain = spring_chain::problem::<3>(Integrator::Euler, 0.01, 1.0).unwrap();
+    let curve = chain
+        .family()
+        .curve(&chain.family().min_norm_guess().unwrap())
+        .unwrap();
+    assert!(matches!(
+        evaluate_reference(&chain, TubeShape::Hyperbox, 1e3, &curve, Tangent::Hand),
+        Err(Error::Unsupported { .. })
+    ));
 }
 
 /// Brute force: the distance from the sphere's centre to the nearest point of the box, over a

@@ -89,16 +89,25 @@ pub fn evaluate<Sys: ClosedLoop<NP>, const NP: usize>(
     score_rollout(problem, shape, penalty, &*reference, *tangent, ws, tally)
 }
 
-/// Score any reference of the right size (not only one of the problem's family) on the
-/// generic path, with fresh working memory: for checks and reports, not for the hot loop.
+/// Score any reference of the right size (not only one of the problem's family) with fresh
+/// working memory, its tangents obtained as `tangent` says (AD: the generic path's score;
+/// [`Tangent::Hand`]: the hand and lanes paths' score, the same up to round-off): for checks,
+/// reports and the receding-horizon switch guard, not for the hot loop.
 ///
-/// Errors: problem validation, [`Uncertainty::check_shape`], a reference of the wrong size.
+/// Errors: problem validation, [`Uncertainty::check_shape`], a reference of the wrong size,
+/// [`Error::Unsupported`] for [`Tangent::Hand`] on a system without a hand tangent.
 pub fn evaluate_reference<Sys: ClosedLoop<NP>, const NP: usize, R: Reference + ?Sized>(
     problem: &Problem<Sys, NP>,
     shape: TubeShape,
     penalty: f64,
     reference: &R,
+    tangent: Tangent,
 ) -> Result<Score> {
+    if tangent == Tangent::Hand && !has_hand_tangent(problem.system()) {
+        return Err(Error::Unsupported {
+            what: "a hand-written closed-loop tangent",
+        });
+    }
     problem.validate()?;
     problem.uncertainty().check_shape(shape)?;
     crate::error::check_len(
@@ -109,13 +118,7 @@ pub fn evaluate_reference<Sys: ClosedLoop<NP>, const NP: usize, R: Reference + ?
     let mut ws = Workspace::new(problem.system().dims());
     let mut tally = new_tally(problem, shape);
     Ok(score_rollout(
-        problem,
-        shape,
-        penalty,
-        reference,
-        Tangent::Automatic,
-        &mut ws,
-        &mut tally,
+        problem, shape, penalty, reference, tangent, &mut ws, &mut tally,
     ))
 }
 
