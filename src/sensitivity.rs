@@ -534,6 +534,18 @@ const NO_HAND_TANGENT: Error = Error::Unsupported {
     what: "a hand-written closed-loop tangent",
 };
 
+/// `Ok` unless `tangent` is [`Tangent::Hand`] and `sys` has no hand tangent
+/// ([`Error::Unsupported`]): the check of every entry point that takes a [`Tangent`].
+pub(crate) fn check_tangent<const NP: usize, Sys: ClosedLoop<NP> + ?Sized>(
+    sys: &Sys,
+    tangent: Tangent,
+) -> Result<()> {
+    if tangent == Tangent::Hand && !has_hand_tangent(sys) {
+        return Err(NO_HAND_TANGENT);
+    }
+    Ok(())
+}
+
 /// Whether `sys` provides a hand-written [`ClosedLoop::closed_loop_tangent`], found by calling
 /// it once at the initial state with a reference at rest at the origin (its answer is the
 /// capability; rollouts on [`Tangent::Hand`] check the answer of every call again).

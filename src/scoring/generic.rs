@@ -3,11 +3,11 @@
 
 use super::Score;
 use crate::dual::Dual;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::problem::Problem;
 use crate::reference::{Reference, SplineReference};
 use crate::sensitivity::{
-    ClosedLoop, Outcome, Sample, Tangent, Workspace, has_hand_tangent, simulate_nominal,
+    ClosedLoop, Outcome, Sample, Tangent, Workspace, check_tangent, simulate_nominal,
 };
 use crate::task::{Tally, Task, excess};
 use crate::tube::{TubeShape, Uncertainty};
@@ -29,16 +29,12 @@ impl<const NP: usize> Scratch<NP> {
     }
     /// Scratch for `problem` with the tangents obtained as `tangent` says.
     ///
-    /// Errors: [`Error::Unsupported`] for [`Tangent::Hand`] on a system without one.
+    /// Errors: [`Error::Unsupported`](crate::Error::Unsupported) for [`Tangent::Hand`] on a system without one.
     pub fn with_tangent<Sys: ClosedLoop<NP>>(
         problem: &Problem<Sys, NP>,
         tangent: Tangent,
     ) -> Result<Self> {
-        if tangent == Tangent::Hand && !has_hand_tangent(problem.system()) {
-            return Err(Error::Unsupported {
-                what: "a hand-written closed-loop tangent",
-            });
-        }
+        check_tangent(problem.system(), tangent)?;
         let reference = problem.scoring_reference()?;
         let d = problem.system().dims();
         Ok(Self {
@@ -95,7 +91,7 @@ pub fn evaluate<Sys: ClosedLoop<NP>, const NP: usize>(
 /// reports and the receding-horizon switch guard, not for the hot loop.
 ///
 /// Errors: problem validation, [`Uncertainty::check_shape`], a reference of the wrong size,
-/// [`Error::Unsupported`] for [`Tangent::Hand`] on a system without a hand tangent.
+/// [`Error::Unsupported`](crate::Error::Unsupported) for [`Tangent::Hand`] on a system without a hand tangent.
 pub fn evaluate_reference<Sys: ClosedLoop<NP>, const NP: usize, R: Reference + ?Sized>(
     problem: &Problem<Sys, NP>,
     shape: TubeShape,
@@ -103,11 +99,7 @@ pub fn evaluate_reference<Sys: ClosedLoop<NP>, const NP: usize, R: Reference + ?
     reference: &R,
     tangent: Tangent,
 ) -> Result<Score> {
-    if tangent == Tangent::Hand && !has_hand_tangent(problem.system()) {
-        return Err(Error::Unsupported {
-            what: "a hand-written closed-loop tangent",
-        });
-    }
+    check_tangent(problem.system(), tangent)?;
     problem.validate()?;
     problem.uncertainty().check_shape(shape)?;
     crate::error::check_len(
