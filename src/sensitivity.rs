@@ -426,23 +426,21 @@ where
                 let h = 0.5 * ts;
                 eval(t + h, y, dy, ddy);
                 let r = RefPoint { y, dy, ddy };
-                for j in 0..z.len() {
-                    zs[j] = z[j] + k1[j] * h;
-                }
+                stage(zs, z, k1, h);
                 rhs(t + h, zs, &r, u, k2, scratch);
-                for j in 0..z.len() {
-                    zs[j] = z[j] + k2[j] * h;
-                }
+                stage(zs, z, k2, h);
                 rhs(t + h, zs, &r, u, k3, scratch);
                 eval(t + ts, y, dy, ddy);
                 let r = RefPoint { y, dy, ddy };
-                for j in 0..z.len() {
-                    zs[j] = z[j] + k3[j] * ts;
-                }
+                stage(zs, z, k3, ts);
                 rhs(t + ts, zs, &r, u, k4, scratch);
                 let c = ts / 6.0;
-                for j in 0..z.len() {
-                    z[j] += (k1[j] + (k2[j] + k3[j]) * 2.0 + k4[j]) * c;
+                for ((zj, (&a, &b)), (&d, &e)) in z
+                    .iter_mut()
+                    .zip(k1.iter().zip(k2.iter()))
+                    .zip(k3.iter().zip(k4.iter()))
+                {
+                    *zj += (a + (b + d) * 2.0 + e) * c;
                 }
             }
         }
@@ -451,6 +449,14 @@ where
         Outcome::Completed
     } else {
         Outcome::Diverged(n)
+    }
+}
+
+/// An RK4 stage's state `z_s = z + h k` (a loop over zipped slices: no bounds checks).
+#[inline(always)]
+fn stage<S: Real>(zs: &mut [S], z: &[S], k: &[S], h: f64) {
+    for ((s, &zj), &kj) in zs.iter_mut().zip(z.iter()).zip(k.iter()) {
+        *s = zj + kj * h;
     }
 }
 
