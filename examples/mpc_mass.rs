@@ -11,10 +11,8 @@
 mod common;
 
 use clap::Parser;
-use sensitivity_tubes::mpc::{Disturbance, MpcConfig, PlantSet};
-use sensitivity_tubes::planner::PlannerConfig;
+use sensitivity_tubes::mpc::{Disturbance, PlantSet};
 use sensitivity_tubes::problems::mass;
-use sensitivity_tubes::scoring::Path;
 use sensitivity_tubes::task::{Effort, Obstacle, Obstacles};
 use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::json;
@@ -57,10 +55,6 @@ struct Args {
     /// Offline plan: iterations of 64 candidates (robust and nominal).
     #[arg(long, default_value_t = 800)]
     offline_iterations: usize,
-    /// Plants run at once, each on one core with its own planner (1: one plant at a time,
-    /// the planner on every core).
-    #[arg(long, default_value_t = 1)]
-    plant_threads: usize,
     /// First-order tubes only: no back-off of the limits for the pulse or for the tube's
     /// linearisation error (no certification).
     #[arg(long)]
@@ -70,40 +64,11 @@ struct Args {
     /// tracked by `t_f`.
     #[arg(long, default_value_t = 1.0)]
     min_horizon: f64,
-    /// Start each cycle from the total sensitivity since t = 0 (nominal loop on the executed
-    /// references) instead of from zero at the measured state.
-    #[arg(long)]
-    carry_sensitivity: bool,
-    /// Weight of the cycles' terminal goal cost on the nominal rollout from the measured
-    /// state, `w ‖y(t_e) − y_e‖²` beside the kernel (0: none).
-    #[arg(long, default_value_t = 1.0)]
-    goal_weight: f64,
-    /// Take every cycle's best feasible plan, even when it is worse than the reference in
-    /// force on the rest of the motion (no switch guard).
-    #[arg(long)]
-    unguarded: bool,
-    /// Seed of the plans, the plants and the cycles.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Worker threads (0: all cores).
-    #[arg(long, default_value_t = 0)]
-    threads: usize,
     /// MCAP log path (one plant, the box's first vertex, through the three modes).
     #[arg(long, default_value = "logs/mpc_mass.mcap")]
     out: String,
-    /// Do not write the MCAP log.
-    #[arg(long)]
-    no_log: bool,
-    /// Also serve the log's topics live over the Foxglove WebSocket protocol on loopback
-    /// while the example runs (build with `--features live`).
-    #[arg(long)]
-    live: bool,
-    /// Port of the live view.
-    #[arg(long, default_value_t = 8765)]
-    port: u16,
-    /// Keep the live view up this long after the run (s).
-    #[arg(long, default_value_t = 0.0)]
-    live_hold: f64,
+    #[command(flatten)]
+    online: common::OnlineArgs,
     /// Summary JSON path.
     #[arg(long, default_value = "logs/mpc_mass.summary.json")]
     summary: String,
@@ -115,7 +80,7 @@ fn main() -> std::process::ExitCode {
 
 fn run() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
-    let threads = common::init_threads(args.threads)?;
+    let threads = common::init_threads(args.online.threads)?;
     let g = mass::MASS_GOAL;
     let on_line = |s: f64| Obstacle::Sphere {
         center: [s * g[0], s * g[1], s * g[2]],
@@ -153,27 +118,24 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         &[0.0, 0.0, pulse_back_off],
         !args.first_order,
         args.offline_iterations,
-        args.seed,
+        args.online.seed,
         "N",
     )?;
     let (robust, nominal) = (&plans.robust, &plans.nominal);
 
-    let cfg = MpcConfig {
+    let cycle = common::CycleArgs {
         period: args.period,
-        planner: PlannerConfig {
-            samples: args.samples,
-            max_iterations: args.iterations,
-            sigma0: args.sigma,
-            stall_iterations: 0,
-            path: Path::Auto,
-            recheck_all: false,
-            ..PlannerConfig::default()
-        },
+        window: args.window,
+        samples: args.samples,
+        iterations: args.iterations,
+        sigma: args.sigma,
         min_horizon: args.min_horizon,
-        window: (args.window > 0.0).then_some(args.window),
-        output_states: vec![0, 1, 2],
-        obstacles: vec![obstacles.clone()],
-        disturbance: Disturbance {
+    };
+    let cfg = args.online.config(
+        &cycle,
+        vec![0, 1, 2],
+        vec![obstacles.clone()],
+        Disturbance {
             pulse: (args.pulse != 0.0).then(|| {
                 (
                     args.pulse_at[0],
@@ -183,19 +145,10 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             }),
             step: None,
         },
-        saturate: false,
-        plant_threads: args.plant_threads,
-        carry_sensitivity: args.carry_sensitivity,
-        back_off: plans.back_off.clone(),
-        goal_weight: args.goal_weight,
-        guard_switch: !args.unguarded,
-        keep_plans: false,
-    };
-    let plants = PlantSet::uniform(&pb, args.plants, args.seed)?;
-    let mut rec = common::recorder(&args.out, args.no_log && !args.live)?;
-    if args.live {
-        common::serve_live(rec.as_mut().ok_or("--live needs the log")?, args.port)?;
-    }
+        plans.back_off.clone(),
+    );
+    let plants = PlantSet::uniform(&pb, args.plants, args.online.seed)?;
+    let mut rec = args.online.recorder(&args.out)?;
     let shown = args.plants; // the first vertex
     let limits = vec![limit; 3];
     let (rows, modes) = common::run_modes(
@@ -204,7 +157,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         nominal,
         &plants,
         &cfg,
-        args.seed,
+        args.online.seed,
         rec.as_mut(),
         shown,
         &limits,
@@ -222,33 +175,15 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         plants.len()
     );
     common::print_modes(&rows, "N", true);
-    let summary = json!({
-        "period_s": args.period,
-        "limit": limit,
-        "seed": args.seed,
-        "threads": threads,
-        "plant_threads": args.plant_threads,
-        "window_s": if args.window > 0.0 { serde_json::json!(args.window) } else { serde_json::Value::Null },
-        "min_horizon_s": args.min_horizon,
-        "sensitivity_at_switch": if args.carry_sensitivity { "carried over" } else { "zero" },
+    let extra = json!({
         "pulse": {"force_n": args.pulse, "start_s": args.pulse_at[0], "duration_s": args.pulse_at[1], "axis": "z"},
         "offline_plan": {"cost": robust.score.objective, "feasible": robust.feasible, "shape": TubeShape::Hyperbox.name()},
         "back_off": {"pulse_z": pulse_back_off, "total": plans.back_off},
-        "goal_weight": args.goal_weight,
-        "guard_switch": !args.unguarded,
-        "certification": plans.certification.as_ref().map(common::certification_json),
-        "offline": modes["offline"],
-        "nominal": modes["nominal"],
-        "tube": modes["tube"],
     });
+    let summary = args
+        .online
+        .summary(&cycle, limit, threads, &plans, &modes, extra);
     common::write_summary(&args.summary, &summary)?;
     println!("summary: {}", args.summary);
-    if args.live && args.live_hold > 0.0 {
-        std::thread::sleep(std::time::Duration::from_secs_f64(args.live_hold));
-    }
-    if let Some(r) = rec.filter(|_| !args.no_log) {
-        let done = r.finish()?;
-        println!("log: {} ({} messages)", done.path.display(), done.total());
-    }
-    Ok(())
+    args.online.finish(rec)
 }

@@ -10,11 +10,9 @@
 mod common;
 
 use clap::Parser;
-use sensitivity_tubes::mpc::{Disturbance, MpcConfig, PlantSet};
-use sensitivity_tubes::planner::PlannerConfig;
+use sensitivity_tubes::mpc::{Disturbance, PlantSet};
 use sensitivity_tubes::problems::arm::{PointToPoint, point_to_point};
 use sensitivity_tubes::problems::ur::{self as paper, UR_Q0, UR_QF};
-use sensitivity_tubes::scoring::Path;
 use sensitivity_tubes::systems::arm::{tip_pose, tip_tube};
 use sensitivity_tubes::systems::arm_loop::{ArmLoop, Parameter, Payload};
 use sensitivity_tubes::systems::urdf;
@@ -52,10 +50,6 @@ struct Args {
     /// Offline plans: iterations of 64 candidates (robust and nominal).
     #[arg(long, default_value_t = 600)]
     offline_iterations: usize,
-    /// Plants run at once, each on one core with its own planner (1: one plant at a time,
-    /// the planner on every core).
-    #[arg(long, default_value_t = 1)]
-    plant_threads: usize,
     /// First-order tubes only: no back-off of the limits for the tube's linearisation error
     /// (no certification).
     #[arg(long)]
@@ -66,40 +60,11 @@ struct Args {
     /// 0.3 s; the offline plan 0.21).
     #[arg(long, default_value_t = 0.3)]
     min_horizon: f64,
-    /// Start each cycle from the total sensitivity since t = 0 (nominal loop on the executed
-    /// references) instead of from zero at the measured state.
-    #[arg(long)]
-    carry_sensitivity: bool,
-    /// Weight of the cycles' terminal goal cost on the nominal rollout from the measured
-    /// state, `w ‖y(t_e) − y_e‖²` beside the kernel (0: none).
-    #[arg(long, default_value_t = 1.0)]
-    goal_weight: f64,
-    /// Take every cycle's best feasible plan, even when it is worse than the reference in
-    /// force on the rest of the motion (no switch guard).
-    #[arg(long)]
-    unguarded: bool,
-    /// Seed of the plans, the plants and the cycles.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Worker threads (0: all cores).
-    #[arg(long, default_value_t = 0)]
-    threads: usize,
     /// MCAP log path (one plant, the box's first vertex, through the three modes).
     #[arg(long, default_value = "logs/mpc_ur10e.mcap")]
     out: String,
-    /// Do not write the MCAP log.
-    #[arg(long)]
-    no_log: bool,
-    /// Also serve the log's topics live over the Foxglove WebSocket protocol on loopback
-    /// while the example runs (build with `--features live`).
-    #[arg(long)]
-    live: bool,
-    /// Port of the live view.
-    #[arg(long, default_value_t = 8765)]
-    port: u16,
-    /// Keep the live view up this long after the run (s).
-    #[arg(long, default_value_t = 0.0)]
-    live_hold: f64,
+    #[command(flatten)]
+    online: common::OnlineArgs,
     /// Summary JSON path.
     #[arg(long, default_value = "logs/mpc_ur10e.summary.json")]
     summary: String,
@@ -147,7 +112,7 @@ fn main() -> std::process::ExitCode {
 
 fn run() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
-    let threads = common::init_threads(args.threads)?;
+    let threads = common::init_threads(args.online.threads)?;
     let limit = if args.limit > 0.0 {
         args.limit
     } else {
@@ -165,40 +130,28 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         &[0.0; 6],
         !args.first_order,
         args.offline_iterations,
-        args.seed,
+        args.online.seed,
         "Nm",
     )?;
     let (robust, nominal) = (&plans.robust, &plans.nominal);
 
-    let cfg = MpcConfig {
+    let cycle = common::CycleArgs {
         period: args.period,
-        planner: PlannerConfig {
-            samples: args.samples,
-            max_iterations: args.iterations,
-            sigma0: args.sigma,
-            stall_iterations: 0,
-            path: Path::Auto,
-            recheck_all: false,
-            ..PlannerConfig::default()
-        },
+        window: args.window,
+        samples: args.samples,
+        iterations: args.iterations,
+        sigma: args.sigma,
         min_horizon: args.min_horizon,
-        window: (args.window > 0.0).then_some(args.window),
-        output_states: (0..6).collect(),
-        obstacles: vec![],
-        disturbance: Disturbance::default(),
-        saturate: false,
-        plant_threads: args.plant_threads,
-        carry_sensitivity: args.carry_sensitivity,
-        back_off: plans.back_off.clone(),
-        goal_weight: args.goal_weight,
-        guard_switch: !args.unguarded,
-        keep_plans: false,
     };
-    let plants = PlantSet::uniform(&pb, args.plants, args.seed)?;
-    let mut rec = common::recorder(&args.out, args.no_log && !args.live)?;
-    if args.live {
-        common::serve_live(rec.as_mut().ok_or("--live needs the log")?, args.port)?;
-    }
+    let cfg = args.online.config(
+        &cycle,
+        (0..6).collect(),
+        vec![],
+        Disturbance::default(),
+        plans.back_off.clone(),
+    );
+    let plants = PlantSet::uniform(&pb, args.plants, args.online.seed)?;
+    let mut rec = args.online.recorder(&args.out)?;
     let shown = args.plants; // the first vertex
     let limits = vec![limit; pb.system().dims().nu];
     let (rows, modes) = common::run_modes(
@@ -207,7 +160,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         nominal,
         &plants,
         &cfg,
-        args.seed,
+        args.online.seed,
         rec.as_mut(),
         shown,
         &limits,
@@ -229,33 +182,15 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         plants.len()
     );
     common::print_modes(&rows, "Nm", false);
-    let summary = json!({
-        "period_s": args.period,
-        "limit": limit,
-        "seed": args.seed,
-        "threads": threads,
-        "plant_threads": args.plant_threads,
-        "window_s": if args.window > 0.0 { serde_json::json!(args.window) } else { serde_json::Value::Null },
-        "min_horizon_s": args.min_horizon,
-        "sensitivity_at_switch": if args.carry_sensitivity { "carried over" } else { "zero" },
+    let extra = json!({
         "payload_kg": {"nominal": args.payload[0], "half_width": args.payload[1]},
         "offline_plan": {"cost": robust.score.objective, "feasible": robust.feasible},
         "back_off": plans.back_off,
-        "goal_weight": args.goal_weight,
-        "guard_switch": !args.unguarded,
-        "certification": plans.certification.as_ref().map(common::certification_json),
-        "offline": modes["offline"],
-        "nominal": modes["nominal"],
-        "tube": modes["tube"],
     });
+    let summary = args
+        .online
+        .summary(&cycle, limit, threads, &plans, &modes, extra);
     common::write_summary(&args.summary, &summary)?;
     println!("summary: {}", args.summary);
-    if args.live && args.live_hold > 0.0 {
-        std::thread::sleep(std::time::Duration::from_secs_f64(args.live_hold));
-    }
-    if let Some(r) = rec.filter(|_| !args.no_log) {
-        let done = r.finish()?;
-        println!("log: {} ({} messages)", done.path.display(), done.total());
-    }
-    Ok(())
+    args.online.finish(rec)
 }

@@ -771,3 +771,157 @@ pub fn run_modes<Sys: sensitivity_tubes::ClosedLoop<NP> + Clone + Send, const NP
     }
     Ok((rows, modes))
 }
+
+/// The options both online examples share (`#[command(flatten)]` into their `Args`).
+#[derive(clap::Args)]
+pub struct OnlineArgs {
+    /// Plants run at once, each on one core with its own planner (1: one plant at a time,
+    /// the planner on every core).
+    #[arg(long, default_value_t = 1)]
+    pub plant_threads: usize,
+    /// Start each cycle from the total sensitivity since t = 0 (nominal loop on the executed
+    /// references) instead of from zero at the measured state.
+    #[arg(long)]
+    pub carry_sensitivity: bool,
+    /// Weight of the cycles' terminal goal cost on the nominal rollout from the measured
+    /// state, `w ‖y(t_e) − y_e‖²` beside the kernel (0: none).
+    #[arg(long, default_value_t = 1.0)]
+    pub goal_weight: f64,
+    /// Take every cycle's best feasible plan, even when it is worse than the reference in
+    /// force on the rest of the motion (no switch guard).
+    #[arg(long)]
+    pub unguarded: bool,
+    /// Seed of the plans, the plants and the cycles.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Worker threads (0: all cores).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Do not write the MCAP log.
+    #[arg(long)]
+    pub no_log: bool,
+    /// Also serve the log's topics live over the Foxglove WebSocket protocol on loopback
+    /// while the example runs (build with `--features live`).
+    #[arg(long)]
+    pub live: bool,
+    /// Port of the live view.
+    #[arg(long, default_value_t = 8765)]
+    pub port: u16,
+    /// Keep the live view up this long after the run (s).
+    #[arg(long, default_value_t = 0.0)]
+    pub live_hold: f64,
+}
+
+/// One cycle's budget and horizon, as each online example sets them.
+pub struct CycleArgs {
+    /// Replanning period `T_r` (s).
+    pub period: f64,
+    /// Planning window (s; 0: the whole remaining motion).
+    pub window: f64,
+    /// Candidates per iteration.
+    pub samples: usize,
+    /// Iterations per cycle.
+    pub iterations: usize,
+    /// Exploration scale around the warm start.
+    pub sigma: f64,
+    /// No replanning once less than this remains of the motion (s).
+    pub min_horizon: f64,
+}
+
+impl OnlineArgs {
+    /// The receding-horizon configuration: `cycle`'s budget and horizon, these options, the
+    /// tube cycles' `back_off`, the goal on `output_states`; no saturation, no plans kept.
+    pub fn config<const NP: usize>(
+        &self,
+        cycle: &CycleArgs,
+        output_states: Vec<usize>,
+        obstacles: Vec<sensitivity_tubes::task::Obstacles>,
+        disturbance: sensitivity_tubes::mpc::Disturbance<NP>,
+        back_off: Vec<f64>,
+    ) -> sensitivity_tubes::mpc::MpcConfig<NP> {
+        sensitivity_tubes::mpc::MpcConfig {
+            period: cycle.period,
+            planner: sensitivity_tubes::planner::PlannerConfig {
+                samples: cycle.samples,
+                max_iterations: cycle.iterations,
+                sigma0: cycle.sigma,
+                stall_iterations: 0,
+                path: sensitivity_tubes::scoring::Path::Auto,
+                recheck_all: false,
+                ..Default::default()
+            },
+            min_horizon: cycle.min_horizon,
+            window: (cycle.window > 0.0).then_some(cycle.window),
+            output_states,
+            obstacles,
+            disturbance,
+            saturate: false,
+            plant_threads: self.plant_threads,
+            carry_sensitivity: self.carry_sensitivity,
+            back_off,
+            goal_weight: self.goal_weight,
+            guard_switch: !self.unguarded,
+            keep_plans: false,
+        }
+    }
+
+    /// The recorder of `out` (none with `--no-log` unless live), serving it live with
+    /// `--live`.
+    pub fn recorder(
+        &self,
+        out: &str,
+    ) -> Result<Option<sensitivity_tubes::record::Recorder>, Box<dyn std::error::Error>> {
+        let mut rec = recorder(out, self.no_log && !self.live)?;
+        if self.live {
+            serve_live(rec.as_mut().ok_or("--live needs the log")?, self.port)?;
+        }
+        Ok(rec)
+    }
+
+    /// The summary keys both examples write, `extra`'s keys merged in.
+    pub fn summary(
+        &self,
+        cycle: &CycleArgs,
+        limit: f64,
+        threads: usize,
+        plans: &OfflinePlans,
+        modes: &serde_json::Map<String, Value>,
+        extra: Value,
+    ) -> Value {
+        let mut v = json!({
+            "period_s": cycle.period,
+            "limit": limit,
+            "seed": self.seed,
+            "threads": threads,
+            "plant_threads": self.plant_threads,
+            "window_s": if cycle.window > 0.0 { json!(cycle.window) } else { Value::Null },
+            "min_horizon_s": cycle.min_horizon,
+            "sensitivity_at_switch": if self.carry_sensitivity { "carried over" } else { "zero" },
+            "goal_weight": self.goal_weight,
+            "guard_switch": !self.unguarded,
+            "certification": plans.certification.as_ref().map(certification_json),
+            "offline": modes["offline"],
+            "nominal": modes["nominal"],
+            "tube": modes["tube"],
+        });
+        if let (Some(m), Value::Object(e)) = (v.as_object_mut(), extra) {
+            m.extend(e);
+        }
+        v
+    }
+
+    /// Keep the live view up for `--live-hold`, then close the log (printing where it is).
+    pub fn finish(
+        &self,
+        rec: Option<sensitivity_tubes::record::Recorder>,
+    ) -> Result<(), Box<dyn std::error::Error>> {
+        if self.live && self.live_hold > 0.0 {
+            std::thread::sleep(std::time::Duration::from_secs_f64(self.live_hold));
+        }
+        if let Some(r) = rec.filter(|_| !self.no_log) {
+            let done = r.finish()?;
+            println!("log: {} ({} messages)", done.path.display(), done.total());
+        }
+        Ok(())
+    }
+}
