@@ -571,6 +571,26 @@ impl Model {
         &self.tip_placement
     }
 
+    /// `self` through [`Model::new`]'s checks again, its gravity and Coulomb velocity kept:
+    /// the end of every `with_*` edit.
+    fn rechecked(self) -> Result<Self> {
+        let (gravity, coulomb_velocity) = (self.gravity, self.coulomb_velocity);
+        Self::new(
+            self.name,
+            self.root,
+            self.tip,
+            self.links,
+            self.joints,
+            self.bodies,
+            self.tip_placement,
+        )
+        .map(|m| Self {
+            gravity,
+            coulomb_velocity,
+            ..m
+        })
+    }
+
     /// The same chain with body `i` replaced.
     ///
     /// Errors: `i` out of range, a non-finite number or a negative mass.
@@ -582,20 +602,7 @@ impl Model {
             });
         }
         self.bodies[i] = body;
-        Self::new(
-            self.name,
-            self.root,
-            self.tip,
-            self.links,
-            self.joints,
-            self.bodies,
-            self.tip_placement,
-        )
-        .map(|m| Self {
-            gravity: self.gravity,
-            coulomb_velocity: self.coulomb_velocity,
-            ..m
-        })
+        self.rechecked()
     }
 
     /// The same chain with the given armature on every joint.
@@ -604,21 +611,7 @@ impl Model {
         for (j, &a) in self.joints.iter_mut().zip(armature) {
             j.armature = a;
         }
-        let (g, v) = (self.gravity, self.coulomb_velocity);
-        Self::new(
-            self.name,
-            self.root,
-            self.tip,
-            self.links,
-            self.joints,
-            self.bodies,
-            self.tip_placement,
-        )
-        .map(|m| Self {
-            gravity: g,
-            coulomb_velocity: v,
-            ..m
-        })
+        self.rechecked()
     }
 
     /// The same chain with the given viscous (`b`) and Coulomb (`f_c`) friction per joint.
@@ -629,21 +622,7 @@ impl Model {
             j.damping = b;
             j.friction = f;
         }
-        let (g, v) = (self.gravity, self.coulomb_velocity);
-        Self::new(
-            self.name,
-            self.root,
-            self.tip,
-            self.links,
-            self.joints,
-            self.bodies,
-            self.tip_placement,
-        )
-        .map(|m| Self {
-            gravity: g,
-            coulomb_velocity: v,
-            ..m
-        })
+        self.rechecked()
     }
 
     /// The model's own parameters (bodies, armature, damping, friction) for `N` joints.
