@@ -408,11 +408,13 @@ fn transform_parameters<S: Real>(pi: &[S; 10], x: &Placement) -> [S; 10] {
     ]
 }
 
+/// `(q, q̇)` of a state `x = (q, q̇)`, borrowed (a copy of two dual arrays was a memmove
+/// per call: 1.5 KB each for the lanes tangent's `Dual<7, Lanes>`). The engine always passes
+/// `n_x = 2N` values.
 #[inline(always)]
-fn split<S: Real, const N: usize>(x: &[S]) -> ([S; N], [S; N]) {
-    let (mut q, mut qd) = ([S::zero(); N], [S::zero(); N]);
-    q.copy_from_slice(&x[..N]);
-    qd.copy_from_slice(&x[N..2 * N]);
+fn split<S, const N: usize>(x: &[S]) -> (&[S; N], &[S; N]) {
+    let (q, rest) = x.split_first_chunk::<N>().expect("a state of 2N values");
+    let (qd, _) = rest.split_first_chunk::<N>().expect("a state of 2N values");
     (q, qd)
 }
 
@@ -433,7 +435,7 @@ impl<const N: usize, const NP: usize> ArmLoop<N, NP> {
             v[i] = (q[i].sub_re(r.y[i]) * (-self.kp) + qd[i].sub_re(r.dy[i]) * (-self.kd))
                 .add_re(r.ddy[i]);
         }
-        (rnea_nominal(&self.model, data, &self.base, &q, &qd, &v), v)
+        (rnea_nominal(&self.model, data, &self.base, q, qd, &v), v)
     }
 }
 
@@ -476,8 +478,8 @@ impl<const N: usize, const NP: usize> ClosedLoop<NP> for ArmLoop<N, NP> {
         tau.copy_from_slice(&u[..N]);
         let params = self.parameters_at(p);
         let mut data = Data::<S, N>::new();
-        let qdd = forward_dynamics(&self.model, &mut data, &params, &q, &qd, &tau);
-        dx[..N].copy_from_slice(&qd);
+        let qdd = forward_dynamics(&self.model, &mut data, &params, q, qd, &tau);
+        dx[..N].copy_from_slice(qd);
         dx[N..2 * N].copy_from_slice(&qdd);
     }
     #[inline]
