@@ -29,7 +29,8 @@ impl<const NP: usize> Scratch<NP> {
     }
     /// Scratch for `problem` with the tangents obtained as `tangent` says.
     ///
-    /// Errors: [`Error::Unsupported`](crate::Error::Unsupported) for [`Tangent::Hand`] on a system without one.
+    /// Errors: [`Error::Unsupported`](crate::Error::Unsupported) for [`Tangent::Hand`] on a
+    /// system without one.
     pub fn with_tangent<Sys: ClosedLoop<NP>>(
         problem: &Problem<Sys, NP>,
         tangent: Tangent,
@@ -91,7 +92,8 @@ pub fn evaluate<Sys: ClosedLoop<NP>, const NP: usize>(
 /// reports and the receding-horizon switch guard, not for the hot loop.
 ///
 /// Errors: problem validation, [`Uncertainty::check_shape`], a reference of the wrong size,
-/// [`Error::Unsupported`](crate::Error::Unsupported) for [`Tangent::Hand`] on a system without a hand tangent.
+/// [`Error::Unsupported`](crate::Error::Unsupported) for [`Tangent::Hand`] on a system without
+/// a hand tangent.
 pub fn evaluate_reference<Sys: ClosedLoop<NP>, const NP: usize, R: Reference + ?Sized>(
     problem: &Problem<Sys, NP>,
     shape: TubeShape,
