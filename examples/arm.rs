@@ -26,7 +26,7 @@ use sensitivity_tubes::record::{record_montecarlo, record_plan};
 use sensitivity_tubes::scoring::Path;
 use sensitivity_tubes::second_order::rollout_second_order;
 use sensitivity_tubes::systems::arm::{self, Model};
-use sensitivity_tubes::systems::arm_loop::{ArmLoop, Parameter, Payload};
+use sensitivity_tubes::systems::arm_loop::{self, ArmJob, ArmLoop, Parameter, Payload};
 use sensitivity_tubes::systems::urdf;
 use sensitivity_tubes::task::{StateLimits, TaskTerm, TubePeak};
 use sensitivity_tubes::{ClosedLoop, Integrator, TubeShape, Uncertainty};
@@ -180,6 +180,17 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
     let mut model = urdf::load_chain(&args.urdf, args.root.as_deref(), args.tip.as_deref())?;
     let n = model.dof();
+    if n > arm::MAX_DOF {
+        return Err(format!(
+            "{}: the chain from {} to {} has {n} joints; at most {} are supported (choose a \
+             shorter chain with --root/--tip)",
+            args.urdf,
+            model.root(),
+            model.tip(),
+            arm::MAX_DOF
+        )
+        .into());
+    }
     let armature = match args.armature.as_slice() {
         [a] => vec![*a; n],
         a if a.len() == n => a.to_vec(),
@@ -217,21 +228,64 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         model.tip(),
         choices.len()
     );
-    // the sensitivity has one column per uncertain parameter: dispatch on (joints, parameters)
-    macro_rules! dispatch {
-        ($( ($n:literal, $np:literal) ),*) => {
-            match (n, choices.len()) {
-                $( ($n, $np) => plan::<$n, $np>(&args, model, payload, &choices), )*
-                (n, np) => Err(format!(
-                    "this example is built for 6 or 7 joints with the link masses (6 or 7 parameters), \
-                     the payload's mass and centre of mass (4) or both; got {n} joints and {np} \
-                     parameters: add the pair to the dispatch list in examples/arm.rs"
-                ).into()),
-            }
-        };
+    // the default motion: the paper's UR motion (its first joints on a shorter chain), the
+    // Panda's ready pose on seven joints
+    let (default_q0, default_qf): (Vec<f64>, Vec<f64>) = if n == 7 {
+        (Q0_7.to_vec(), QF_7.to_vec())
+    } else {
+        (
+            UR_Q0.iter().copied().take(n).collect(),
+            UR_QF.iter().copied().take(n).collect(),
+        )
+    };
+    let q0 = args.q0.clone().unwrap_or(default_q0);
+    let qf = args.qf.clone().unwrap_or(if args.q0.is_some() {
+        let mut q = q0.clone();
+        q[0] += std::f64::consts::FRAC_PI_2;
+        q
+    } else {
+        default_qf
+    });
+    if q0.len() != n || qf.len() != n {
+        return Err(format!(
+            "--q0 and --qf need {n} values each (the chain has {n} joints), got {} and {}",
+            q0.len(),
+            qf.len()
+        )
+        .into());
     }
-    // each pair compiles the planner once more (about 20 s of release build): the common cases
-    dispatch!((6, 6), (6, 4), (6, 10), (7, 7), (7, 4), (7, 11))
+    let uncertain: Vec<(Parameter, f64)> = choices.iter().map(|c| (c.par, c.delta)).collect();
+    let names: Vec<String> = choices.iter().map(|c| c.par.name(&model)).collect();
+    // the sensitivity's width is chosen at run time (arm_loop::with_arm)
+    let job = Plan {
+        args: &args,
+        names,
+        deltas: choices.iter().map(|c| c.delta).collect(),
+        q0: q0.clone(),
+        qf,
+    };
+    arm_loop::with_arm(model, payload, &uncertain, &q0, job)?
+}
+
+/// The planning run on the closed loop that [`arm_loop::with_arm`] builds.
+struct Plan<'a> {
+    args: &'a Args,
+    /// Names and half-widths of the uncertain parameters.
+    names: Vec<String>,
+    deltas: Vec<f64>,
+    q0: Vec<f64>,
+    qf: Vec<f64>,
+}
+
+impl ArmJob for Plan<'_> {
+    type Output = Result<(), Box<dyn std::error::Error>>;
+    fn run<const NP: usize>(
+        self,
+        system: ArmLoop<NP>,
+        uncertainty: Uncertainty<NP>,
+    ) -> Self::Output {
+        plan(self, system, uncertainty)
+    }
 }
 
 /// The uncertain parameters the flags ask for, in the order of the sensitivity columns: link
@@ -313,42 +367,23 @@ fn parse_relative(s: &str) -> Result<f64, Box<dyn std::error::Error>> {
     Ok(v)
 }
 
-fn plan<const N: usize, const NP: usize>(
-    args: &Args,
-    model: Model,
-    payload: Option<Payload>,
-    choices: &[Choice],
+fn plan<const NP: usize>(
+    job: Plan<'_>,
+    system: ArmLoop<NP>,
+    uncertainty: Uncertainty<NP>,
 ) -> Result<(), Box<dyn std::error::Error>> {
+    let Plan {
+        args,
+        names,
+        deltas,
+        q0,
+        qf,
+    } = job;
     let threads = common::init_threads(args.threads)?;
-    let default_q0: Vec<f64> = if N == 7 {
-        Q0_7.to_vec()
-    } else {
-        UR_Q0.to_vec()
-    };
-    let default_qf: Vec<f64> = if N == 7 {
-        QF_7.to_vec()
-    } else {
-        UR_QF.to_vec()
-    };
-    let q0 = args.q0.clone().unwrap_or(default_q0.clone());
-    let qf = args.qf.clone().unwrap_or(if args.q0.is_some() {
-        let mut q = q0.clone();
-        q[0] += std::f64::consts::FRAC_PI_2;
-        q
-    } else {
-        default_qf
-    });
-    if q0.len() != N || qf.len() != N {
-        return Err(format!("--q0 and --qf need {N} values each").into());
-    }
-    let tf = args.tf.unwrap_or(if N == 7 { 1.5 } else { 1.0 });
-    let effort = model.effort_limits();
-    let names: Vec<String> = choices.iter().map(|c| c.par.name(&model)).collect();
-    let pars: [Parameter; NP] = std::array::from_fn(|j| choices[j].par);
-    let system = ArmLoop::<N, NP>::new(model, payload, pars, std::array::from_fn(|j| q0[j]))?;
+    let n = system.dof();
+    let tf = args.tf.unwrap_or(if n == 7 { 1.5 } else { 1.0 });
+    let effort = system.model().effort_limits();
     let nominal = system.nominal();
-    let uncertainty = Uncertainty::boxed(nominal, std::array::from_fn(|j| choices[j].delta))?;
-    system.check_uncertainty(&uncertainty)?;
     let motion = PointToPoint {
         q0: q0.clone(),
         qf: qf.clone(),
@@ -375,9 +410,9 @@ fn plan<const N: usize, const NP: usize>(
                 .map(|x| x.trim().parse::<f64>())
                 .collect::<Result<_, _>>()?;
             match v.as_slice() {
-                [l] => vec![*l; N],
-                l if l.len() == N => l.to_vec(),
-                l => return Err(format!("--limit needs 1 or {N} values, got {}", l.len()).into()),
+                [l] => vec![*l; n],
+                l if l.len() == n => l.to_vec(),
+                l => return Err(format!("--limit needs 1 or {n} values, got {}", l.len()).into()),
             }
         }
     };
@@ -437,8 +472,7 @@ fn plan<const N: usize, const NP: usize>(
     let mut rec = common::recorder(&args.out, args.no_log)?;
     let sys = pb.system().clone();
     let plan = common::optimise(&mut planner, &pb, args.iterations, rec.as_mut(), |q| {
-        let q: [f64; N] = std::array::from_fn(|j| q[j]);
-        arm::tip_pose(sys.model(), &q).translation
+        arm::tip_pose(sys.model(), &q[..n]).translation
     })?;
     let shapes = [TubeShape::Hyperbox, sq10, TubeShape::Ellipsoid];
     let (plan, certification) = if args.certify {
@@ -485,11 +519,11 @@ fn plan<const N: usize, const NP: usize>(
 
     // Monte Carlo: random draws and, when there are at most 1,024, the box's vertices
     let mc_limits = if min_bound {
-        vec![bound; N]
+        vec![bound; n]
     } else {
         limits.clone()
     };
-    let vertices = NP <= 10;
+    let vertices = names.len() <= 10;
     // the curvature the first-order tube leaves out (a second-order rollout, exact Hessians)
     let second = rollout_second_order(pb.system(), &plan.reference, pb.grid())?;
     let so = second.input_bound(pb.uncertainty(), &mc_limits)?;
@@ -533,7 +567,7 @@ fn plan<const N: usize, const NP: usize>(
     plan_json["min_bound"] = json!(min_bound.then_some(bound));
     plan_json["max_abs_u_plus_alpha_box"] = json!(bound);
     plan_json["coefficients_convention"] = json!(format!(
-        "per joint 1..{N}: monomials in absolute time t in [0, {}] s, highest power first",
+        "per joint 1..{n}: monomials in absolute time t in [0, {}] s, highest power first",
         tf
     ));
     let mut mc = common::montecarlo_json(&rep, args.seed, false);
@@ -546,7 +580,7 @@ fn plan<const N: usize, const NP: usize>(
             "name": model.name(),
             "root": model.root(),
             "tip": model.tip(),
-            "dof": N,
+            "dof": n,
             "joints": model.joints().iter().map(|j| j.name.clone()).collect::<Vec<_>>(),
             "armature": model.joints().iter().map(|j| j.armature).collect::<Vec<_>>(),
         },
@@ -554,8 +588,8 @@ fn plan<const N: usize, const NP: usize>(
             "mass": p.mass, "com": p.com, "unit_inertia": p.unit_inertia,
             "shape": {"cylinder": {"radius": args.payload_cylinder[0], "height": args.payload_cylinder[1]}},
         })),
-        "parameters": names.iter().zip(choices).zip(nominal).map(|((name, c), nom)| json!({
-            "name": name, "nominal": nom, "delta": c.delta,
+        "parameters": names.iter().zip(&deltas).zip(nominal).map(|((name, delta), nom)| json!({
+            "name": name, "nominal": nom, "delta": delta,
         })).collect::<Vec<_>>(),
         "motion": {"q0": q0, "qf": qf, "tf": tf, "ts": args.ts},
         "limit": mc_limits,
@@ -579,12 +613,12 @@ fn plan<const N: usize, const NP: usize>(
     if let Some(mut r) = rec {
         let tr = &ev.trajectory;
         record_plan(&mut r, &check, tr, UR_SUPERQUADRIC_ORDER)?;
-        let (path, half) = arm::tip_tube::<N, NP>(model, tr, pb.uncertainty());
+        let (path, half) = arm::tip_tube(model, tr, pb.uncertainty());
         r.scene(&tr.t, &path, &half)?;
         let links: Vec<_> = (0..tr.len())
             .map(|i| {
                 let x = tr.x_at(i);
-                arm::link_poses(model, &std::array::from_fn::<f64, N, _>(|j| x[j]))
+                arm::link_poses(model, &x[..n])
             })
             .collect();
         r.arm(&tr.t, &links, 0.05)?;

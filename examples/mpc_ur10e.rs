@@ -70,7 +70,7 @@ struct Args {
     summary: String,
 }
 
-type Ur = ArmLoop<6, 7>;
+type Ur = ArmLoop<7>;
 
 fn problem(args: &Args, limit: f64) -> Result<Problem<Ur, 7>, Box<dyn std::error::Error>> {
     let model = urdf::load_chain(
@@ -87,7 +87,7 @@ fn problem(args: &Args, limit: f64) -> Result<Problem<Ur, 7>, Box<dyn std::error
     for (i, p) in uncertain.iter_mut().take(6).enumerate() {
         *p = Parameter::LinkMass(i);
     }
-    let system = ArmLoop::new(model, Some(payload), uncertain, UR_Q0)?;
+    let system = ArmLoop::new(model, Some(payload), &uncertain, &UR_Q0)?;
     let nominal = system.nominal();
     let mut half = nominal.map(|v| v * paper::UR_MASS_UNCERTAINTY);
     half[6] = *dm;
@@ -165,13 +165,8 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         shown,
         &limits,
         false,
-        |x: &[f64]| {
-            let q: [f64; 6] = std::array::from_fn(|j| x[j]);
-            tip_pose(pb.system().model(), &q).translation
-        },
-        |tr: &sensitivity_tubes::Trajectory<7>| {
-            tip_tube::<6, 7>(pb.system().model(), tr, pb.uncertainty())
-        },
+        |x: &[f64]| tip_pose(pb.system().model(), &x[..6]).translation,
+        |tr: &sensitivity_tubes::Trajectory<7>| tip_tube(pb.system().model(), tr, pb.uncertainty()),
     )?;
     println!();
     println!(

@@ -20,8 +20,7 @@ use rand_distr::{Distribution, Normal};
 use sensitivity_tubes::problems::arm::{PointToPoint, point_to_point};
 use sensitivity_tubes::problems::{mass, spring_chain, ur as paper};
 use sensitivity_tubes::scoring::{Path, Score, Scorer};
-use sensitivity_tubes::systems::arm;
-use sensitivity_tubes::systems::arm_loop::{ArmLoop, Parameter, Payload};
+use sensitivity_tubes::systems::arm_loop::{self, ArmJob, ArmLoop, Parameter, Payload};
 use sensitivity_tubes::systems::urdf;
 use sensitivity_tubes::task::InputLimits;
 use sensitivity_tubes::{ClosedLoop, Integrator, Problem, TubeShape};
@@ -69,19 +68,41 @@ struct Args {
     summary: String,
 }
 
-/// The URDF arm `path` under computed torque with `NP` uncertain parameters on the paper's
-/// motion, measured on every path.
-#[allow(clippy::too_many_arguments)]
-fn report_urdf<const N: usize, const NP: usize>(
-    name: &str,
-    model: arm::Model,
-    payload: Option<Payload>,
-    pars: [Parameter; NP],
-    deltas: [f64; NP],
-    args: &Args,
+/// The speed test of one URDF arm configuration (name, settings, where the rates go), run at
+/// the sensitivity width that [`arm_loop::with_arm`] picks.
+struct UrdfJob<'a> {
+    name: &'a str,
+    q0: Vec<f64>,
+    args: &'a Args,
     all: usize,
-    out: &mut Map<String, Value>,
-) -> Result<(), Box<dyn std::error::Error>> {
+    out: &'a mut Map<String, Value>,
+}
+
+impl ArmJob for UrdfJob<'_> {
+    type Output = Result<(), Box<dyn std::error::Error>>;
+    /// The arm under computed torque on the paper's motion, measured on every path.
+    fn run<const NP: usize>(
+        self,
+        system: ArmLoop<NP>,
+        unc: sensitivity_tubes::Uncertainty<NP>,
+    ) -> Self::Output {
+        let n = system.dof();
+        let mut qf = self.q0.clone();
+        qf[0] += std::f64::consts::FRAC_PI_2;
+        let motion = PointToPoint {
+            q0: self.q0,
+            qf,
+            tf: 1.0,
+            ts: 0.005,
+            integrator: Integrator::Euler,
+        };
+        let pb = point_to_point(system, unc, &motion, Some(&vec![47.84; n]))?;
+        report_paths(self.name, &pb, self.args, self.all, self.out)
+    }
+}
+
+/// Every `--urdf` arm: link masses ±20 % and the payload case.
+fn report_urdfs(args: &Args, all: usize) -> Result<Value, Box<dyn std::error::Error>> {
     const Q0_7: [f64; 7] = [
         0.0,
         -FRAC_PI_4,
@@ -91,100 +112,43 @@ fn report_urdf<const N: usize, const NP: usize>(
         FRAC_PI_2,
         FRAC_PI_4,
     ];
-    let q0: Vec<f64> = if N == 7 {
-        Q0_7.to_vec()
-    } else {
-        paper::UR_Q0.to_vec()
-    };
-    let mut qf = q0.clone();
-    qf[0] += std::f64::consts::FRAC_PI_2;
-    let system = ArmLoop::<N, NP>::new(model, payload, pars, std::array::from_fn(|j| q0[j]))?;
-    let unc = sensitivity_tubes::Uncertainty::boxed(system.nominal(), deltas)?;
-    system.check_uncertainty(&unc)?;
-    let motion = PointToPoint {
-        q0,
-        qf,
-        tf: 1.0,
-        ts: 0.005,
-        integrator: Integrator::Euler,
-    };
-    let pb = point_to_point(system, unc, &motion, Some(&[47.84; N]))?;
-    report_paths(name, &pb, args, all, out)
-}
-
-/// Every `--urdf` arm: link masses ±20 % and the payload case.
-fn report_urdfs(args: &Args, all: usize) -> Result<Value, Box<dyn std::error::Error>> {
     let mut res = Map::new();
     for path in &args.urdf {
         let model = urdf::load_chain(path, None, None)?;
-        let mut m = Map::new();
-        let mut m_pay = Map::new();
-        let payload = Some(Payload::solid_cylinder(5.0, [0.0, 0.0, 0.05], 0.05, 0.1));
-        let pay = [
-            Parameter::PayloadMass,
-            Parameter::PayloadCom(0),
-            Parameter::PayloadCom(1),
-            Parameter::PayloadCom(2),
-        ];
-        let pay_d = [5.0, 0.05, 0.05, 0.05];
-        let masses =
-            |n: usize| -> Vec<f64> { model.bodies()[..n].iter().map(|b| 0.2 * b.mass).collect() };
-        let name = format!("{} masses", model.name());
-        let name_p = format!("{} payload", model.name());
-        match model.dof() {
-            6 => {
-                let d = masses(6);
-                report_urdf::<6, 6>(
-                    &name,
-                    model.clone(),
-                    None,
-                    std::array::from_fn(Parameter::LinkMass),
-                    std::array::from_fn(|j| d[j]),
-                    args,
-                    all,
-                    &mut m,
-                )?;
-                report_urdf::<6, 4>(
-                    &name_p,
-                    model.clone(),
-                    payload,
-                    pay,
-                    pay_d,
-                    args,
-                    all,
-                    &mut m_pay,
-                )?;
-            }
-            7 => {
-                let d = masses(7);
-                report_urdf::<7, 7>(
-                    &name,
-                    model.clone(),
-                    None,
-                    std::array::from_fn(Parameter::LinkMass),
-                    std::array::from_fn(|j| d[j]),
-                    args,
-                    all,
-                    &mut m,
-                )?;
-                report_urdf::<7, 4>(
-                    &name_p,
-                    model.clone(),
-                    payload,
-                    pay,
-                    pay_d,
-                    args,
-                    all,
-                    &mut m_pay,
-                )?;
-            }
+        let n = model.dof();
+        let q0: Vec<f64> = match n {
+            7 => Q0_7.to_vec(),
+            6 => paper::UR_Q0.to_vec(),
             n => {
                 return Err(format!(
                     "{path}: the speed test measures arms of 6 or 7 joints, not {n}"
                 )
                 .into());
             }
-        }
+        };
+        let payload = Some(Payload::solid_cylinder(5.0, [0.0, 0.0, 0.05], 0.05, 0.1));
+        let pay = [
+            (Parameter::PayloadMass, 5.0),
+            (Parameter::PayloadCom(0), 0.05),
+            (Parameter::PayloadCom(1), 0.05),
+            (Parameter::PayloadCom(2), 0.05),
+        ];
+        let masses: Vec<(Parameter, f64)> = (0..n)
+            .map(|i| (Parameter::LinkMass(i), 0.2 * model.bodies()[i].mass))
+            .collect();
+        let mut m = Map::new();
+        let mut m_pay = Map::new();
+        let name = format!("{} masses", model.name());
+        let name_p = format!("{} payload", model.name());
+        let job = |name, out| UrdfJob {
+            name,
+            q0: q0.clone(),
+            args,
+            all,
+            out,
+        };
+        arm_loop::with_arm(model.clone(), None, &masses, &q0, job(&name, &mut m))??;
+        arm_loop::with_arm(model, payload, &pay, &q0, job(&name_p, &mut m_pay))??;
         res.insert(
             path.clone(),
             json!({"masses": Value::Object(m), "payload": Value::Object(m_pay)}),

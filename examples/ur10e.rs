@@ -232,7 +232,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let mut rec = common::recorder(&args.out, args.no_log)?;
     let arm = pb.system().clone();
     let plan = common::optimise(&mut planner, &pb, args.iterations, rec.as_mut(), |q| {
-        arm_model::tip_pose(arm.model(), &std::array::from_fn::<f64, 6, _>(|j| q[j])).translation
+        arm_model::tip_pose(arm.model(), &q[..6]).translation
     })?;
 
     let shapes = [
@@ -378,15 +378,12 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(mut r) = rec {
         let tr = &ev.trajectory;
         record_plan(&mut r, &check, tr, args.k)?;
-        let (path, half) = arm_model::tip_tube::<6, 6>(pb.system().model(), tr, pb.uncertainty());
+        let (path, half) = arm_model::tip_tube(pb.system().model(), tr, pb.uncertainty());
         r.scene(&tr.t, &path, &half)?;
         let links: Vec<_> = (0..tr.len())
             .map(|i| {
                 let x = tr.x_at(i);
-                arm_model::link_poses(
-                    pb.system().model(),
-                    &std::array::from_fn::<f64, 6, _>(|j| x[j]),
-                )
+                arm_model::link_poses(pb.system().model(), &x[..6])
             })
             .collect();
         r.arm(&tr.t, &links, 0.05)?;
@@ -403,9 +400,9 @@ fn problem(
     model: ArmModel,
     limits: [f64; 6],
     integrator: Integrator,
-) -> Result<Problem<ArmLoop<6, 6>, 6>, sensitivity_tubes::Error> {
+) -> Result<Problem<ArmLoop<6>, 6>, sensitivity_tubes::Error> {
     let masses: [Parameter; 6] = std::array::from_fn(Parameter::LinkMass);
-    let system = ArmLoop::new(model, None, masses, UR_Q0)?;
+    let system = ArmLoop::new(model, None, &masses, &UR_Q0)?;
     let uncertainty = Uncertainty::relative(system.nominal(), paper::UR_MASS_UNCERTAINTY)?;
     let motion = PointToPoint {
         q0: UR_Q0.to_vec(),

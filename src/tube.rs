@@ -384,6 +384,51 @@ impl<const NP: usize> Uncertainty<NP> {
             covariance: None,
         })
     }
+    /// The box `p_n ± Δp_max` over the first `half_width.len()` of `NP` parameters, the others
+    /// known (zero width): how a run-time number of uncertain parameters fills a compiled
+    /// capacity `NP` ([`crate::systems::arm_loop::with_arm`]). The known parameters' columns
+    /// of `Π` and `Θ` stay zero and add exactly `+0` to every radius and kernel norm, so the
+    /// numbers are those of the unpadded box bit for bit; [`vertices`](Self::vertices) spans
+    /// only the uncertain ones, and the Monte Carlo draws them from the same streams.
+    ///
+    /// Errors: more half-widths than `NP` ([`Error::DimensionMismatch`]), a half-width that is
+    /// not finite and positive ([`Error::NonPositiveUncertainty`]), a non-finite nominal value.
+    pub fn boxed_padded(nominal: [f64; NP], half_width: &[f64]) -> Result<Self> {
+        if half_width.len() > NP {
+            return Err(Error::DimensionMismatch {
+                what: "uncertain parameters (more than the capacity)",
+                expected: NP,
+                got: half_width.len(),
+            });
+        }
+        check_finite("nominal parameters", &nominal)?;
+        let mut padded = [0.0; NP];
+        for (index, &value) in half_width.iter().enumerate() {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(Error::NonPositiveUncertainty { index, value });
+            }
+            padded[index] = value;
+        }
+        let mut sqrt_w = [[0.0; NP]; NP];
+        for i in 0..NP {
+            sqrt_w[i][i] = padded[i];
+        }
+        Ok(Self {
+            nominal,
+            half_width: padded,
+            generators: None,
+            sqrt_w,
+            covariance: None,
+        })
+    }
+    /// The number of parameters with a non-zero width (`NP` but for
+    /// [`boxed_padded`](Self::boxed_padded)).
+    pub fn n_uncertain(&self) -> usize {
+        if self.generators.is_some() || self.covariance.is_some() {
+            return NP;
+        }
+        self.half_width.iter().filter(|&&w| w != 0.0).count()
+    }
     /// The box `p_n (1 ± r)`: a relative uncertainty `r > 0` on every (non-zero) parameter.
     pub fn relative(nominal: [f64; NP], r: f64) -> Result<Self> {
         if !(r.is_finite() && r > 0.0) {
@@ -736,14 +781,21 @@ impl<const NP: usize> Uncertainty<NP> {
             return Vec::new();
         }
         match &self.generators {
-            None => (0..1usize << NP)
-                .map(|m| {
-                    std::array::from_fn(|j| {
-                        let s = if m >> j & 1 == 1 { 1.0 } else { -1.0 };
-                        self.nominal[j] + s * self.half_width[j]
+            None => {
+                // one sign bit per uncertain parameter, in order (known ones stay nominal)
+                let k = self.n_uncertain();
+                (0..1usize << k)
+                    .map(|m| {
+                        std::array::from_fn(|j| {
+                            if j >= k {
+                                return self.nominal[j];
+                            }
+                            let s = if m >> j & 1 == 1 { 1.0 } else { -1.0 };
+                            self.nominal[j] + s * self.half_width[j]
+                        })
                     })
-                })
-                .collect(),
+                    .collect()
+            }
             Some(g) => {
                 let ng = g.len().min(16);
                 (0..1usize << ng)

@@ -112,7 +112,7 @@ fn link_mass_loop_reproduces_the_ur_closed_loop() {
     let dh = ur10e();
     let ur = UrArm::new(dh.clone(), UR_Q0).unwrap();
     let masses: [Parameter; 6] = std::array::from_fn(Parameter::LinkMass);
-    let arm = ArmLoop::<6, 6>::new(Model::from_dh(&dh).unwrap(), None, masses, UR_Q0).unwrap();
+    let arm = ArmLoop::<6>::new(Model::from_dh(&dh).unwrap(), None, &masses, &UR_Q0).unwrap();
     assert_eq!(arm.nominal(), ur.nominal());
     let unc = Uncertainty::relative(ur.nominal(), 0.2).unwrap();
     let a = guess_trajectory(ur, unc.clone(), Tangent::Automatic);
@@ -126,7 +126,7 @@ fn link_mass_loop_reproduces_the_ur_closed_loop() {
 }
 
 /// A UR10e with a payload, friction and armature, uncertain in all of them.
-fn rich_loop() -> ArmLoop<6, 8> {
+fn rich_loop() -> ArmLoop<8> {
     let model = Model::from_dh(&ur10e())
         .unwrap()
         .with_armature(&[0.2, 0.2, 0.1, 0.05, 0.05, 0.05])
@@ -147,10 +147,10 @@ fn rich_loop() -> ArmLoop<6, 8> {
         Parameter::Coulomb(1),
         Parameter::Armature(3),
     ];
-    ArmLoop::new(model, Some(payload), pars, UR_Q0).unwrap()
+    ArmLoop::new(model, Some(payload), &pars, &UR_Q0).unwrap()
 }
 
-fn rich_uncertainty(arm: &ArmLoop<6, 8>) -> Uncertainty<8> {
+fn rich_uncertainty(arm: &ArmLoop<8>) -> Uncertainty<8> {
     let n = arm.nominal();
     Uncertainty::boxed(
         n,
@@ -226,21 +226,21 @@ fn sensitivity_matches_finite_differences_of_the_perturbed_loop() {
 #[test]
 fn parameter_selection_errors_are_typed() {
     let model = Model::from_dh(&ur10e()).unwrap();
-    let e = ArmLoop::<6, 1>::new(model.clone(), None, [Parameter::PayloadMass], UR_Q0);
+    let e = ArmLoop::<1>::new(model.clone(), None, &[Parameter::PayloadMass], &UR_Q0);
     assert!(e.is_err());
-    let e = ArmLoop::<6, 2>::new(
+    let e = ArmLoop::<2>::new(
         model.clone(),
         None,
-        [
+        &[
             Parameter::LinkMass(1),
             Parameter::LinkInertial { link: 1, index: 0 },
         ],
-        UR_Q0,
+        &UR_Q0,
     );
     assert!(e.is_err());
-    let e = ArmLoop::<6, 1>::new(model.clone(), None, [Parameter::LinkMass(6)], UR_Q0);
+    let e = ArmLoop::<1>::new(model.clone(), None, &[Parameter::LinkMass(6)], &UR_Q0);
     assert!(e.is_err());
-    let e = ArmLoop::<7, 1>::new(model, None, [Parameter::LinkMass(0)], [0.0; 7]);
+    let e = ArmLoop::<1>::new(model, None, &[Parameter::LinkMass(0)], &[0.0; 7]);
     assert!(e.is_err());
 }
 
@@ -249,7 +249,7 @@ fn boxes_with_unphysical_vertices_are_refused_and_draws_inside_are_physical() {
     use sensitivity_tubes::systems::arm::is_physically_consistent;
     let model = Model::from_dh(&ur10e()).unwrap();
     // a link mass that can reach zero
-    let arm = ArmLoop::<6, 1>::new(model.clone(), None, [Parameter::LinkMass(2)], UR_Q0).unwrap();
+    let arm = ArmLoop::<1>::new(model.clone(), None, &[Parameter::LinkMass(2)], &UR_Q0).unwrap();
     let m = arm.nominal()[0];
     assert!(
         arm.check_uncertainty(&Uncertainty::boxed([m], [1.2 * m]).unwrap())
@@ -260,11 +260,11 @@ fn boxes_with_unphysical_vertices_are_refused_and_draws_inside_are_physical() {
             .is_ok()
     );
     // I_zz about the origin of link 1 (index 9) so small that the triangle inequality fails
-    let arm = ArmLoop::<6, 1>::new(
+    let arm = ArmLoop::<1>::new(
         model.clone(),
         None,
-        [Parameter::LinkInertial { link: 1, index: 9 }],
-        UR_Q0,
+        &[Parameter::LinkInertial { link: 1, index: 9 }],
+        &UR_Q0,
     )
     .unwrap();
     let izz = arm.nominal()[0];
@@ -287,9 +287,198 @@ fn boxes_with_unphysical_vertices_are_refused_and_draws_inside_are_physical() {
     }
     // a payload mass that can become negative
     let pl = Payload::solid_cylinder(1.0, [0.0; 3], 0.05, 0.1);
-    let arm = ArmLoop::<6, 1>::new(model, Some(pl), [Parameter::PayloadMass], UR_Q0).unwrap();
+    let arm = ArmLoop::<1>::new(model, Some(pl), &[Parameter::PayloadMass], &UR_Q0).unwrap();
     assert!(
         arm.check_uncertainty(&Uncertainty::boxed([1.0], [2.0]).unwrap())
             .is_err()
     );
+}
+
+/// A run-time parameter count padded to a wider sensitivity gives the same numbers, bit for
+/// bit, as the exact width: the trajectory, every tube radius and the planner's best cost.
+#[test]
+fn padded_sensitivity_columns_reproduce_the_exact_width_bit_for_bit() {
+    use sensitivity_tubes::planner::{Planner, PlannerConfig};
+    use sensitivity_tubes::scoring::Path;
+    let model = Model::from_dh(&ur10e()).unwrap();
+    let masses: [Parameter; 6] = std::array::from_fn(Parameter::LinkMass);
+    let exact = ArmLoop::<6>::new(model.clone(), None, &masses, &UR_Q0).unwrap();
+    let padded = ArmLoop::<8>::new(model, None, &masses, &UR_Q0).unwrap();
+    assert_eq!(padded.n_uncertain(), 6);
+    let deltas: Vec<f64> = exact.nominal().iter().map(|m| 0.2 * m).collect();
+    let ue = Uncertainty::boxed(exact.nominal(), std::array::from_fn(|j| deltas[j])).unwrap();
+    let up = padded.uncertainty(&deltas).unwrap();
+    assert_eq!(up.vertices().len(), 64);
+    assert_eq!(up.n_uncertain(), 6);
+    let limits = [47.84; 6];
+    let pe = point_to_point(exact, ue, &motion(), Some(&limits)).unwrap();
+    let pp = point_to_point(padded, up, &motion(), Some(&limits)).unwrap();
+    for tangent in [Tangent::Automatic, Tangent::Hand] {
+        let g = pe
+            .family()
+            .curve(&pe.family().min_norm_guess().unwrap())
+            .unwrap();
+        let a = rollout_with(pe.system(), &g, pe.grid(), tangent).unwrap();
+        let b = rollout_with(pp.system(), &g, pp.grid(), tangent).unwrap();
+        for i in 0..a.len() {
+            assert_eq!(a.x_at(i), b.x_at(i));
+            assert_eq!(a.u_at(i), b.u_at(i));
+            for (ra, rb) in a.theta_at(i).iter().zip(b.theta_at(i)) {
+                assert_eq!(ra[..], rb[..6]);
+                assert!(rb[6..].iter().all(|&v| v == 0.0));
+            }
+        }
+    }
+    let shapes = [
+        sensitivity_tubes::TubeShape::Hyperbox,
+        sensitivity_tubes::TubeShape::Ellipsoid,
+        sensitivity_tubes::TubeShape::Superquadric { k: 10.0 },
+    ];
+    let g = pe
+        .family()
+        .curve(&pe.family().min_norm_guess().unwrap())
+        .unwrap();
+    let (ea, eb) = (
+        pe.evaluate(&g, &shapes).unwrap(),
+        pp.evaluate(&g, &shapes).unwrap(),
+    );
+    assert_eq!(ea.cost.to_bits(), eb.cost.to_bits());
+    assert_eq!(ea.margin, eb.margin);
+    assert_eq!(ea.peak, eb.peak);
+    for path in [Path::Hand, Path::Lanes] {
+        let cfg = PlannerConfig {
+            samples: 16,
+            max_iterations: 6,
+            seed: 3,
+            path,
+            ..PlannerConfig::default()
+        };
+        let ra = Planner::new(&pe, cfg.clone())
+            .unwrap()
+            .optimise(&mut sensitivity_tubes::planner::NoObserver)
+            .unwrap();
+        let rb = Planner::new(&pp, cfg)
+            .unwrap()
+            .optimise(&mut sensitivity_tubes::planner::NoObserver)
+            .unwrap();
+        assert_eq!(ra.score.cost.to_bits(), rb.score.cost.to_bits(), "{path:?}");
+        assert_eq!(ra.free, rb.free, "{path:?}");
+    }
+}
+
+/// The run-time entry point: any joint count up to `MAX_DOF`, any parameter count up to 16,
+/// and typed errors beyond.
+#[test]
+fn with_arm_takes_run_time_sizes() {
+    use sensitivity_tubes::systems::arm_loop::{ArmJob, with_arm};
+    struct Width;
+    impl ArmJob for Width {
+        type Output = (usize, usize, usize);
+        fn run<const NP: usize>(self, arm: ArmLoop<NP>, unc: Uncertainty<NP>) -> Self::Output {
+            assert_eq!(unc.n_uncertain(), arm.n_uncertain());
+            (NP, arm.dof(), arm.n_uncertain())
+        }
+    }
+    let model = Model::from_dh(&ur10e()).unwrap();
+    let masses = |n: usize| -> Vec<(Parameter, f64)> {
+        (0..n)
+            .map(|i| (Parameter::LinkMass(i), 0.2 * model.bodies()[i].mass))
+            .collect()
+    };
+    assert_eq!(
+        with_arm(model.clone(), None, &masses(6), &UR_Q0, Width).unwrap(),
+        (6, 6, 6)
+    );
+    assert_eq!(
+        with_arm(model.clone(), None, &masses(3), &UR_Q0, Width).unwrap(),
+        (4, 6, 3)
+    );
+    let payload = Some(Payload::solid_cylinder(5.0, [0.0, 0.0, 0.05], 0.05, 0.1));
+    let mut rich = masses(6);
+    rich.push((Parameter::PayloadMass, 5.0));
+    assert_eq!(
+        with_arm(model.clone(), payload, &rich, &UR_Q0, Width).unwrap(),
+        (8, 6, 7)
+    );
+    let mut many = masses(6);
+    for j in 0..6 {
+        many.push((Parameter::Armature(j), 0.01));
+    }
+    let with_friction = model
+        .clone()
+        .with_friction(&[1.0; 6], &[2.0; 6])
+        .unwrap()
+        .with_armature(&[0.1; 6])
+        .unwrap();
+    many.extend((0..4).map(|j| (Parameter::Viscous(j), 0.5)));
+    assert_eq!(
+        with_arm(with_friction.clone(), None, &many, &UR_Q0, Width).unwrap(),
+        (16, 6, 16)
+    );
+    many.push((Parameter::Viscous(4), 0.5));
+    assert!(with_arm(with_friction, None, &many, &UR_Q0, Width).is_err());
+    assert!(with_arm(model.clone(), None, &[], &UR_Q0, Width).is_err());
+    // a wrong q0 length, a parameter on a joint that is not there
+    assert!(with_arm(model.clone(), None, &masses(6), &UR_Q0[..5], Width).is_err());
+    assert!(
+        with_arm(
+            model.clone(),
+            None,
+            &[(Parameter::LinkMass(6), 1.0)],
+            &UR_Q0,
+            Width
+        )
+        .is_err()
+    );
+    // a link mass that becomes negative at a vertex
+    let m2 = 1.2 * model.bodies()[2].mass;
+    assert!(with_arm(model, None, &[(Parameter::LinkMass(2), m2)], &UR_Q0, Width).is_err());
+}
+
+/// A 5-joint chain (the UR10e cut at its fifth joint) plans from the same build, and its hand
+/// tangent equals automatic differentiation.
+#[test]
+fn a_five_joint_chain_runs_on_the_same_build() {
+    let dh = ur10e();
+    let full = Model::from_dh(&dh).unwrap();
+    let bodies = full.bodies()[..5].to_vec();
+    let five = Model::new(
+        "ur10e-5",
+        full.root(),
+        full.links()[4].clone(),
+        full.links()[..5].to_vec(),
+        full.joints()[..5].to_vec(),
+        bodies,
+        arm::Placement::from_xyz_rpy([0.0; 3], [0.0; 3]),
+    )
+    .unwrap();
+    assert_eq!(five.dof(), 5);
+    let masses: Vec<Parameter> = (0..5).map(Parameter::LinkMass).collect();
+    let arm = ArmLoop::<6>::new(five, None, &masses, &UR_Q0[..5]).unwrap();
+    let deltas: Vec<f64> = arm.nominal()[..5].iter().map(|m| 0.2 * m).collect();
+    let unc = arm.uncertainty(&deltas).unwrap();
+    let motion = PointToPoint {
+        q0: UR_Q0[..5].to_vec(),
+        qf: UR_QF[..5].to_vec(),
+        tf: 1.0,
+        ts: 0.005,
+        integrator: Integrator::Euler,
+    };
+    let pb = point_to_point(arm, unc, &motion, Some(&[60.0; 5])).unwrap();
+    let g = pb
+        .family()
+        .curve(&pb.family().min_norm_guess().unwrap())
+        .unwrap();
+    let a = rollout_with(pb.system(), &g, pb.grid(), Tangent::Automatic).unwrap();
+    let b = rollout_with(pb.system(), &g, pb.grid(), Tangent::Hand).unwrap();
+    let (ua, ta) = flat(&a);
+    let (ub, tb) = flat(&b);
+    assert_eq!(ua.len(), a.len() * 5);
+    assert!(rel(&ub, &ua) < 1e-12, "u {}", rel(&ub, &ua));
+    assert!(rel(&tb, &ta) < 1e-9, "theta {}", rel(&tb, &ta));
+    // the tip reaches the goal's neighbourhood: the loop tracks the reference
+    let last = a.x_at(a.len() - 1);
+    for j in 0..5 {
+        assert!((last[j] - UR_QF[j]).abs() < 0.05, "joint {j}: {}", last[j]);
+    }
 }

@@ -54,7 +54,7 @@
 //! the UR and Panda files: `rpy` multiples of π/2) are applied as exact permutations, and axes
 //! along a coordinate axis as plane rotations; anything else takes the general formulas.
 
-use super::chain::{Frame, ldlt_factor, ldlt_substitute};
+use super::chain::{Frame, ldlt_factor_n, ldlt_substitute_n};
 use crate::dual::Real;
 use crate::error::{Error, Result, check_finite};
 
@@ -63,6 +63,11 @@ pub const GRAVITY: [f64; 3] = [0.0, 0.0, -9.81];
 
 /// Default smoothing velocity `v_s` of the Coulomb friction `f_c tanh(q̇ / v_s)` (rad/s or m/s).
 pub const COULOMB_VELOCITY: f64 = 0.01;
+
+/// The most joints of a chain that the closed loop ([`super::arm_loop::ArmLoop`]) and the
+/// run-time entry points take: the capacity of their fixed-size [`Data`] workspaces. Seven
+/// covers the UR arms and the Franka Panda; a longer chain is refused with a typed error.
+pub const MAX_DOF: usize = 7;
 
 /// A 3×3 matrix, row-major.
 pub type Mat3 = [[f64; 3]; 3];
@@ -625,23 +630,44 @@ impl Model {
         self.rechecked()
     }
 
-    /// The model's own parameters (bodies, armature, damping, friction) for `N` joints.
+    /// The model's own parameters (bodies, armature, damping, friction) in arrays of capacity
+    /// `N ≥` [`dof`](Self::dof) (the entries past the chain's joints are zero).
     ///
-    /// Errors: [`Error::DimensionMismatch`] when the chain does not have `N` joints.
+    /// Errors: [`Error::OutOfRange`] when the chain has more than `N` joints.
     pub fn parameters<const N: usize>(&self) -> Result<Parameters<f64, N>> {
-        self.check_dof(N)?;
+        self.check_capacity(N)?;
+        let joint = |i: usize| self.joints.get(i);
         Ok(Parameters {
-            bodies: std::array::from_fn(|i| self.bodies[i].dynamic_parameters()),
-            armature: std::array::from_fn(|i| self.joints[i].armature),
-            viscous: std::array::from_fn(|i| self.joints[i].damping),
-            coulomb: std::array::from_fn(|i| self.joints[i].friction),
+            bodies: std::array::from_fn(|i| {
+                self.bodies
+                    .get(i)
+                    .map_or([0.0; 10], Inertia::dynamic_parameters)
+            }),
+            armature: std::array::from_fn(|i| joint(i).map_or(0.0, |j| j.armature)),
+            viscous: std::array::from_fn(|i| joint(i).map_or(0.0, |j| j.damping)),
+            coulomb: std::array::from_fn(|i| joint(i).map_or(0.0, |j| j.friction)),
         })
     }
 
-    /// Checks that the chain has `n` joints, as the algorithms over [`Data<S, n>`](Data)
-    /// require (they panic on a model of another size).
+    /// Checks that the chain has exactly `n` joints.
     pub fn check_dof(&self, n: usize) -> Result<()> {
         crate::error::check_len("moving joints of the chain", n, self.joints.len())?;
+        self.check_capacity(n)
+    }
+
+    /// Checks that the chain fits the algorithms over [`Data<S, N>`](Data) with `N = capacity`:
+    /// at most `capacity` joints (the algorithms run over the first [`dof`](Self::dof) entries
+    /// of their fixed-size arrays, and panic on a chain longer than them), finite gravity and a
+    /// positive Coulomb smoothing velocity.
+    ///
+    /// Errors: [`Error::OutOfRange`] naming what is wrong.
+    pub fn check_capacity(&self, capacity: usize) -> Result<()> {
+        if self.joints.len() > capacity {
+            return Err(Error::OutOfRange {
+                what: "moving joints of the chain (more than the workspace holds)",
+                value: self.joints.len() as f64,
+            });
+        }
         check_finite("gravity", &self.gravity)?;
         if !(self.coulomb_velocity.is_finite() && self.coulomb_velocity > 0.0) {
             return Err(Error::OutOfRange {
@@ -922,9 +948,12 @@ impl Geometry {
 // ---------------------------------------------------------------------------------------------
 // Data.
 
-/// Workspace and results of the algorithms for a chain of `N` joints on scalar `S`.
+/// Workspace and results of the algorithms for a chain of at most `N` joints on scalar `S`.
 ///
-/// Fixed-size arrays only: it lives on the stack and the algorithms never allocate.
+/// Fixed-size arrays only: it lives on the stack and the algorithms never allocate. `N` is a
+/// capacity: the algorithms use the first [`Model::dof`] entries of every array (the joint
+/// count is a run-time value, so one build serves every arm of up to `N` joints; the closed
+/// loop uses [`MAX_DOF`]), and the entries past them stay zero.
 #[derive(Debug, Clone, Copy)]
 pub struct Data<S, const N: usize> {
     sincos: [(S, S); N],
@@ -974,8 +1003,9 @@ impl<S: Real, const N: usize> Default for Data<S, N> {
 
 /// The joint placements at `q`: `sin/cos` of the revolute joints and the origin offsets `p_i`.
 #[inline(always)]
-fn place<S: Real, const N: usize>(model: &Model, data: &mut Data<S, N>, q: &[S; N]) {
-    for i in 0..N {
+fn place<S: Real, const N: usize>(model: &Model, data: &mut Data<S, N>, q: &[S]) {
+    let n = model.dof();
+    for i in 0..n {
         let g = &model.geometry[i];
         data.sincos[i] = g.sincos(q[i]);
         // revolute joints use the constant `t_i` directly (fewer dual products)
@@ -1022,10 +1052,11 @@ fn prismatic_offset<S: Real>(g: &Geometry, q: S) -> [S; 3] {
 fn forward_pass<S: Real, const N: usize>(
     model: &Model,
     data: &mut Data<S, N>,
-    qd: &[S; N],
-    qdd: &[S; N],
+    qd: &[S],
+    qdd: &[S],
     gravity_on: bool,
 ) {
+    let n = model.dof();
     let z = S::zero();
     let (mut w, mut wd) = ([z; 3], [z; 3]);
     let mut acc = if gravity_on {
@@ -1034,7 +1065,7 @@ fn forward_pass<S: Real, const N: usize>(
     } else {
         [z; 3]
     };
-    for i in 0..N {
+    for i in 0..n {
         let g = &model.geometry[i];
         let sc = data.sincos[i];
         // ā = a + ω̇ × p + ω × (ω × p), with ω̇ × p = −p × ω̇
@@ -1093,7 +1124,7 @@ fn backward_pass<S: Real, const N: usize>(
     let z = S::zero();
     let mut tau = [z; N];
     let (mut n, mut f) = ([z; 3], [z; 3]);
-    for i in (0..=top.min(N - 1)).rev() {
+    for i in (0..=top.min(model.dof() - 1)).rev() {
         let (ni, fi) = (moment[i], force[i]);
         if i < top {
             let g = &model.geometry[i + 1];
@@ -1120,12 +1151,13 @@ fn backward_pass<S: Real, const N: usize>(
 fn add_joint_terms<S: Real, const N: usize>(
     model: &Model,
     params: &Parameters<S, N>,
-    qd: &[S; N],
-    qdd: Option<&[S; N]>,
+    qd: &[S],
+    qdd: Option<&[S]>,
     tau: &mut [S; N],
 ) {
+    let n = model.dof();
     let inv_vs = 1.0 / model.coulomb_velocity;
-    for i in 0..N {
+    for i in 0..n {
         let mut t =
             tau[i] + params.viscous[i] * qd[i] + params.coulomb[i] * (qd[i] * inv_vs).tanh();
         if let Some(qdd) = qdd {
@@ -1137,15 +1169,15 @@ fn add_joint_terms<S: Real, const N: usize>(
 
 /// Inverse dynamics (recursive Newton–Euler, see the module docs):
 /// `τ = M(q)q̈ + C(q, q̇)q̇ + g(q) + J_a q̈ + b q̇ + f_c tanh(q̇ / v_s)`; also stored in
-/// `data.tau`. Panics when the model does not have `N` joints (check with
-/// [`Model::check_dof`]).
+/// `data.tau`. Panics when the model has more than `N` joints (check with
+/// [`Model::check_capacity`]); `q`, `q̇`, `q̈` hold at least [`Model::dof`] values.
 pub fn rnea<S: Real, const N: usize>(
     model: &Model,
     data: &mut Data<S, N>,
     params: &Parameters<S, N>,
-    q: &[S; N],
-    qd: &[S; N],
-    qdd: &[S; N],
+    q: &[S],
+    qd: &[S],
+    qdd: &[S],
 ) -> [S; N] {
     place(model, data, q);
     rnea_placed(model, data, params, qd, qdd, true)
@@ -1157,12 +1189,13 @@ fn rnea_placed<S: Real, const N: usize>(
     model: &Model,
     data: &mut Data<S, N>,
     params: &Parameters<S, N>,
-    qd: &[S; N],
-    qdd: &[S; N],
+    qd: &[S],
+    qdd: &[S],
     gravity_on: bool,
 ) -> [S; N] {
+    let n = model.dof();
     forward_pass(model, data, qd, qdd, gravity_on);
-    for i in 0..N {
+    for i in 0..n {
         let (n, f) = body_wrench(
             &params.bodies[i],
             data.omega[i],
@@ -1173,7 +1206,7 @@ fn rnea_placed<S: Real, const N: usize>(
         data.force[i] = f;
     }
     let d = &*data;
-    let mut tau = backward_pass(model, &d.sincos, &d.offset, N - 1, &d.moment, &d.force);
+    let mut tau = backward_pass(model, &d.sincos, &d.offset, n - 1, &d.moment, &d.force);
     add_joint_terms(model, params, qd, Some(qdd), &mut tau);
     data.tau = tau;
     tau
@@ -1185,13 +1218,14 @@ pub fn rnea_nominal<S: Real, const N: usize>(
     model: &Model,
     data: &mut Data<S, N>,
     params: &Parameters<f64, N>,
-    q: &[S; N],
-    qd: &[S; N],
-    qdd: &[S; N],
+    q: &[S],
+    qd: &[S],
+    qdd: &[S],
 ) -> [S; N] {
+    let n = model.dof();
     place(model, data, q);
     forward_pass(model, data, qd, qdd, true);
-    for i in 0..N {
+    for i in 0..n {
         let (n, f) = body_wrench_c(
             &params.bodies[i],
             data.omega[i],
@@ -1202,9 +1236,9 @@ pub fn rnea_nominal<S: Real, const N: usize>(
         data.force[i] = f;
     }
     let d = &*data;
-    let mut tau = backward_pass(model, &d.sincos, &d.offset, N - 1, &d.moment, &d.force);
+    let mut tau = backward_pass(model, &d.sincos, &d.offset, n - 1, &d.moment, &d.force);
     let inv_vs = 1.0 / model.coulomb_velocity;
-    for i in 0..N {
+    for i in 0..n {
         let mut t = tau[i];
         if params.viscous[i] != 0.0 {
             t += qd[i] * params.viscous[i];
@@ -1240,7 +1274,7 @@ pub fn gravity<S: Real, const N: usize>(
     model: &Model,
     data: &mut Data<S, N>,
     params: &Parameters<S, N>,
-    q: &[S; N],
+    q: &[S],
 ) -> [S; N] {
     let z = [S::zero(); N];
     rnea(model, data, params, q, &z, &z)
@@ -1251,8 +1285,8 @@ pub fn nonlinear_effects<S: Real, const N: usize>(
     model: &Model,
     data: &mut Data<S, N>,
     params: &Parameters<S, N>,
-    q: &[S; N],
-    qd: &[S; N],
+    q: &[S],
+    qd: &[S],
 ) -> [S; N] {
     rnea(model, data, params, q, qd, &[S::zero(); N])
 }
@@ -1262,8 +1296,8 @@ pub fn coriolis_times_qdot<S: Real, const N: usize>(
     model: &Model,
     data: &mut Data<S, N>,
     params: &Parameters<S, N>,
-    q: &[S; N],
-    qd: &[S; N],
+    q: &[S],
+    qd: &[S],
 ) -> [S; N] {
     let mut rigid = *params;
     rigid.viscous = [S::zero(); N];
@@ -1278,7 +1312,7 @@ pub fn crba<S: Real, const N: usize>(
     model: &Model,
     data: &mut Data<S, N>,
     params: &Parameters<S, N>,
-    q: &[S; N],
+    q: &[S],
 ) -> [[S; N]; N] {
     place(model, data, q);
     crba_placed(model, data, params);
@@ -1292,15 +1326,16 @@ fn crba_placed<S: Real, const N: usize>(
     data: &mut Data<S, N>,
     params: &Parameters<S, N>,
 ) {
+    let n = model.dof();
     let z = S::zero();
     // composite (m, h, I) of bodies i..n in frame i
     let mut m = z;
     let mut h = [z; 3];
     let mut inertia = [z; 6]; // xx, xy, yy, xz, yz, zz (Pinocchio order)
     let mut mm = [[z; N]; N];
-    for i in (0..N).rev() {
+    for i in (0..n).rev() {
         let pi = &params.bodies[i];
-        if i + 1 < N {
+        if i + 1 < n {
             // carry the composite of i+1.. into frame i
             let g = &model.geometry[i + 1];
             let sc = data.sincos[i + 1];
@@ -1363,7 +1398,7 @@ fn crba_placed<S: Real, const N: usize>(
             mm[i][j] = v;
         }
     }
-    for i in 0..N {
+    for i in 0..n {
         mm[i][i] += params.armature[i];
     }
     data.mass_matrix = mm;
@@ -1438,20 +1473,21 @@ pub fn forward_dynamics<S: Real, const N: usize>(
     model: &Model,
     data: &mut Data<S, N>,
     params: &Parameters<S, N>,
-    q: &[S; N],
-    qd: &[S; N],
-    tau: &[S; N],
+    q: &[S],
+    qd: &[S],
+    tau: &[S],
 ) -> [S; N] {
+    let n = model.dof();
     place(model, data, q);
     let bias = rnea_placed(model, data, params, qd, &[S::zero(); N], true);
     crba_placed(model, data, params);
     let mut b = [S::zero(); N];
-    for i in 0..N {
+    for i in 0..n {
         b[i] = tau[i] - bias[i];
     }
     let mut m = data.mass_matrix;
-    if ldlt_factor(&mut m) {
-        ldlt_substitute(&m, &mut b);
+    if ldlt_factor_n(&mut m, n) {
+        ldlt_substitute_n(&m, &mut b, n);
     } else {
         b = [S::cst(f64::NAN); N];
     }
@@ -1469,20 +1505,21 @@ pub fn joint_torque_regressor<const N: usize>(
     qd: &[f64; N],
     qdd: &[f64; N],
 ) -> [[[f64; 10]; N]; N] {
+    let n = model.dof();
     let mut data = Data::<f64, N>::new();
     place(model, &mut data, q);
     forward_pass(model, &mut data, qd, qdd, true);
     let mut y = [[[0.0; 10]; N]; N];
-    for k in 0..N {
+    for k in 0..n {
         for e in 0..10 {
             let mut pi = [0.0; 10];
             pi[e] = 1.0;
-            let (n, f) = body_wrench(&pi, data.omega[k], data.domega[k], data.acc[k]);
+            let (nk, fk) = body_wrench(&pi, data.omega[k], data.domega[k], data.acc[k]);
             let (mut moment, mut force) = ([[0.0; 3]; N], [[0.0; 3]; N]);
-            moment[k] = n;
-            force[k] = f;
+            moment[k] = nk;
+            force[k] = fk;
             let tau = backward_pass(model, &data.sincos, &data.offset, k, &moment, &force);
-            for i in 0..N {
+            for i in 0..n {
                 y[i][k][e] = tau[i];
             }
         }
@@ -1492,12 +1529,13 @@ pub fn joint_torque_regressor<const N: usize>(
 
 /// The pose of every link frame and of the tip in the root frame at `q`: `N + 1` frames, the
 /// tip last.
-pub fn forward_kinematics<S: Real, const N: usize>(model: &Model, q: &[S; N]) -> Vec<Frame<S>> {
+pub fn forward_kinematics<S: Real>(model: &Model, q: &[S]) -> Vec<Frame<S>> {
+    let n = model.dof();
     let (z, o) = (S::zero(), S::one());
     let mut rot = [[o, z, z], [z, o, z], [z, z, o]];
     let mut pos = [z; 3];
-    let mut out = Vec::with_capacity(N + 1);
-    for i in 0..N {
+    let mut out = Vec::with_capacity(n + 1);
+    for i in 0..n {
         let g = &model.geometry[i];
         let sc = g.sincos(q[i]);
         let p = if g.prismatic {
@@ -1542,13 +1580,13 @@ pub fn forward_kinematics<S: Real, const N: usize>(model: &Model, q: &[S; N]) ->
 }
 
 /// The tip pose alone (the last frame of [`forward_kinematics`]).
-pub fn tip_pose<S: Real, const N: usize>(model: &Model, q: &[S; N]) -> Frame<S> {
-    forward_kinematics(model, q)[N]
+pub fn tip_pose<S: Real>(model: &Model, q: &[S]) -> Frame<S> {
+    forward_kinematics(model, q)[model.dof()]
 }
 
 /// The root, every link frame and the tip at configuration `q` as (position, orientation), for
 /// drawing the arm ([`crate::record::Recorder::arm`]).
-pub fn link_poses<const N: usize>(model: &Model, q: &[f64; N]) -> Vec<(glam::DVec3, glam::DQuat)> {
+pub fn link_poses(model: &Model, q: &[f64]) -> Vec<(glam::DVec3, glam::DQuat)> {
     std::iter::once((glam::DVec3::ZERO, glam::DQuat::IDENTITY))
         .chain(forward_kinematics(model, q).iter().map(|f| {
             let r = f.rotation;
@@ -1568,7 +1606,7 @@ pub fn link_poses<const N: usize>(model: &Model, q: &[f64; N]) -> Vec<(glam::DVe
 /// The tip position along a rollout and its hyperbox tube half-extents per axis: the tip's
 /// sensitivity is `J(q) Π_q`, obtained exactly by the forward kinematics on dual numbers
 /// whose tangents are the rows of `Π_q`.
-pub fn tip_tube<const N: usize, const NP: usize>(
+pub fn tip_tube<const NP: usize>(
     model: &Model,
     traj: &crate::sensitivity::Trajectory<NP>,
     uncertainty: &crate::tube::Uncertainty<NP>,
@@ -1578,7 +1616,7 @@ pub fn tip_tube<const N: usize, const NP: usize>(
         .map(|i| {
             let x = traj.x_at(i);
             let pi = traj.pi_at(i);
-            let q: [Dual<NP>; N] = std::array::from_fn(|j| Dual::new(x[j], pi[j]));
+            let q: Vec<Dual<NP>> = (0..model.dof()).map(|j| Dual::new(x[j], pi[j])).collect();
             let p = tip_pose(model, &q).translation;
             (
                 [p[0].re, p[1].re, p[2].re],
@@ -1651,14 +1689,15 @@ pub(crate) fn forward_dynamics_parameter_derivative<T, D, const N: usize, const 
     values: &mut Data<T, N>,
     nominal: &Parameters<T, N>,
     jac: &ParameterJacobian<N, NP>,
-    qd: &[T; N],
-    qdd: &[T; N],
+    qd: &[T],
+    qdd: &[T],
 ) -> Option<[[T; NP]; N]>
 where
     T: Real<Re = T>,
     D: Real<Re = T>,
 {
-    for i in 0..N {
+    let n = model.dof();
+    for i in 0..n {
         let (s, c) = data.sincos[i];
         values.sincos[i] = (s.real(), c.real());
         let o = &data.offset[i];
@@ -1670,7 +1709,7 @@ where
     }
     crba_placed(model, values, nominal);
     let mut m = values.mass_matrix;
-    if !ldlt_factor(&mut m) {
+    if !ldlt_factor_n(&mut m, n) {
         return None;
     }
     let inv_vs = 1.0 / model.coulomb_velocity;
@@ -1692,7 +1731,7 @@ where
             }
             None => [T::zero(); N],
         };
-        for i in 0..N {
+        for i in 0..n {
             let (ja, b, fc) = (jac.armature[j][i], jac.viscous[j][i], jac.coulomb[j][i]);
             let mut t = col[i];
             if ja != 0.0 {
@@ -1706,8 +1745,8 @@ where
             }
             col[i] = -t;
         }
-        ldlt_substitute(&m, &mut col);
-        for i in 0..N {
+        ldlt_substitute_n(&m, &mut col, n);
+        for i in 0..n {
             out[i][j] = col[i];
         }
     }

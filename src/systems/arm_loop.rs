@@ -14,9 +14,20 @@
 //! §9.5) needs only `∂q̈/∂p = −M⁻¹ Σ (∂τ/∂π)(∂π/∂p)` at `(q, q̇, v)`: the tangents `∂π/∂p` are
 //! computed once, with dual numbers, when the loop is built, and the torque derivatives come
 //! from one backward Newton–Euler pass over the controller's own kinematics.
+//!
+//! # Sizes at run time
+//!
+//! The joint count is the model's, read at run time: the dynamics run over the first
+//! [`Model::dof`] entries of fixed-size workspaces of capacity [`MAX_DOF`]. The number of
+//! uncertain parameters is the width `NP` of the sensitivity, a compile-time constant of the
+//! hot kernels; [`with_arm`] takes any set of 1 to 16 parameters at run time and runs the
+//! caller's generic [`ArmJob`] at the smallest width of [`PARAMETER_CAPACITIES`] that holds it,
+//! padding with zero columns that leave every number unchanged bit for bit. Code that knows
+//! its parameters when it is written (the `ur10e` and `mpc_ur10e` examples) names the exact
+//! width, `ArmLoop::<6>`.
 
 use super::arm::{
-    Data, Inertia, Model, ParameterJacobian, Parameters, Placement, forward_dynamics,
+    Data, Inertia, MAX_DOF, Model, ParameterJacobian, Parameters, Placement, forward_dynamics,
     forward_dynamics_parameter_derivative, is_physically_consistent, rnea_nominal,
 };
 use crate::dual::{Dual, Real, Scalar};
@@ -131,42 +142,59 @@ impl Payload {
     }
 }
 
-/// A serial arm under computed torque with `N` joints and `NP` uncertain parameters (see the
-/// module docs).
+/// A serial arm under computed torque (see the module docs) with up to [`MAX_DOF`] joints
+/// and up to `NP` uncertain parameters, both counts chosen at run time: the joint count is
+/// the model's, and `NP` is the number of sensitivity columns, of which the first
+/// [`n_uncertain`](Self::n_uncertain) are the chosen parameters and the rest, if any, are
+/// padding that no parameter moves (zero columns; [`with_arm`] picks the capacity).
 #[derive(Debug, Clone)]
-pub struct ArmLoop<const N: usize, const NP: usize> {
+pub struct ArmLoop<const NP: usize> {
     model: Model,
     payload: Option<Payload>,
-    uncertain: [Parameter; NP],
+    uncertain: Vec<Parameter>,
     nominal: [f64; NP],
-    base: Parameters<f64, N>,
-    jacobian: ParameterJacobian<N, NP>,
+    /// The model's own dynamic parameters (no payload).
+    own: Parameters<f64, MAX_DOF>,
+    /// The nominal ones, `π(p_n)`.
+    base: Parameters<f64, MAX_DOF>,
+    jacobian: ParameterJacobian<MAX_DOF, NP>,
     /// Proportional gain `K_p` (same on every joint).
     pub kp: f64,
     /// Derivative gain `K_d`.
     pub kd: f64,
-    /// Initial configuration `q(0)` (the arm starts at rest).
-    pub q0: [f64; N],
+    /// Initial configuration `q(0)` (the arm starts at rest; one value per joint).
+    q0: Vec<f64>,
 }
 
-impl<const N: usize, const NP: usize> ArmLoop<N, NP> {
+impl<const NP: usize> ArmLoop<NP> {
     /// The closed loop of `model` holding `payload` (if any) with the uncertain parameters
-    /// `uncertain` (their nominal values are the model's and the payload's), gains
-    /// `K_p = 100`, `K_d = 10`, starting at rest at `q0`.
+    /// `uncertain` (their nominal values are the model's and the payload's; at most `NP`, the
+    /// columns past them are padding), gains `K_p = 100`, `K_d = 10`, starting at rest at
+    /// `q0` (one value per joint).
     ///
-    /// Errors: the model does not have `N` joints; a parameter names a body or joint that does
-    /// not exist, an index outside `0..10` or `0..3`, a payload parameter without a payload,
-    /// or appears twice (also a link mass together with a dynamic parameter of that link);
-    /// a nominal mass that is not positive; a payload with a negative or non-finite value;
-    /// `q0` not finite.
+    /// Errors: the model has more than [`MAX_DOF`] joints, `q0` does not have one value per
+    /// joint or is not finite; more than `NP` parameters; a parameter names a body or joint
+    /// that does not exist, an index outside `0..10` or `0..3`, a payload parameter without a
+    /// payload, or appears twice (also a link mass together with a dynamic parameter of that
+    /// link); a nominal mass that is not positive; a payload with a negative or non-finite
+    /// value.
     pub fn new(
         model: Model,
         payload: Option<Payload>,
-        uncertain: [Parameter; NP],
-        q0: [f64; N],
+        uncertain: &[Parameter],
+        q0: &[f64],
     ) -> Result<Self> {
-        model.check_dof(N)?;
-        crate::error::check_finite("initial configuration", &q0)?;
+        model.check_capacity(MAX_DOF)?;
+        let n = model.dof();
+        crate::error::check_len("initial configuration (one value per joint)", n, q0.len())?;
+        crate::error::check_finite("initial configuration", q0)?;
+        if uncertain.len() > NP {
+            return Err(Error::DimensionMismatch {
+                what: "uncertain parameters (more than the sensitivity's columns)",
+                expected: NP,
+                got: uncertain.len(),
+            });
+        }
         if let Some(p) = &payload {
             crate::error::check_finite("payload centre of mass", &p.com)?;
             crate::error::check_finite("payload inertia", &p.unit_inertia)?;
@@ -177,7 +205,7 @@ impl<const N: usize, const NP: usize> ArmLoop<N, NP> {
                 });
             }
         }
-        let model_params = model.parameters::<N>()?;
+        let model_params = model.parameters::<MAX_DOF>()?;
         let mut nominal = [0.0; NP];
         for (j, par) in uncertain.iter().enumerate() {
             let bad = |what| {
@@ -186,7 +214,7 @@ impl<const N: usize, const NP: usize> ArmLoop<N, NP> {
                     value: j as f64,
                 })
             };
-            let body_ok = |i: usize| i < N;
+            let body_ok = |i: usize| i < n;
             nominal[j] = match *par {
                 Parameter::LinkMass(i) if body_ok(i) => {
                     let m = model.bodies()[i].mass;
@@ -209,9 +237,9 @@ impl<const N: usize, const NP: usize> ArmLoop<N, NP> {
                     Some(p) => p.com[a],
                     None => return bad("uncertain payload parameter without a payload (index)"),
                 },
-                Parameter::Viscous(i) if i < N => model_params.viscous[i],
-                Parameter::Coulomb(i) if i < N => model_params.coulomb[i],
-                Parameter::Armature(i) if i < N => model_params.armature[i],
+                Parameter::Viscous(i) if i < n => model_params.viscous[i],
+                Parameter::Coulomb(i) if i < n => model_params.coulomb[i],
+                Parameter::Armature(i) if i < n => model_params.armature[i],
                 _ => return bad("uncertain parameter out of range (index)"),
             };
             for other in &uncertain[..j] {
@@ -229,12 +257,13 @@ impl<const N: usize, const NP: usize> ArmLoop<N, NP> {
         let mut arm = Self {
             model,
             payload,
-            uncertain,
+            uncertain: uncertain.to_vec(),
             nominal,
+            own: model_params,
             base: model_params,
             kp: 100.0,
             kd: 10.0,
-            q0,
+            q0: q0.to_vec(),
             jacobian: ParameterJacobian::of(&model_params.cast()),
         };
         arm.base = arm.parameters_at(&nominal);
@@ -251,13 +280,41 @@ impl<const N: usize, const NP: usize> ArmLoop<N, NP> {
     pub fn payload(&self) -> Option<&Payload> {
         self.payload.as_ref()
     }
-    /// The uncertain parameters, in the order of the sensitivity columns.
-    pub fn uncertain(&self) -> &[Parameter; NP] {
+    /// The uncertain parameters, in the order of the sensitivity columns (the first
+    /// [`n_uncertain`](Self::n_uncertain) columns; the others are padding).
+    pub fn uncertain(&self) -> &[Parameter] {
         &self.uncertain
     }
-    /// The nominal dynamic parameters (payload included).
-    pub fn nominal_parameters(&self) -> &Parameters<f64, N> {
+    /// The number of chosen uncertain parameters (`≤ NP`).
+    pub fn n_uncertain(&self) -> usize {
+        self.uncertain.len()
+    }
+    /// The number of joints.
+    pub fn dof(&self) -> usize {
+        self.model.dof()
+    }
+    /// The initial configuration `q(0)`.
+    pub fn q0(&self) -> &[f64] {
+        &self.q0
+    }
+    /// The nominal dynamic parameters (payload included), in arrays of capacity [`MAX_DOF`].
+    pub fn nominal_parameters(&self) -> &Parameters<f64, MAX_DOF> {
         &self.base
+    }
+    /// The box `p_n ± Δp` with the half-widths `half_width` of the chosen parameters (one
+    /// each, in their order), padded to `NP` columns ([`Uncertainty::boxed_padded`]).
+    ///
+    /// [`Uncertainty::boxed_padded`]: crate::tube::Uncertainty::boxed_padded
+    ///
+    /// Errors: not one half-width per chosen parameter, or one that is not finite and
+    /// positive.
+    pub fn uncertainty(&self, half_width: &[f64]) -> Result<crate::tube::Uncertainty<NP>> {
+        crate::error::check_len(
+            "half-widths (one per uncertain parameter)",
+            self.uncertain.len(),
+            half_width.len(),
+        )?;
+        crate::tube::Uncertainty::boxed_padded(self.nominal, half_width)
     }
 
     /// Checks that every parameter vector of `uncertainty`'s box describes a physical arm:
@@ -270,10 +327,10 @@ impl<const N: usize, const NP: usize> ArmLoop<N, NP> {
     /// Errors: [`Error::OutOfRange`] naming the first offending body or joint (its index), or
     /// more than 20 uncertain parameters (2²⁰ vertices).
     pub fn check_uncertainty(&self, uncertainty: &crate::tube::Uncertainty<NP>) -> Result<()> {
-        if NP > 20 {
+        if uncertainty.n_uncertain() > 20 {
             return Err(Error::OutOfRange {
                 what: "uncertain parameters for the vertex check (at most 20)",
-                value: NP as f64,
+                value: uncertainty.n_uncertain() as f64,
             });
         }
         if let Some(p) = &self.payload {
@@ -296,15 +353,15 @@ impl<const N: usize, const NP: usize> ArmLoop<N, NP> {
             for (k, b) in params.bodies.iter().enumerate() {
                 if !is_physically_consistent(b, 1e-12) {
                     return Err(Error::OutOfRange {
-                        what: "body that is not physically consistent at a vertex of the box (index)",
+                        what: "index of the first body that is not physically consistent (a mass or an inertia that is not positive) at a vertex of the box",
                         value: k as f64,
                     });
                 }
             }
-            for i in 0..N {
+            for i in 0..self.dof() {
                 if params.armature[i] < 0.0 || params.viscous[i] < 0.0 || params.coulomb[i] < 0.0 {
                     return Err(Error::OutOfRange {
-                        what: "joint with negative armature or friction at a vertex of the box (index)",
+                        what: "index of the first joint with a negative armature or friction at a vertex of the box",
                         value: i as f64,
                     });
                 }
@@ -316,14 +373,9 @@ impl<const N: usize, const NP: usize> ArmLoop<N, NP> {
     /// The dynamic parameters `π(p)` of the chain with the payload folded into the last body
     /// (the payload's parameters in the tip frame, `[m, m c, m(U + |c|²1 − c cᵀ)]`, carried to
     /// the last link frame by the tip placement), as scalars `S` so that `p` may be duals.
-    pub fn parameters_at<S: Real>(&self, p: &[S; NP]) -> Parameters<S, N> {
+    pub fn parameters_at<S: Real>(&self, p: &[S; NP]) -> Parameters<S, MAX_DOF> {
         let model = &self.model;
-        let mut out: Parameters<S, N> = Parameters {
-            bodies: std::array::from_fn(|i| model.bodies()[i].dynamic_parameters().map(S::cst)),
-            armature: std::array::from_fn(|i| S::cst(model.joints()[i].armature)),
-            viscous: std::array::from_fn(|i| S::cst(model.joints()[i].damping)),
-            coulomb: std::array::from_fn(|i| S::cst(model.joints()[i].friction)),
-        };
+        let mut out: Parameters<S, MAX_DOF> = self.own.cast();
         let (mut pm, mut pc) = match &self.payload {
             Some(pl) => (S::cst(pl.mass), pl.com.map(S::cst)),
             None => (S::zero(), [S::zero(); 3]),
@@ -347,7 +399,7 @@ impl<const N: usize, const NP: usize> ArmLoop<N, NP> {
             let local = body_parameters(pm, pc, unit);
             let carried = transform_parameters(&local, model.tip_placement());
             for k in 0..10 {
-                out.bodies[N - 1][k] += carried[k];
+                out.bodies[model.dof() - 1][k] += carried[k];
             }
         }
         out
@@ -408,17 +460,15 @@ fn transform_parameters<S: Real>(pi: &[S; 10], x: &Placement) -> [S; 10] {
     ]
 }
 
-/// `(q, q̇)` of a state `x = (q, q̇)`, borrowed (a copy of two dual arrays was a memmove
-/// per call: 1.5 KB each for the lanes tangent's `Dual<7, Lanes>`). The engine always passes
-/// `n_x = 2N` values.
+/// `(q, q̇)` of a state `x = (q, q̇)` of `n` joints, borrowed (a copy of two dual arrays was a
+/// memmove per call: 1.5 KB each for the lanes tangent's `Dual<7, Lanes>`). The engine always
+/// passes `n_x = 2n` values.
 #[inline(always)]
-fn split<S, const N: usize>(x: &[S]) -> (&[S; N], &[S; N]) {
-    let (q, rest) = x.split_first_chunk::<N>().expect("a state of 2N values");
-    let (qd, _) = rest.split_first_chunk::<N>().expect("a state of 2N values");
-    (q, qd)
+fn split<S>(x: &[S], n: usize) -> (&[S], &[S]) {
+    (&x[..n], &x[n..2 * n])
 }
 
-impl<const N: usize, const NP: usize> ArmLoop<N, NP> {
+impl<const NP: usize> ArmLoop<NP> {
     /// The computed torque (eq. 50) as one inverse-dynamics call on the nominal parameters,
     /// `τ = rnea(q, q̇, v; π(p_n))` with `v = q̈_d + K_p (q_d − q) + K_d (q̇_d − q̇)`; returns
     /// `(τ, v)`.
@@ -427,66 +477,72 @@ impl<const N: usize, const NP: usize> ArmLoop<N, NP> {
         &self,
         x: &[S],
         r: &RefPoint<'_, S::Re>,
-        data: &mut Data<S, N>,
-    ) -> ([S; N], [S; N]) {
-        let (q, qd) = split::<S, N>(x);
-        let mut v = [S::zero(); N];
-        for i in 0..N {
+        data: &mut Data<S, MAX_DOF>,
+    ) -> ([S; MAX_DOF], [S; MAX_DOF]) {
+        let n = self.dof();
+        let (q, qd) = split(x, n);
+        let mut v = [S::zero(); MAX_DOF];
+        for i in 0..n {
             v[i] = (q[i].sub_re(r.y[i]) * (-self.kp) + qd[i].sub_re(r.dy[i]) * (-self.kd))
                 .add_re(r.ddy[i]);
         }
-        (rnea_nominal(&self.model, data, &self.base, q, qd, &v), v)
+        (
+            rnea_nominal(&self.model, data, &self.base, q, qd, &v[..n]),
+            v,
+        )
     }
 }
 
 /// What the hand-written tangent keeps between steps.
-struct Scratch<T, const N: usize, const NP: usize> {
-    data: Data<Dual<NP, T>, N>,
-    values: Data<T, N>,
-    nominal: Parameters<T, N>,
+struct Scratch<T, const NP: usize> {
+    data: Data<Dual<NP, T>, MAX_DOF>,
+    values: Data<T, MAX_DOF>,
+    nominal: Parameters<T, MAX_DOF>,
 }
 
 /// The scratch slot: empty until the first step of a rollout fills it.
-struct Slot<T, const N: usize, const NP: usize>(Option<Box<Scratch<T, N, NP>>>);
+struct Slot<T, const NP: usize>(Option<Box<Scratch<T, NP>>>);
 
-impl<T, const N: usize, const NP: usize> Default for Slot<T, N, NP> {
+impl<T, const NP: usize> Default for Slot<T, NP> {
     fn default() -> Self {
         Self(None)
     }
 }
 
-impl<const N: usize, const NP: usize> ClosedLoop<NP> for ArmLoop<N, NP> {
+impl<const NP: usize> ClosedLoop<NP> for ArmLoop<NP> {
     fn dims(&self) -> Dims {
+        let n = self.dof();
         Dims {
-            nx: 2 * N,
+            nx: 2 * n,
             nxi: 0,
-            nu: N,
-            ny: N,
+            nu: n,
+            ny: n,
         }
     }
     fn nominal(&self) -> [f64; NP] {
         self.nominal
     }
     fn initial_state(&self, x0: &mut [f64], _xi0: &mut [f64]) {
-        x0[..N].copy_from_slice(&self.q0);
-        x0[N..2 * N].fill(0.0);
+        let n = self.dof();
+        x0[..n].copy_from_slice(&self.q0);
+        x0[n..2 * n].fill(0.0);
     }
     #[inline]
     fn plant<S: Scalar>(&self, x: &[S], u: &[S], p: &[S; NP], dx: &mut [S]) {
-        let (q, qd) = split::<S, N>(x);
-        let mut tau = [S::zero(); N];
-        tau.copy_from_slice(&u[..N]);
+        let n = self.dof();
+        let (q, qd) = split(x, n);
         let params = self.parameters_at(p);
-        let mut data = Data::<S, N>::new();
-        let qdd = forward_dynamics(&self.model, &mut data, &params, q, qd, &tau);
-        dx[..N].copy_from_slice(qd);
-        dx[N..2 * N].copy_from_slice(&qdd);
+        let mut data = Data::<S, MAX_DOF>::new();
+        let qdd = forward_dynamics(&self.model, &mut data, &params, q, qd, &u[..n]);
+        dx[..n].copy_from_slice(qd);
+        dx[n..2 * n].copy_from_slice(&qdd[..n]);
     }
     #[inline]
     fn control<S: Scalar>(&self, _t: f64, _xi: &[S], x: &[S], r: &RefPoint<'_>, u: &mut [S]) {
-        let mut data = Data::<S, N>::new();
+        let n = self.dof();
+        let mut data = Data::<S, MAX_DOF>::new();
         let (tau, _) = self.computed_torque(x, r, &mut data);
-        u[..N].copy_from_slice(&tau);
+        u[..n].copy_from_slice(&tau[..n]);
     }
     /// docs/DESIGN.md §9.5: at `p = p_n` the computed torque cancels the plant, so `q̈ = v`
     /// for every state and only `∂q̈/∂p = −M⁻¹ Σ (∂τ/∂π)(∂π/∂p)` at `(q, q̇, v)` needs the
@@ -502,7 +558,8 @@ impl<const N: usize, const NP: usize> ClosedLoop<NP> for ArmLoop<N, NP> {
         dz: &mut [Dual<NP, T>],
         scratch: &mut TangentScratch,
     ) -> bool {
-        let slot = scratch.get::<Slot<T, N, NP>>();
+        let n = self.dof();
+        let slot = scratch.get::<Slot<T, NP>>();
         let s = slot.0.get_or_insert_with(|| {
             Box::new(Scratch {
                 data: Data::new(),
@@ -511,11 +568,11 @@ impl<const N: usize, const NP: usize> ClosedLoop<NP> for ArmLoop<N, NP> {
             })
         });
         let (tau, v) = self.computed_torque(z, r, &mut s.data);
-        u[..N].copy_from_slice(&tau);
-        let mut qd = [T::zero(); N];
-        let mut vr = [T::zero(); N];
-        for i in 0..N {
-            qd[i] = z[N + i].re;
+        u[..n].copy_from_slice(&tau[..n]);
+        let mut qd = [T::zero(); MAX_DOF];
+        let mut vr = [T::zero(); MAX_DOF];
+        for i in 0..n {
+            qd[i] = z[n + i].re;
             vr[i] = v[i].re;
         }
         let dqdd = forward_dynamics_parameter_derivative(
@@ -524,18 +581,93 @@ impl<const N: usize, const NP: usize> ClosedLoop<NP> for ArmLoop<N, NP> {
             &mut s.values,
             &s.nominal,
             &self.jacobian,
-            &qd,
-            &vr,
+            &qd[..n],
+            &vr[..n],
         )
-        .unwrap_or([[T::cst(f64::NAN); NP]; N]);
-        dz[..N].copy_from_slice(&z[N..2 * N]);
-        for i in 0..N {
+        .unwrap_or([[T::cst(f64::NAN); NP]; MAX_DOF]);
+        dz[..n].copy_from_slice(&z[n..2 * n]);
+        for i in 0..n {
             let mut eps = v[i].eps;
             for (e, &d) in eps.iter_mut().zip(&dqdd[i]) {
                 *e += d;
             }
-            dz[N + i] = Dual::new(v[i].re, eps);
+            dz[n + i] = Dual::new(v[i].re, eps);
         }
         true
     }
+}
+
+/// The sensitivity widths that [`with_arm`] compiles. A run-time count of uncertain parameters
+/// runs at the smallest that holds it, padded with zero columns
+/// ([`Uncertainty::boxed_padded`](crate::tube::Uncertainty::boxed_padded): the same numbers
+/// bit for bit as at the exact width, at the cost of the padding's arithmetic). Four and six
+/// are exact for the common cases (a payload's mass and centre of mass; the link masses of a
+/// 6-joint arm); each width compiles the planner once more.
+pub const PARAMETER_CAPACITIES: [usize; 4] = [4, 6, 8, 16];
+
+/// Work to do on an arm whose number of uncertain parameters is known at run time only: the
+/// generic body is written once and [`with_arm`] calls it at the width that fits.
+pub trait ArmJob {
+    /// What the work gives back.
+    type Output;
+    /// The work on the closed loop and its box (`NP` ≥ the chosen parameters; the columns past
+    /// [`ArmLoop::n_uncertain`] are padding, zero throughout).
+    fn run<const NP: usize>(
+        self,
+        arm: ArmLoop<NP>,
+        uncertainty: crate::tube::Uncertainty<NP>,
+    ) -> Self::Output;
+}
+
+/// The run-time entry point for arms: builds the closed loop of `model` (any chain of up to
+/// [`MAX_DOF`] joints) with `payload` and the uncertain parameters `uncertain`, each with its
+/// half-width (1 to 16 of them, in any combination), starting at rest at `q0`, checks that
+/// every vertex of the box is a physical arm ([`ArmLoop::check_uncertainty`]), and runs `job`
+/// at the smallest width of [`PARAMETER_CAPACITIES`] that holds the parameters.
+///
+/// Errors: no uncertain parameter ([`Error::Zero`]), more than 16 ([`Error::OutOfRange`]),
+/// and those of [`ArmLoop::new`], [`ArmLoop::uncertainty`] and
+/// [`ArmLoop::check_uncertainty`].
+pub fn with_arm<J: ArmJob>(
+    model: Model,
+    payload: Option<Payload>,
+    uncertain: &[(Parameter, f64)],
+    q0: &[f64],
+    job: J,
+) -> Result<J::Output> {
+    fn build<const NP: usize>(
+        model: Model,
+        payload: Option<Payload>,
+        uncertain: &[(Parameter, f64)],
+        q0: &[f64],
+    ) -> Result<(ArmLoop<NP>, crate::tube::Uncertainty<NP>)> {
+        let pars: Vec<Parameter> = uncertain.iter().map(|u| u.0).collect();
+        let deltas: Vec<f64> = uncertain.iter().map(|u| u.1).collect();
+        let arm = ArmLoop::<NP>::new(model, payload, &pars, q0)?;
+        let unc = arm.uncertainty(&deltas)?;
+        arm.check_uncertainty(&unc)?;
+        Ok((arm, unc))
+    }
+    let np = uncertain.len();
+    if np == 0 {
+        return Err(Error::Zero {
+            what: "uncertain parameters",
+        });
+    }
+    macro_rules! widths {
+        ($($w:literal),*) => {{
+            const _: () = assert!(matches!(PARAMETER_CAPACITIES, [$($w),*]));
+            $(
+                if np <= $w {
+                    let (arm, unc) = build::<$w>(model, payload, uncertain, q0)?;
+                    return Ok(job.run(arm, unc));
+                }
+            )*
+        }};
+    }
+    widths!(4, 6, 8, 16);
+    Err(Error::OutOfRange {
+        what: "number of uncertain parameters (at most 16)",
+        value: np as f64,
+    })
 }

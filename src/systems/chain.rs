@@ -836,7 +836,14 @@ pub fn ldlt_solve<S: Real, const N: usize>(a: &mut [[S; N]; N], b: &mut [S; N]) 
 /// on it); `false` when a pivot is not positive.
 #[inline(always)]
 pub fn ldlt_factor<S: Real, const N: usize>(a: &mut [[S; N]; N]) -> bool {
-    for j in 0..N {
+    ldlt_factor_n(a, N)
+}
+
+/// [`ldlt_factor`] of the leading `n × n` block of `a` (`n ≤ N`; the rest is not read): the
+/// same operations in the same order as on an `n × n` matrix.
+#[inline(always)]
+pub fn ldlt_factor_n<S: Real, const N: usize>(a: &mut [[S; N]; N], n: usize) -> bool {
+    for j in 0..n {
         // t_k = L_jk D_k, d = A_jj − Σ_k L_jk² D_k, L_ij = (A_ij − Σ_k L_ik t_k) / d.
         let mut t = [S::zero(); N];
         let mut d = a[j][j];
@@ -849,7 +856,7 @@ pub fn ldlt_factor<S: Real, const N: usize>(a: &mut [[S; N]; N]) -> bool {
         };
         a[j][j] = d;
         let inv = d.recip();
-        for i in j + 1..N {
+        for i in j + 1..n {
             let mut v = a[i][j];
             for k in 0..j {
                 v -= a[i][k] * t[k];
@@ -863,17 +870,23 @@ pub fn ldlt_factor<S: Real, const N: usize>(a: &mut [[S; N]; N]) -> bool {
 /// Solve with the factors of [`ldlt_factor`]: `L y = b`, `D z = y`, `Lᵀ x = z`, in place.
 #[inline(always)]
 pub fn ldlt_substitute<S: Real, const N: usize>(a: &[[S; N]; N], b: &mut [S; N]) {
-    for i in 0..N {
+    ldlt_substitute_n(a, b, N)
+}
+
+/// [`ldlt_substitute`] on the leading `n` entries (the factors of [`ldlt_factor_n`]).
+#[inline(always)]
+pub fn ldlt_substitute_n<S: Real, const N: usize>(a: &[[S; N]; N], b: &mut [S; N], n: usize) {
+    for i in 0..n {
         for k in 0..i {
             let t = a[i][k] * b[k];
             b[i] -= t;
         }
     }
-    for i in 0..N {
+    for i in 0..n {
         b[i] /= a[i][i];
     }
-    for i in (0..N).rev() {
-        for k in i + 1..N {
+    for i in (0..n).rev() {
+        for k in i + 1..n {
             let t = a[k][i] * b[k];
             b[i] -= t;
         }
