@@ -98,6 +98,28 @@ pub enum Error {
         /// Attempts made.
         attempts: usize,
     },
+    /// A value given for a setting (a command-line flag, a constructor argument) is not what
+    /// the setting needs: NaN or infinite, negative where it must not be, and so on.
+    InvalidValue {
+        /// The setting (for a flag, its name, e.g. `--payload-mass (kg)`).
+        what: &'static str,
+        /// What it must be, e.g. `a finite number >= 0`.
+        requirement: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// An uncertainty half-width larger than its nominal value, which would make a quantity
+    /// that must stay non-negative (a mass, a friction) negative at a vertex of the box.
+    DeltaExceedsNominal {
+        /// The half-width's setting (e.g. `--payload-mass-delta (kg)`).
+        what: &'static str,
+        /// The half-width.
+        delta: f64,
+        /// The nominal value's setting (e.g. `--payload-mass`).
+        nominal_what: &'static str,
+        /// The nominal value.
+        nominal: f64,
+    },
     /// Writing a log or summary failed.
     Io {
         /// What was being written.
@@ -156,6 +178,20 @@ impl fmt::Display for Error {
             } => write!(
                 f,
                 "only {found} of {wanted} {what} found in {attempts} attempts"
+            ),
+            Error::InvalidValue {
+                what,
+                requirement,
+                value,
+            } => write!(f, "{what} must be {requirement}, got {value}"),
+            Error::DeltaExceedsNominal {
+                what,
+                delta,
+                nominal_what,
+                nominal,
+            } => write!(
+                f,
+                "{what} = {delta} exceeds {nominal_what} = {nominal}: the value would be negative at a vertex of the box"
             ),
             Error::Io { what, kind } => write!(f, "could not write {what}: {kind}"),
         }

@@ -30,7 +30,9 @@
 //! * [`montecarlo`]: validation of the tubes by perturbed simulations;
 //! * [`mpc`]: the planner online, replanning in a receding horizon, and a harness that runs
 //!   many true plants through it;
-//! * [`record`]: MCAP logs for Foxglove.
+//! * [`record`]: MCAP logs for Foxglove;
+//! * [`check`]: checks of user-given numbers (flags, constructor arguments) with typed errors
+//!   naming the setting.
 //!
 //! The design note `docs/DESIGN.md` in the repository has the math (with the paper's
 //! errata), the architecture and the fast paths' conditions; `README.md` shows how to write
@@ -39,6 +41,7 @@
 #![allow(clippy::needless_range_loop, clippy::too_many_arguments)]
 
 pub mod certify;
+pub mod check;
 pub mod dual;
 pub mod error;
 pub mod hyperdual;

@@ -233,3 +233,81 @@ fn zero_samples_and_impossible_limits() {
         Err(Error::Zero { .. })
     ));
 }
+
+#[test]
+fn user_numbers_are_checked_naming_the_setting() {
+    use sensitivity_tubes::check;
+    // a NaN payload mass used to plan without a payload: refused, naming the flag
+    let e = check::non_negative("--payload-mass (kg)", f64::NAN).unwrap_err();
+    assert!(matches!(
+        e,
+        Error::InvalidValue {
+            what: "--payload-mass (kg)",
+            requirement: "a finite number >= 0",
+            value,
+        } if value.is_nan()
+    ));
+    assert_eq!(
+        e.to_string(),
+        "--payload-mass (kg) must be a finite number >= 0, got NaN"
+    );
+    assert_eq!(check::non_negative("m", 0.0), Ok(0.0));
+    for bad in [-1.0, f64::INFINITY, f64::NEG_INFINITY] {
+        assert!(check::non_negative("m", bad).is_err(), "{bad}");
+    }
+    assert_eq!(check::positive("--ts (s)", 0.005), Ok(0.005));
+    for bad in [0.0, -0.005, f64::NAN, f64::INFINITY] {
+        let e = check::positive("--ts (s)", bad).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("--ts (s) must be a finite number > 0"),
+            "{e}"
+        );
+    }
+    assert_eq!(check::finite("--q0", -3.0), Ok(-3.0));
+    assert!(check::finite("--q0", f64::NAN).is_err());
+    assert_eq!(check::all_finite("--q0", &[0.0, -1.0]), Ok(()));
+    assert!(matches!(
+        check::all_finite("--q0", &[0.0, f64::INFINITY, f64::NAN]),
+        Err(Error::InvalidValue { what: "--q0", value, .. }) if value == f64::INFINITY
+    ));
+    assert_eq!(check::open_unit_interval("--confidence", 0.95), Ok(0.95));
+    for bad in [0.0, 1.0, 1.5, f64::NAN] {
+        assert!(
+            check::open_unit_interval("--confidence", bad).is_err(),
+            "{bad}"
+        );
+    }
+    // a link mass at ±100 % or more reaches zero or below at a vertex
+    assert_eq!(check::relative_half_width("--link-masses", 0.2), Ok(0.2));
+    assert_eq!(check::relative_half_width("--link-masses", 0.0), Ok(0.0));
+    for bad in [1.0, 2.0, -0.1, f64::NAN] {
+        let e = check::relative_half_width("--link-masses", bad).unwrap_err();
+        assert!(e.to_string().contains("[0, 1)"), "{e}");
+    }
+    // a half-width beyond the nominal makes the mass negative at a vertex
+    assert_eq!(
+        check::half_width_within("--payload-mass-delta (kg)", 5.0, "--payload-mass (kg)", 5.0),
+        Ok(5.0)
+    );
+    let e = check::half_width_within("--payload-mass-delta (kg)", 6.0, "--payload-mass (kg)", 5.0)
+        .unwrap_err();
+    assert_eq!(
+        e,
+        Error::DeltaExceedsNominal {
+            what: "--payload-mass-delta (kg)",
+            delta: 6.0,
+            nominal_what: "--payload-mass (kg)",
+            nominal: 5.0
+        }
+    );
+    assert!(e.to_string().contains("negative at a vertex"), "{e}");
+    assert!(matches!(
+        check::half_width_within("d", f64::NAN, "m", 5.0),
+        Err(Error::InvalidValue { what: "d", .. })
+    ));
+    assert!(matches!(
+        check::half_width_within("d", 1.0, "m", f64::NAN),
+        Err(Error::InvalidValue { what: "m", .. })
+    ));
+}
