@@ -120,6 +120,15 @@ pub enum Error {
         /// The nominal value.
         nominal: f64,
     },
+    /// More free coordinates than the planner takes: an iteration's cost grows with them, up
+    /// to the `O(n³)` of its covariance update (an `n × n` eigendecomposition and products),
+    /// minutes per iteration for thousands of coordinates.
+    TooManyFreeCoordinates {
+        /// Free coordinates of the reference.
+        n: usize,
+        /// The largest number accepted ([`crate::planner::MAX_FREE_COORDINATES`]).
+        max: usize,
+    },
     /// Writing a log or summary failed.
     Io {
         /// What was being written.
@@ -192,6 +201,10 @@ impl fmt::Display for Error {
             } => write!(
                 f,
                 "{what} = {delta} exceeds {nominal_what} = {nominal}: the value would be negative at a vertex of the box"
+            ),
+            Error::TooManyFreeCoordinates { n, max } => write!(
+                f,
+                "{n} free coordinates are more than the planner takes ({max}, which keeps a run at seconds): an iteration costs up to O(n^3) in them (the covariance update), minutes each for thousands"
             ),
             Error::Io { what, kind } => write!(f, "could not write {what}: {kind}"),
         }

@@ -50,6 +50,31 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+/// The most free coordinates `n` (the decision vector's size) a [`Planner`] takes, so that a
+/// run with the default settings stays at seconds: each iteration scores its candidates
+/// (for the affine path in `O(n)`) and updates a dense `n × n` covariance (an eigen
+/// decomposition and matrix products, `O(n³)`), which takes over from a few hundred
+/// coordinates and reaches minutes per iteration in the thousands.
+///
+/// Measured with the `mass` example (release build, 2-core AMD EPYC VM shared with other
+/// builds, load about 6; the mass has `3 (control points − 6)` free coordinates): 600
+/// iterations took 4.3 s for 20 control points per axis (`n = 42`), 7.8–9.8 s for 30
+/// (`n = 72`, this limit), 10.9 s for 36 and 17.4 s for 50; one iteration took 14 ms at
+/// `n = 72`, 78 ms at 282, 0.41 s at 582 and 4.3 s at 1,182, so 2,000 control points
+/// (`n = 5,982`) would take about 9 minutes per iteration.
+pub const MAX_FREE_COORDINATES: usize = 72;
+
+/// [`Error::TooManyFreeCoordinates`] beyond [`MAX_FREE_COORDINATES`].
+fn check_free_coordinates(n: usize) -> Result<()> {
+    if n > MAX_FREE_COORDINATES {
+        return Err(Error::TooManyFreeCoordinates {
+            n,
+            max: MAX_FREE_COORDINATES,
+        });
+    }
+    Ok(())
+}
+
 /// Planner settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlannerConfig {
@@ -378,9 +403,12 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
     ///
     /// Errors: configuration and problem validation, a constraint shape that does not fit the
     /// problem's uncertainty ([`Uncertainty::check_shape`](crate::Uncertainty::check_shape):
-    /// plan a Gaussian with a chance tube), and the [`Scorer`]'s errors.
+    /// plan a Gaussian with a chance tube), [`Error::TooManyFreeCoordinates`] for a reference
+    /// family with more than [`MAX_FREE_COORDINATES`] free coordinates (checked before the
+    /// scorer is built), and the [`Scorer`]'s errors.
     pub fn new(problem: &'p Problem<Sys, NP>, cfg: PlannerConfig) -> Result<Self> {
         cfg.validate()?;
+        check_free_coordinates(problem.family().n_free())?;
         let scorer = Scorer::new(problem, cfg.path)?;
         Self::with_scorer(scorer, cfg)
     }
@@ -401,6 +429,7 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
                 what: "free coordinates of the reference",
             });
         }
+        check_free_coordinates(n)?;
         let k = cfg.samples;
         let (rank_weights, temperature) = rank_softmax(k.div_ceil(2), cfg.ess_fraction * 2.0);
         let mut me = Self {

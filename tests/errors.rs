@@ -311,3 +311,27 @@ fn user_numbers_are_checked_naming_the_setting() {
         Err(Error::InvalidValue { what: "m", .. })
     ));
 }
+
+#[test]
+fn a_basis_too_large_for_the_planner_is_refused_at_once() {
+    use sensitivity_tubes::planner::{MAX_FREE_COORDINATES, Planner, PlannerConfig};
+    // the mass has 3 (control points - 6) free coordinates
+    let largest = MAX_FREE_COORDINATES / 3 + 6;
+    let pb = mass::paper_problem(Integrator::Euler, largest + 1).unwrap();
+    let n = pb.family().n_free();
+    assert!(n > MAX_FREE_COORDINATES);
+    let start = std::time::Instant::now();
+    let e = Planner::new(&pb, PlannerConfig::default()).err().unwrap();
+    assert_eq!(
+        e,
+        Error::TooManyFreeCoordinates {
+            n,
+            max: MAX_FREE_COORDINATES
+        }
+    );
+    assert!(e.to_string().contains("O(n^3)"), "{e}");
+    // refused before the scorer's n + 1 probe rollouts
+    assert!(start.elapsed().as_secs_f64() < 5.0);
+    let pb = mass::paper_problem(Integrator::Euler, largest).unwrap();
+    assert!(pb.family().n_free() <= MAX_FREE_COORDINATES);
+}
