@@ -13,13 +13,14 @@ mod common;
 
 use clap::Parser;
 use sensitivity_tubes::certify::{CertifyConfig, certify};
+use sensitivity_tubes::check;
 use sensitivity_tubes::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::planner::{Planner, PlannerConfig};
 use sensitivity_tubes::problems::mass;
 use sensitivity_tubes::record::{record_montecarlo, record_plan};
 use sensitivity_tubes::scoring::Path;
 use sensitivity_tubes::second_order::rollout_second_order;
-use sensitivity_tubes::{Integrator, TubeShape, Uncertainty};
+use sensitivity_tubes::{Error, Integrator, TubeShape, Uncertainty};
 use serde_json::json;
 use std::time::Duration;
 
@@ -124,20 +125,29 @@ struct Args {
     passive: bool,
 }
 
+/// Every numeric flag checked where it is read (NaN, infinities, negative or meaningless
+/// values), naming the flag, before any work.
+fn check_flags(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
+    check::non_negative("--time-budget (s)", args.time_budget)?;
+    check::positive("--sigma0 (m)", args.sigma0)?;
+    check::open_unit_interval("--confidence", args.confidence)?;
+    TubeShape::superquadric(args.k).map_err(|e| format!("--k {}: {e}", args.k))?;
+    Ok(())
+}
+
 fn main() -> std::process::ExitCode {
     common::main_with(run)
 }
 
 fn run() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
+    check_flags(&args)?;
     let threads = common::init_threads(args.threads)?;
     let gaussian = args.uncertainty == UncertaintyArg::Gaussian;
-    let mut pb = mass::paper_problem(args.integrator, args.control_points)?;
+    let mut pb = mass::paper_problem(args.integrator, args.control_points)
+        .map_err(|e| format!("--control-points {}: {e}", args.control_points))?;
     let epsilon = 1.0 - args.confidence;
     let shape = if gaussian {
-        if !(args.confidence > 0.0 && args.confidence < 1.0) {
-            return Err(format!("--confidence {} must be in (0, 1)", args.confidence).into());
-        }
         let p = *pb.uncertainty().nominal();
         let sd = p.map(|v| args.sigma * v);
         let g = Uncertainty::gaussian(p, [[sd[0] * sd[0], 0.0], [0.0, sd[1] * sd[1]]])?;
@@ -163,7 +173,15 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         active_covariance: !args.passive,
         ..PlannerConfig::default()
     };
-    let mut planner = Planner::new(&pb, cfg)?;
+    let mut planner = Planner::new(&pb, cfg).map_err(|e| match e {
+        Error::TooManyFreeCoordinates { max, .. } => format!(
+            "--control-points {}: {e}; the mass has 3 (control points - 6) free coordinates, so at most {} control points per axis",
+            args.control_points,
+            max / 3 + 6
+        )
+        .into(),
+        e => Box::<dyn std::error::Error>::from(e),
+    })?;
     println!("scoring path: {}", planner.path());
     let mut rec = common::recorder(&args.out, args.no_log)?;
     let plan = common::optimise(&mut planner, &pb, args.iterations, rec.as_mut(), |y| {
