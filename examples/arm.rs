@@ -177,28 +177,69 @@ fn main() -> std::process::ExitCode {
 }
 
 fn run() -> Result<(), Box<dyn std::error::Error>> {
+    use sensitivity_tubes::check;
     let args = Args::parse();
     let mut model = urdf::load_chain(&args.urdf, args.root.as_deref(), args.tip.as_deref())?;
     let n = model.dof();
+    // every number typed is checked here, naming its flag (plan() reads the motion flags and
+    // the limits)
+    if let Some(q) = &args.q0 {
+        check::all_finite("--q0 (rad or m)", q)?;
+    }
+    if let Some(q) = &args.qf {
+        check::all_finite("--qf (rad or m)", q)?;
+    }
+    if let Some(tf) = args.tf {
+        check::positive("--tf (s)", tf)?;
+    }
+    check::positive("--ts (s)", args.ts)?;
+    if let Some(s) = args.sigma0 {
+        check::positive("--sigma0 (rad)", s)?;
+    }
+    if !matches!(args.limit.as_str(), "rule" | "effort") {
+        for x in args.limit.split(',') {
+            let v = x.trim().parse::<f64>().map_err(|e| {
+                format!("--limit: cannot read {x:?} as rule, effort or a torque in Nm: {e}")
+            })?;
+            check::positive("--limit (Nm)", v)?;
+        }
+    }
     let armature = match args.armature.as_slice() {
         [a] => vec![*a; n],
         a if a.len() == n => a.to_vec(),
         a => return Err(format!("--armature needs 1 or {n} values, got {}", a.len()).into()),
     };
+    for &a in &armature {
+        check::non_negative("--armature (kg m^2)", a)?;
+    }
     model = model.with_armature(&armature)?;
     if let Some(f) = &args.friction {
         let [b, c] = f.as_slice() else {
             return Err("--friction needs two values: viscous,Coulomb".into());
         };
+        check::non_negative("--friction viscous (Nm s/rad)", *b)?;
+        check::non_negative("--friction Coulomb (Nm)", *c)?;
         model = model.with_friction(&vec![*b; n], &vec![*c; n])?;
     }
-    let payload = if args.payload_mass > 0.0 || args.payload_mass_delta > 0.0 {
-        let [r, h] = args.payload_cylinder.as_slice() else {
-            return Err("--payload-cylinder needs two values: radius,height".into());
-        };
-        let [x, y, z] = args.payload_com.as_slice() else {
-            return Err("--payload-com needs three values: x,y,z".into());
-        };
+    // the payload's shape and place are checked even without a payload: a typo is a typo
+    check::non_negative("--payload-mass (kg)", args.payload_mass)?;
+    check::half_width_within(
+        "--payload-mass-delta (kg)",
+        args.payload_mass_delta,
+        "--payload-mass (kg)",
+        args.payload_mass,
+    )?;
+    let [r, h] = args.payload_cylinder.as_slice() else {
+        return Err("--payload-cylinder needs two values: radius,height".into());
+    };
+    check::positive("--payload-cylinder radius (m)", *r)?;
+    check::positive("--payload-cylinder height (m)", *h)?;
+    let [x, y, z] = args.payload_com.as_slice() else {
+        return Err("--payload-com needs three values: x,y,z".into());
+    };
+    check::all_finite("--payload-com (m)", &args.payload_com)?;
+    // a delta within the mass: a payload exactly when its mass is positive
+    let payload = if args.payload_mass > 0.0 {
         Some(Payload::solid_cylinder(
             args.payload_mass,
             [*x, *y, *z],
@@ -241,8 +282,27 @@ fn choices(
     model: &Model,
     payload: bool,
 ) -> Result<Vec<Choice>, Box<dyn std::error::Error>> {
+    use sensitivity_tubes::check;
     let n = model.dof();
-    let rel = parse_relative(&args.link_masses)?;
+    let rel = parse_relative("--link-masses", &args.link_masses)?;
+    if let Err(e) = check::relative_half_width("--link-masses", rel) {
+        // at 100 % or more a link's mass (and its moments) reaches zero or below at a vertex
+        let body = model
+            .bodies()
+            .iter()
+            .position(|b| b.mass > 0.0)
+            .unwrap_or(0);
+        let (link, mass) = (
+            model.links().get(body).map_or("?", String::as_str),
+            model.bodies().get(body).map_or(f64::NAN, |b| b.mass),
+        );
+        return Err(format!(
+            "{e} ({}): the mass of body {body} ({link}, {mass} kg) would be {} kg at a vertex of the box",
+            args.link_masses,
+            (1.0 - rel) * mass
+        )
+        .into());
+    }
     let mut out = Vec::new();
     if rel > 0.0 {
         for (i, b) in model.bodies().iter().enumerate() {
@@ -265,6 +325,9 @@ fn choices(
             return Err(format!("--payload-com-delta needs 1 or 3 values, got {}", d.len()).into());
         }
     };
+    for &d in &com_delta {
+        check::non_negative("--payload-com-delta (m)", d)?;
+    }
     for (a, &d) in com_delta.iter().enumerate() {
         if d > 0.0 {
             if !payload {
@@ -279,6 +342,25 @@ fn choices(
     let [fv, fc] = args.friction_delta.as_slice() else {
         return Err("--friction-delta needs two values: viscous,Coulomb".into());
     };
+    check::non_negative("--friction-delta viscous (Nm s/rad)", *fv)?;
+    check::non_negative("--friction-delta Coulomb (Nm)", *fc)?;
+    // friction cannot be negative at a vertex: the half-width within every joint's nominal
+    for (j, joint) in model.joints().iter().enumerate() {
+        for (what, delta, nominal) in [
+            ("--friction-delta viscous (Nm s/rad)", *fv, joint.damping),
+            ("--friction-delta Coulomb (Nm)", *fc, joint.friction),
+        ] {
+            if delta > 0.0 {
+                check::half_width_within(what, delta, "the joint's nominal friction", nominal)
+                    .map_err(|e| {
+                        format!(
+                            "{e} (joint {j}, {}; the nominal is --friction or the URDF's damping and friction)",
+                            joint.name
+                        )
+                    })?;
+            }
+        }
+    }
     for (delta, make) in [
         (*fv, Parameter::Viscous as fn(usize) -> Parameter),
         (*fc, Parameter::Coulomb),
@@ -301,16 +383,14 @@ fn choices(
     Ok(out)
 }
 
-/// `20%` or `0.2`.
-fn parse_relative(s: &str) -> Result<f64, Box<dyn std::error::Error>> {
+/// `20%` or `0.2`, finite and `>= 0`, read for `flag`.
+fn parse_relative(flag: &'static str, s: &str) -> Result<f64, Box<dyn std::error::Error>> {
     let v = match s.strip_suffix('%') {
-        Some(p) => p.trim().parse::<f64>()? / 100.0,
-        None => s.trim().parse::<f64>()?,
-    };
-    if !(v.is_finite() && v >= 0.0) {
-        return Err(format!("a relative uncertainty must be >= 0, got {s}").into());
+        Some(p) => p.trim().parse::<f64>().map(|v| v / 100.0),
+        None => s.trim().parse::<f64>(),
     }
-    Ok(v)
+    .map_err(|e| format!("{flag}: cannot read {s:?} as a fraction (20% or 0.2): {e}"))?;
+    Ok(sensitivity_tubes::check::non_negative(flag, v)?)
 }
 
 fn plan<const N: usize, const NP: usize>(
