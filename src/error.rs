@@ -129,6 +129,16 @@ pub enum Error {
         /// The largest number accepted ([`crate::planner::MAX_FREE_COORDINATES`]).
         max: usize,
     },
+    /// An export period that is not a positive whole multiple of the sample time dividing the
+    /// horizon ([`crate::export`]).
+    ExportPeriod {
+        /// The period asked for (s).
+        period: f64,
+        /// The controller's sample time `t_s` (s).
+        ts: f64,
+        /// The horizon `t_f` (s).
+        tf: f64,
+    },
     /// Writing a log or summary failed.
     Io {
         /// What was being written.
@@ -205,6 +215,10 @@ impl fmt::Display for Error {
             Error::TooManyFreeCoordinates { n, max } => write!(
                 f,
                 "{n} free coordinates are more than the planner takes ({max}, which keeps a run at seconds): an iteration costs up to O(n^3) in them (the covariance update), minutes each for thousands"
+            ),
+            Error::ExportPeriod { period, ts, tf } => write!(
+                f,
+                "export period {period} s must be a positive whole multiple of the sample time {ts} s that divides the horizon {tf} s"
             ),
             Error::Io { what, kind } => write!(f, "could not write {what}: {kind}"),
         }

@@ -30,7 +30,8 @@
 //! * [`montecarlo`]: validation of the tubes by perturbed simulations;
 //! * [`mpc`]: the planner online, replanning in a receding horizon, and a harness that runs
 //!   many true plants through it;
-//! * [`record`]: MCAP logs for Foxglove;
+//! * [`record`]: MCAP logs for Foxglove; [`export`]: a plan sampled on the controller's clock
+//!   with its tubes, as CSV or JSON;
 //! * [`check`]: checks of user-given numbers (flags, constructor arguments) with typed errors
 //!   naming the setting.
 //!
@@ -44,6 +45,7 @@ pub mod certify;
 pub mod check;
 pub mod dual;
 pub mod error;
+pub mod export;
 pub mod hyperdual;
 mod linalg;
 pub mod montecarlo;

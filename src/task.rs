@@ -298,8 +298,8 @@ impl Bounds {
     pub fn is_empty(&self) -> bool {
         self.upper.is_empty()
     }
-    /// Indices of the constrained components.
-    fn constrained(&self) -> impl Iterator<Item = usize> + '_ {
+    /// Indices of the constrained components (a finite bound on either side).
+    pub fn constrained(&self) -> impl Iterator<Item = usize> + '_ {
         (0..self.len()).filter(|&k| self.lower[k].is_finite() || self.upper[k].is_finite())
     }
     /// The violation `e` of component `k` with value `v` and radius `a`.
