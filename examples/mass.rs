@@ -14,6 +14,7 @@ mod common;
 use clap::Parser;
 use sensitivity_tubes::certify::{CertifyConfig, certify};
 use sensitivity_tubes::check;
+use sensitivity_tubes::export::{self, ExportLabels, Format};
 use sensitivity_tubes::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::planner::{Planner, PlannerConfig};
 use sensitivity_tubes::problems::mass;
@@ -123,6 +124,15 @@ struct Args {
     /// Turn off the active covariance update (negative weights for the worse half).
     #[arg(long)]
     passive: bool,
+    /// Write the plan as executed by the controller to this `.csv` or `.json` file: per
+    /// sample t, the reference position, velocity and acceleration (y, dy, ddy), the force u
+    /// and its tube u -+ alpha under the constraint's tube shape.
+    #[arg(long)]
+    export: Option<String>,
+    /// With --export: the sampling period in seconds, a whole multiple of the 5 ms control
+    /// step that divides the horizon [default: 5 ms].
+    #[arg(long)]
+    export_period: Option<f64>,
 }
 
 /// Every numeric flag checked where it is read (NaN, infinities, negative or meaningless
@@ -132,6 +142,12 @@ fn check_flags(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     check::positive("--sigma0 (m)", args.sigma0)?;
     check::open_unit_interval("--confidence", args.confidence)?;
     TubeShape::superquadric(args.k).map_err(|e| format!("--k {}: {e}", args.k))?;
+    if let Some(p) = args.export_period {
+        check::positive("--export-period (s)", p)?;
+    }
+    if let Some(path) = &args.export {
+        Format::of(path).map_err(|e| format!("--export {path}: {e}"))?;
+    }
     Ok(())
 }
 
@@ -162,6 +178,10 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         args.tube.unwrap_or(TubeShape::Hyperbox)
     };
     let pb = pb;
+    if args.export.is_some() {
+        export::period_stride(pb.grid(), args.export_period)
+            .map_err(|e| format!("--export-period: {e}"))?;
+    }
     let cfg = PlannerConfig {
         samples: args.samples,
         max_iterations: args.iterations,
@@ -225,6 +245,22 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         ]
     };
     let ev = pb.evaluate(&plan.reference, &shapes)?;
+    if let Some(path) = &args.export {
+        let samples = export::sample_evaluation(
+            &pb,
+            &plan.reference,
+            &ev,
+            shape,
+            args.export_period,
+            ExportLabels::cartesian(["x", "y", "z"]),
+        )?;
+        samples.write(path)?;
+        println!(
+            "export: {path} ({} samples every {} s, {shape} tube)",
+            samples.len(),
+            samples.period
+        );
+    }
     let limits = pb
         .symmetric_input_limits()
         .ok_or("the mass problem has symmetric input limits")?;

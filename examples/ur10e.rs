@@ -9,6 +9,7 @@ mod common;
 
 use clap::Parser;
 use sensitivity_tubes::certify::{CertifyConfig, certify};
+use sensitivity_tubes::export::{self, ExportLabels, Format};
 use sensitivity_tubes::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::planner::{Planner, PlannerConfig};
 use sensitivity_tubes::problems::arm::{PointToPoint, point_to_point};
@@ -117,6 +118,15 @@ struct Args {
     /// Do not write the MCAP log.
     #[arg(long)]
     no_log: bool,
+    /// Write the plan as executed by the controller to this `.csv` or `.json` file: per
+    /// sample t, the joints' q, qd, qdd of the reference, the torque u and its tube u -+ alpha
+    /// under --tube.
+    #[arg(long)]
+    export: Option<String>,
+    /// With --export: the sampling period in seconds, a whole multiple of the 5 ms control
+    /// step that divides the horizon [default: 5 ms].
+    #[arg(long)]
+    export_period: Option<f64>,
 }
 
 fn main() -> std::process::ExitCode {
@@ -125,6 +135,9 @@ fn main() -> std::process::ExitCode {
 
 fn run() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
+    if let Some(path) = &args.export {
+        Format::of(path).map_err(|e| format!("--export {path}: {e}"))?;
+    }
     let threads = common::init_threads(args.threads)?;
     let shape = args.tube;
     let (pb, name, best_known, best_bound, gravity_floor) = match args.model {
@@ -227,6 +240,10 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             coarse.grid().ts * 1e3
         );
     }
+    if args.export.is_some() {
+        export::period_stride(pb.grid(), args.export_period)
+            .map_err(|e| format!("--export-period: {e}"))?;
+    }
     let mut planner = Planner::with_warmup(&pb, &coarse, warmup, cfg)?;
     println!("scoring path: {}", planner.path());
     let mut rec = common::recorder(&args.out, args.no_log)?;
@@ -256,6 +273,28 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         (plan, None)
     };
     let ev = check.evaluate(&plan.reference, &shapes)?;
+    if let Some(path) = &args.export {
+        let joints = check
+            .system()
+            .model()
+            .joints()
+            .iter()
+            .map(|j| j.name.clone());
+        let samples = export::sample_evaluation(
+            &check,
+            &plan.reference,
+            &ev,
+            shape,
+            args.export_period,
+            ExportLabels::arm(joints),
+        )?;
+        samples.write(path)?;
+        println!(
+            "export: {path} ({} samples every {} s, {shape} tube)",
+            samples.len(),
+            samples.period
+        );
+    }
     let hb_margin = ev.margin_of(TubeShape::Hyperbox).unwrap_or(f64::NAN);
     let bound = ev.max_abs_u_plus_radius(TubeShape::Hyperbox);
     println!();
