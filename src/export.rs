@@ -327,7 +327,7 @@ pub fn period_stride(grid: &Grid, period: Option<f64>) -> Result<usize> {
     // saturates for a huge m, which then does not divide the steps
     let m = m as usize;
     let steps = grid.samples.saturating_sub(1);
-    if steps == 0 || steps % m != 0 {
+    if steps == 0 || !steps.is_multiple_of(m) {
         return Err(err);
     }
     Ok(m)
