@@ -13,13 +13,15 @@ mod common;
 
 use clap::Parser;
 use sensitivity_tubes::certify::{CertifyConfig, certify};
+use sensitivity_tubes::check;
+use sensitivity_tubes::export::{self, ExportLabels, Format};
 use sensitivity_tubes::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::planner::{Planner, PlannerConfig};
 use sensitivity_tubes::problems::mass;
 use sensitivity_tubes::record::{record_montecarlo, record_plan};
 use sensitivity_tubes::scoring::Path;
 use sensitivity_tubes::second_order::rollout_second_order;
-use sensitivity_tubes::{Integrator, TubeShape, Uncertainty};
+use sensitivity_tubes::{Error, Integrator, TubeShape, Uncertainty};
 use serde_json::json;
 use std::time::Duration;
 
@@ -122,6 +124,31 @@ struct Args {
     /// Turn off the active covariance update (negative weights for the worse half).
     #[arg(long)]
     passive: bool,
+    /// Write the plan as executed by the controller to this `.csv` or `.json` file: per
+    /// sample t, the reference position, velocity and acceleration (y, dy, ddy), the force u
+    /// and its tube u -+ alpha under the constraint's tube shape.
+    #[arg(long)]
+    export: Option<String>,
+    /// With --export: the sampling period in seconds, a whole multiple of the 5 ms control
+    /// step that divides the horizon [default: 5 ms].
+    #[arg(long)]
+    export_period: Option<f64>,
+}
+
+/// Every numeric flag checked where it is read (NaN, infinities, negative or meaningless
+/// values), naming the flag, before any work.
+fn check_flags(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
+    check::non_negative("--time-budget (s)", args.time_budget)?;
+    check::positive("--sigma0 (m)", args.sigma0)?;
+    check::open_unit_interval("--confidence", args.confidence)?;
+    TubeShape::superquadric(args.k).map_err(|e| format!("--k {}: {e}", args.k))?;
+    if let Some(p) = args.export_period {
+        check::positive("--export-period (s)", p)?;
+    }
+    if let Some(path) = &args.export {
+        Format::of(path).map_err(|e| format!("--export {path}: {e}"))?;
+    }
+    Ok(())
 }
 
 fn main() -> std::process::ExitCode {
@@ -130,14 +157,13 @@ fn main() -> std::process::ExitCode {
 
 fn run() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
+    check_flags(&args)?;
     let threads = common::init_threads(args.threads)?;
     let gaussian = args.uncertainty == UncertaintyArg::Gaussian;
-    let mut pb = mass::paper_problem(args.integrator, args.control_points)?;
+    let mut pb = mass::paper_problem(args.integrator, args.control_points)
+        .map_err(|e| format!("--control-points {}: {e}", args.control_points))?;
     let epsilon = 1.0 - args.confidence;
     let shape = if gaussian {
-        if !(args.confidence > 0.0 && args.confidence < 1.0) {
-            return Err(format!("--confidence {} must be in (0, 1)", args.confidence).into());
-        }
         let p = *pb.uncertainty().nominal();
         let sd = p.map(|v| args.sigma * v);
         let g = Uncertainty::gaussian(p, [[sd[0] * sd[0], 0.0], [0.0, sd[1] * sd[1]]])?;
@@ -152,6 +178,10 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         args.tube.unwrap_or(TubeShape::Hyperbox)
     };
     let pb = pb;
+    if args.export.is_some() {
+        export::period_stride(pb.grid(), args.export_period)
+            .map_err(|e| format!("--export-period: {e}"))?;
+    }
     let cfg = PlannerConfig {
         samples: args.samples,
         max_iterations: args.iterations,
@@ -163,7 +193,15 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         active_covariance: !args.passive,
         ..PlannerConfig::default()
     };
-    let mut planner = Planner::new(&pb, cfg)?;
+    let mut planner = Planner::new(&pb, cfg).map_err(|e| match e {
+        Error::TooManyFreeCoordinates { max, .. } => format!(
+            "--control-points {}: {e}; the mass has 3 (control points - 6) free coordinates, so at most {} control points per axis",
+            args.control_points,
+            max / 3 + 6
+        )
+        .into(),
+        e => Box::<dyn std::error::Error>::from(e),
+    })?;
     println!("scoring path: {}", planner.path());
     let mut rec = common::recorder(&args.out, args.no_log)?;
     let plan = common::optimise(&mut planner, &pb, args.iterations, rec.as_mut(), |y| {
@@ -207,6 +245,22 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         ]
     };
     let ev = pb.evaluate(&plan.reference, &shapes)?;
+    if let Some(path) = &args.export {
+        let samples = export::sample_evaluation(
+            &pb,
+            &plan.reference,
+            &ev,
+            shape,
+            args.export_period,
+            ExportLabels::cartesian(["x", "y", "z"]),
+        )?;
+        samples.write(path)?;
+        println!(
+            "export: {path} ({} samples every {} s, {shape} tube)",
+            samples.len(),
+            samples.period
+        );
+    }
     let limits = pb
         .symmetric_input_limits()
         .ok_or("the mass problem has symmetric input limits")?;

@@ -98,6 +98,47 @@ pub enum Error {
         /// Attempts made.
         attempts: usize,
     },
+    /// A value given for a setting (a command-line flag, a constructor argument) is not what
+    /// the setting needs: NaN or infinite, negative where it must not be, and so on.
+    InvalidValue {
+        /// The setting (for a flag, its name, e.g. `--payload-mass (kg)`).
+        what: &'static str,
+        /// What it must be, e.g. `a finite number >= 0`.
+        requirement: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// An uncertainty half-width larger than its nominal value, which would make a quantity
+    /// that must stay non-negative (a mass, a friction) negative at a vertex of the box.
+    DeltaExceedsNominal {
+        /// The half-width's setting (e.g. `--payload-mass-delta (kg)`).
+        what: &'static str,
+        /// The half-width.
+        delta: f64,
+        /// The nominal value's setting (e.g. `--payload-mass`).
+        nominal_what: &'static str,
+        /// The nominal value.
+        nominal: f64,
+    },
+    /// More free coordinates than the planner takes: an iteration's cost grows with them, up
+    /// to the `O(n³)` of its covariance update (an `n × n` eigendecomposition and products),
+    /// minutes per iteration for thousands of coordinates.
+    TooManyFreeCoordinates {
+        /// Free coordinates of the reference.
+        n: usize,
+        /// The largest number accepted ([`crate::planner::MAX_FREE_COORDINATES`]).
+        max: usize,
+    },
+    /// An export period that is not a positive whole multiple of the sample time dividing the
+    /// horizon ([`crate::export`]).
+    ExportPeriod {
+        /// The period asked for (s).
+        period: f64,
+        /// The controller's sample time `t_s` (s).
+        ts: f64,
+        /// The horizon `t_f` (s).
+        tf: f64,
+    },
     /// Writing a log or summary failed.
     Io {
         /// What was being written.
@@ -156,6 +197,28 @@ impl fmt::Display for Error {
             } => write!(
                 f,
                 "only {found} of {wanted} {what} found in {attempts} attempts"
+            ),
+            Error::InvalidValue {
+                what,
+                requirement,
+                value,
+            } => write!(f, "{what} must be {requirement}, got {value}"),
+            Error::DeltaExceedsNominal {
+                what,
+                delta,
+                nominal_what,
+                nominal,
+            } => write!(
+                f,
+                "{what} = {delta} exceeds {nominal_what} = {nominal}: the value would be negative at a vertex of the box"
+            ),
+            Error::TooManyFreeCoordinates { n, max } => write!(
+                f,
+                "{n} free coordinates are more than the planner takes ({max}, which keeps a run at seconds): an iteration costs up to O(n^3) in them (the covariance update), minutes each for thousands"
+            ),
+            Error::ExportPeriod { period, ts, tf } => write!(
+                f,
+                "export period {period} s must be a positive whole multiple of the sample time {ts} s that divides the horizon {tf} s"
             ),
             Error::Io { what, kind } => write!(f, "could not write {what}: {kind}"),
         }
