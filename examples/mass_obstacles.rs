@@ -217,10 +217,10 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     println!();
     println!("summary: {}", args.summary);
     if let Some(mut r) = rec {
+        // the plan, and the task's obstacles on /scene/obstacles
         record_plan(&mut r, &pb, &ev.trajectory, 50.0)?;
         let (path, half) = mass::position_tube(&ev.trajectory, unc);
         r.scene(&ev.trajectory.t, &path, &half)?;
-        r.obstacles(ev.trajectory.t[0], &obstacles.obstacles)?;
         record_montecarlo(&mut r, &ev.trajectory, &rep)?;
         let done = r.finish()?;
         println!("log: {} ({} messages)", done.path.display(), done.total());

@@ -45,13 +45,14 @@
 //! | `/scene/plan` | `foxglove.SceneUpdate` | [`Recorder::scene`] | one: entities `plan_path` (line strip) and `plan_tube` (one box per sample, at most [`MAX_TUBE_BOXES`], subsampled) |
 //! | `/scene/marker` | `foxglove.SceneUpdate` | [`Recorder::scene`] | one per sample, entity `marker`: sphere, heading arrow and current tube box |
 //! | `/tf` | `foxglove.FrameTransforms` | [`Recorder::scene`] | one per sample: `world` → `marker` (position on the path, x axis along the tangent) |
+//! | `/scene/obstacles` | `foxglove.SceneUpdate` | [`Recorder::obstacles`] (by [`record_plan`] for a task with obstacles) | one: entity `obstacles` (spheres and boxes) |
 //! | `/scene/arm` | `foxglove.SceneUpdate` | [`Recorder::arm`] | one per sample, entity `arm`: joints as spheres, links as cylinders, link frames as axes |
 //! | `/optim/stats` | `iterationstats.IterationStats` | [`Recorder::iteration`] | one per iteration |
 //! | `/optim/rollouts` | `foxglove.SceneUpdate` | [`Recorder::iteration`] | one per iteration: entity `rollouts` (one `LINE_LIST`, per-point colours by weight) and `best_rollout` (line strip) |
 //! | `/montecarlo/draw_<d>` | `montecarlosample.MonteCarloSample` | [`Recorder::montecarlo`] | one per sample of draw `d` (at most [`MAX_DRAW_TOPICS`] draws) |
 //! | `/mpc/<mode>/true` | `mpcsample.MpcSample` | [`Recorder::mpc`] | one per sample of the true plant: outputs, reference in force, commanded input, limits |
 //! | `/mpc/<mode>/cycle` | `mpccycle.MpcCycle` | [`Recorder::mpc`] | one per replanning cycle, at its measurement time |
-//! | `/mpc/<mode>/scene` | `foxglove.SceneUpdate` | [`Recorder::mpc`] | one per cycle: entities `plan` (the new reference's path), `plan_tube` (its tube boxes) and `true_path` (the true path so far); and the whole true path at the end |
+//! | `/mpc/<mode>/scene` | `foxglove.SceneUpdate` | [`Recorder::mpc`] | one per cycle, each whole: entities `true_path` (the true path so far), `plan` (the path of the reference in force), `plan_tube` (its tube boxes) and `obstacles` (those of [`MpcTrace::obstacles`]); one at the start when the first cycle is later, evenly spaced ones for a mode without cycles, and the whole true path at the end |
 //!
 //! One topic per Monte Carlo draw lets Foxglove's Plot panel show each draw as its own series
 //! (`/montecarlo/draw_3.u[0]`). All custom messages are flat (no arrays of arrays), so every
@@ -89,6 +90,10 @@ pub const MAX_TUBE_BOXES: usize = 100;
 
 /// Most distinct Monte Carlo draws recorded (one topic each).
 pub const MAX_DRAW_TOPICS: usize = 16;
+
+/// Scene messages [`Recorder::mpc`] writes for a mode without cycles (the offline mode), at
+/// evenly spaced samples.
+const MPC_SCENE_FRAMES: usize = 50;
 
 /// What the I/O errors of this module say they were writing.
 const WHAT: &str = "MCAP log";
@@ -257,6 +262,10 @@ pub struct MpcTrace<'a> {
     pub path: &'a [[f64; 3]],
     /// The cycles, by measurement time.
     pub cycles: &'a [CycleTrace<'a>],
+    /// Obstacles drawn in every scene of the mode (entity `obstacles`), in the frame of
+    /// `path`, e.g. those of [`MpcConfig::obstacles`](crate::mpc::MpcConfig::obstacles);
+    /// empty: none.
+    pub obstacles: &'a [crate::task::Obstacle],
 }
 
 /// One sample of one perturbed Monte Carlo simulation, on `/montecarlo/draw_<draw>`.
@@ -511,6 +520,37 @@ fn tangent(path: &[DVec3], i: usize) -> DVec3 {
     b - a
 }
 
+/// The entity `obstacles` at `ns` in `world`: spheres as spheres, boxes as cubes, red and
+/// half transparent.
+fn obstacle_entity(ns: u64, obstacles: &[crate::task::Obstacle]) -> SceneEntity {
+    use crate::task::Obstacle;
+    let color = rgba(0.9, 0.15, 0.1, 0.45);
+    let mut entity = SceneEntity {
+        timestamp: Some(stamp(ns)),
+        frame_id: "world".into(),
+        id: "obstacles".into(),
+        ..Default::default()
+    };
+    for o in obstacles {
+        match *o {
+            Obstacle::Sphere { center, radius } => entity.spheres.push(SpherePrimitive {
+                pose: pose(DVec3::from_array(center), DQuat::IDENTITY),
+                size: Some(vec3(DVec3::splat(2.0 * radius))),
+                color,
+            }),
+            Obstacle::Aabb { min, max } => {
+                let (lo, hi) = (DVec3::from_array(min), DVec3::from_array(max));
+                entity.cubes.push(CubePrimitive {
+                    pose: pose(0.5 * (lo + hi), DQuat::IDENTITY),
+                    size: Some(vec3(hi - lo)),
+                    color,
+                })
+            }
+        }
+    }
+    entity
+}
+
 /// Writes one run to one MCAP file; see the [module docs](self) for topics and clock.
 pub struct Recorder {
     ctx: Arc<Context>,
@@ -526,6 +566,7 @@ pub struct Recorder {
     scene_marker: Channel<SceneUpdate>,
     tf: Channel<FrameTransforms>,
     scene_arm: Channel<SceneUpdate>,
+    scene_obstacles: Channel<SceneUpdate>,
     stats: Channel<IterationStats>,
     rollouts: Channel<SceneUpdate>,
     draws: BTreeMap<u64, Arc<Channel<MonteCarloSample>>>,
@@ -587,6 +628,7 @@ impl Recorder {
             scene_marker: ctx.channel_builder("/scene/marker").build(),
             tf: ctx.channel_builder("/tf").build(),
             scene_arm: ctx.channel_builder("/scene/arm").build(),
+            scene_obstacles: ctx.channel_builder("/scene/obstacles").build(),
             stats: ctx.channel_builder("/optim/stats").build(),
             rollouts: ctx.channel_builder("/optim/rollouts").build(),
             draws: BTreeMap::new(),
@@ -833,10 +875,13 @@ impl Recorder {
 
     /// Records one true plant under online replanning (module docs: `/mpc/<mode>/…`): every
     /// sample on `/mpc/<mode>/true`, every cycle on `/mpc/<mode>/cycle`, and at each cycle's
-    /// measurement time the new plan with its tube boxes and the true path so far on
-    /// `/mpc/<mode>/scene`. Call it once per mode.
+    /// measurement time the plan in force with its tube boxes, the true path so far and the
+    /// obstacles on `/mpc/<mode>/scene` (each message whole, so a seek in Foxglove shows all
+    /// of it; a mode without cycles gets the growing true path at evenly spaced samples).
+    /// Call it once per mode.
     ///
-    /// Errors as for [`plan`](Self::plan).
+    /// Errors as for [`plan`](Self::plan); an invalid obstacle (a radius or extent that is
+    /// not positive, a non-finite coordinate) as in [`crate::task::Obstacles`].
     pub fn mpc(&mut self, run: &MpcTrace<'_>) -> crate::Result<()> {
         let n = run.t.len();
         check_times(run.t)?;
@@ -845,6 +890,9 @@ impl Recorder {
         check_len("commanded inputs (N x nu)", n * run.nu, run.u.len())?;
         check_len("input limits (nu)", run.nu, run.limit.len())?;
         check_len("true path (N points)", n, run.path.len())?;
+        for o in run.obstacles {
+            o.validate()?;
+        }
         for c in run.cycles {
             check_len(
                 "cycle tube half-extents",
@@ -899,112 +947,108 @@ impl Recorder {
             color,
             ..Default::default()
         };
+        // Every scene message is whole (the true path so far, the plan in force, the
+        // obstacles): Foxglove restores only the last message of a topic when it seeks.
+        let scene = |ns: u64, upto: usize, plan: Option<&(LinePrimitive, Vec<CubePrimitive>)>| {
+            let entity = |id: &str| SceneEntity {
+                timestamp: Some(stamp(ns)),
+                frame_id: "world".into(),
+                id: id.into(),
+                ..Default::default()
+            };
+            let mut entities = vec![SceneEntity {
+                lines: vec![line(&run.path[..upto], rgba(1.0, 0.3, 0.1, 1.0))],
+                ..entity("true_path")
+            }];
+            if let Some((path, cubes)) = plan {
+                entities.push(SceneEntity {
+                    lines: vec![path.clone()],
+                    ..entity("plan")
+                });
+                entities.push(SceneEntity {
+                    cubes: cubes.clone(),
+                    ..entity("plan_tube")
+                });
+            }
+            if !run.obstacles.is_empty() {
+                entities.push(obstacle_entity(ns, run.obstacles));
+            }
+            SceneUpdate {
+                deletions: Vec::new(),
+                entities,
+            }
+        };
         let mut last = sim_ns(t0);
+        match run.cycles.first() {
+            // no cycles (the offline mode): the true path as it grows, at evenly spaced samples
+            None => {
+                for i in (0..n).step_by(n.div_ceil(MPC_SCENE_FRAMES).max(1)) {
+                    let ns = sim_ns(run.t[i]).max(last);
+                    last = ns;
+                    scenes.log_with_time(&scene(ns, i + 1, None), ns);
+                    self.note(&topics[2], ns);
+                }
+            }
+            // the obstacles from the start, before the first cycle
+            Some(c) if sim_ns(c.stats.t_measure.max(0.0)) > last => {
+                scenes.log_with_time(&scene(last, 1, None), last);
+                self.note(&topics[2], last);
+            }
+            Some(_) => {}
+        }
+        let mut plan = None;
         for c in run.cycles {
             let ns = sim_ns(c.stats.t_measure.max(0.0)).max(last);
             last = ns;
             cycles.log_with_time(&c.stats, ns);
             self.note(&topics[1], ns);
             let upto = run.t.partition_point(|&t| t <= c.stats.t_measure).max(1);
-            let mut entities = vec![SceneEntity {
-                timestamp: Some(stamp(ns)),
-                frame_id: "world".into(),
-                id: "true_path".into(),
-                lines: vec![line(&run.path[..upto], rgba(1.0, 0.3, 0.1, 1.0))],
-                ..Default::default()
-            }];
             if !c.path.is_empty() {
                 let m = c.path.len();
                 let stride = m.div_ceil(MAX_TUBE_BOXES / 2).max(1);
-                entities.push(SceneEntity {
-                    timestamp: Some(stamp(ns)),
-                    frame_id: "world".into(),
-                    id: "plan".into(),
-                    lines: vec![line(c.path, rgba(1.0, 0.85, 0.1, 1.0))],
-                    ..Default::default()
-                });
-                entities.push(SceneEntity {
-                    timestamp: Some(stamp(ns)),
-                    frame_id: "world".into(),
-                    id: "plan_tube".into(),
-                    cubes: (0..m)
-                        .step_by(stride)
-                        .map(|i| CubePrimitive {
-                            pose: pose(DVec3::from_array(c.path[i]), DQuat::IDENTITY),
-                            size: Some(vec3(2.0 * DVec3::from_array(c.half_extents[i]).abs())),
-                            color: rgba(0.2, 0.6, 1.0, 0.08),
-                        })
-                        .collect(),
-                    ..Default::default()
-                });
+                let cubes = (0..m)
+                    .step_by(stride)
+                    .map(|i| CubePrimitive {
+                        pose: pose(DVec3::from_array(c.path[i]), DQuat::IDENTITY),
+                        size: Some(vec3(2.0 * DVec3::from_array(c.half_extents[i]).abs())),
+                        color: rgba(0.2, 0.6, 1.0, 0.08),
+                    })
+                    .collect();
+                plan = Some((line(c.path, rgba(1.0, 0.85, 0.1, 1.0)), cubes));
             }
-            scenes.log_with_time(
-                &SceneUpdate {
-                    deletions: Vec::new(),
-                    entities,
-                },
-                ns,
-            );
+            scenes.log_with_time(&scene(ns, upto, plan.as_ref()), ns);
             self.note(&topics[2], ns);
         }
-        // the whole true path at the end (the offline mode has no cycles to draw it at)
+        // the whole true path at the end
         let ns = sim_ns(*run.t.last().unwrap_or(&t0)).max(last);
-        scenes.log_with_time(
-            &SceneUpdate {
-                deletions: Vec::new(),
-                entities: vec![SceneEntity {
-                    timestamp: Some(stamp(ns)),
-                    frame_id: "world".into(),
-                    id: "true_path".into(),
-                    lines: vec![line(run.path, rgba(1.0, 0.3, 0.1, 1.0))],
-                    ..Default::default()
-                }],
-            },
-            ns,
-        );
+        scenes.log_with_time(&scene(ns, n, plan.as_ref()), ns);
         self.note(&topics[2], ns);
         self.check_io()
     }
 
     /// Records obstacles (spheres and axis-aligned boxes, [`crate::task::Obstacle`]) once at
-    /// sim time `t0` on `/scene/plan`, as the entity `obstacles` (drawn in red, half
-    /// transparent) beside the planned path and its tube.
+    /// sim time `t0` on `/scene/obstacles`, as the entity `obstacles` (drawn in red, half
+    /// transparent). [`record_plan`] calls it with the obstacles of the problem's task.
     ///
-    /// Errors: [`Error::OutOfRange`] when `t0` is before the topic's last message.
+    /// The obstacles have a topic of their own: Foxglove restores only the last message of
+    /// each topic when it seeks, so a second message on `/scene/plan` would hide the path.
+    ///
+    /// Errors: [`Error::OutOfRange`] when `t0` is negative or before the topic's last
+    /// message, [`Error::NonFinite`] for a NaN or infinite `t0`; an invalid obstacle as in
+    /// [`crate::task::Obstacles`].
     pub fn obstacles(&mut self, t0: f64, obstacles: &[crate::task::Obstacle]) -> crate::Result<()> {
-        use crate::task::Obstacle;
-        let ns0 = sim_ns(t0);
-        self.check_clock("/scene/plan", ns0)?;
-        let color = rgba(0.9, 0.15, 0.1, 0.45);
-        let mut entity = SceneEntity {
-            timestamp: Some(stamp(ns0)),
-            frame_id: "world".into(),
-            id: "obstacles".into(),
-            ..Default::default()
-        };
+        check_times(&[t0])?;
         for o in obstacles {
-            match *o {
-                Obstacle::Sphere { center, radius } => entity.spheres.push(SpherePrimitive {
-                    pose: pose(DVec3::from_array(center), DQuat::IDENTITY),
-                    size: Some(vec3(DVec3::splat(2.0 * radius))),
-                    color,
-                }),
-                Obstacle::Aabb { min, max } => {
-                    let (lo, hi) = (DVec3::from_array(min), DVec3::from_array(max));
-                    entity.cubes.push(CubePrimitive {
-                        pose: pose(0.5 * (lo + hi), DQuat::IDENTITY),
-                        size: Some(vec3(hi - lo)),
-                        color,
-                    })
-                }
-            }
+            o.validate()?;
         }
+        let ns0 = sim_ns(t0);
+        self.check_clock("/scene/obstacles", ns0)?;
         let update = SceneUpdate {
             deletions: Vec::new(),
-            entities: vec![entity],
+            entities: vec![obstacle_entity(ns0, obstacles)],
         };
-        self.scene_plan.log_with_time(&update, ns0);
-        self.note("/scene/plan", ns0);
+        self.scene_obstacles.log_with_time(&update, ns0);
+        self.note("/scene/obstacles", ns0);
         self.check_io()
     }
 
@@ -1438,7 +1482,9 @@ fn bounds(e: &[crate::tube::Envelope; 3]) -> TubeBounds<'_> {
 /// Records the plan of `problem` rolled out in `traj` (`/plan/inputs`, `/plan/states`):
 /// nominal inputs and states with their hyperbox, superquadric (order `k`) and ellipsoid
 /// tubes, and the actuator limits (the larger magnitude of each input's bounds; infinite or
-/// missing limits are written as the tube's peak, so plots keep their scale).
+/// missing limits are written as the tube's peak, so plots keep their scale). When the
+/// problem's task has [`Obstacles`](crate::task::Obstacles), also records them at the plan's
+/// start ([`Recorder::obstacles`], `/scene/obstacles`).
 pub fn record_plan<Sys: crate::ClosedLoop<NP>, const NP: usize>(
     rec: &mut Recorder,
     problem: &crate::Problem<Sys, NP>,
@@ -1486,7 +1532,16 @@ pub fn record_plan<Sys: crate::ClosedLoop<NP>, const NP: usize>(
         nx: d.nx,
         x: &traj.x,
         x_tubes: bounds(&ex),
-    })
+    })?;
+    let obstacles: Vec<crate::task::Obstacle> = problem
+        .task()
+        .obstacles()
+        .flat_map(|o| o.obstacles.iter().copied())
+        .collect();
+    match traj.t.first() {
+        Some(&t0) if !obstacles.is_empty() => rec.obstacles(t0, &obstacles),
+        _ => Ok(()),
+    }
 }
 
 /// Records the kept draws of a Monte Carlo report (`/montecarlo/draw_<d>`), with which tube

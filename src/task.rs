@@ -492,7 +492,7 @@ impl Obstacle {
                 .fold(f64::INFINITY, f64::min),
         }
     }
-    fn validate(&self) -> Result<()> {
+    pub(crate) fn validate(&self) -> Result<()> {
         match *self {
             Obstacle::Sphere { center, radius } => {
                 crate::error::check_finite("obstacle centre", &center)?;

@@ -796,6 +796,7 @@ fn an_online_run_reads_back() {
         limit: &[2.0],
         path: &path3,
         cycles: &cycles,
+        obstacles: &[],
     };
     rec.mpc(&trace).unwrap();
     // a second call on the same mode would go back in time: refused, nothing written
@@ -820,4 +821,172 @@ fn an_online_run_reads_back() {
     let scene = SceneUpdate::decode(back["/mpc/tube/scene"][0].1.as_slice()).unwrap();
     let ids: Vec<&str> = scene.entities.iter().map(|e| e.id.as_str()).collect();
     assert_eq!(ids, ["true_path", "plan", "plan_tube"]);
+}
+
+/// The obstacles of an online run are in every scene message of each mode, with the plan in
+/// force (Foxglove shows only a topic's last message after a seek), and a mode without cycles
+/// still gets scenes while it runs.
+#[test]
+fn an_online_run_shows_its_obstacles() {
+    use sensitivity_tubes::record::{CycleTrace, MpcCycle, MpcTrace};
+    use sensitivity_tubes::task::Obstacle;
+    let dir = scratch("mpc_obstacles");
+    let path = dir.join("mpc.mcap");
+    let mut rec = Recorder::create(&path).unwrap();
+    let t: Vec<f64> = (0..200).map(|i| i as f64 * 0.01).collect();
+    let y: Vec<f64> = t.iter().flat_map(|&t| [t, 0.0, 0.0]).collect();
+    let u: Vec<f64> = t.iter().flat_map(|&t| [1.0 - t, 0.0, 0.0]).collect();
+    let path3: Vec<[f64; 3]> = t.iter().map(|&t| [t, 0.0, 0.0]).collect();
+    let obstacles = [
+        Obstacle::Sphere {
+            center: [1.0, 0.5, 0.0],
+            radius: 0.3,
+        },
+        Obstacle::Aabb {
+            min: [0.0, -1.0, -0.5],
+            max: [0.5, -0.8, 0.5],
+        },
+    ];
+    let plan = [[0.6, 0.0, 0.0], [0.7, 0.0, 0.0]];
+    let half = [[0.01; 3], [0.02; 3]];
+    let cycles = [
+        CycleTrace {
+            stats: MpcCycle {
+                t_measure: 0.5,
+                feasible: true,
+                ..MpcCycle::default()
+            },
+            path: &plan,
+            half_extents: &half,
+        },
+        CycleTrace {
+            stats: MpcCycle {
+                t_measure: 1.0,
+                kept_previous: true,
+                ..MpcCycle::default()
+            },
+            path: &[],
+            half_extents: &[],
+        },
+    ];
+    let tube = MpcTrace {
+        mode: "tube",
+        t: &t,
+        ny: 3,
+        nu: 3,
+        y: &y,
+        y_ref: &y,
+        u: &u,
+        limit: &[2.0; 3],
+        path: &path3,
+        cycles: &cycles,
+        obstacles: &obstacles,
+    };
+    rec.mpc(&tube).unwrap();
+    rec.mpc(&MpcTrace {
+        mode: "offline",
+        cycles: &[],
+        ..tube
+    })
+    .unwrap();
+    // an invalid obstacle is refused, nothing written
+    let bad = [Obstacle::Sphere {
+        center: [0.0; 3],
+        radius: -1.0,
+    }];
+    assert!(matches!(
+        rec.mpc(&MpcTrace {
+            mode: "nominal",
+            obstacles: &bad,
+            ..tube
+        }),
+        Err(Error::OutOfRange { .. })
+    ));
+    let done = rec.finish().unwrap();
+    assert!(!done.counts.contains_key("/mpc/nominal/scene"));
+    let back = read_back(&path);
+    // tube: one scene at the start (the first cycle is later), one per cycle, one at the end
+    let scenes = &back["/mpc/tube/scene"];
+    assert_eq!(scenes.len(), 4);
+    assert_eq!(scenes[0].0, sim_ns(0.0));
+    for (i, (_, data)) in scenes.iter().enumerate() {
+        let scene = SceneUpdate::decode(data.as_slice()).unwrap();
+        let ids: Vec<&str> = scene.entities.iter().map(|e| e.id.as_str()).collect();
+        // the plan of the first cycle stays in the kept cycle's scene and the last one
+        let want: &[&str] = if i == 0 {
+            &["true_path", "obstacles"]
+        } else {
+            &["true_path", "plan", "plan_tube", "obstacles"]
+        };
+        assert_eq!(ids, want, "scene {i}");
+        let o = scene.entities.iter().find(|e| e.id == "obstacles").unwrap();
+        assert_eq!(o.frame_id, "world");
+        assert_eq!(o.spheres.len(), 1);
+        let s = o.spheres[0].size.as_ref().unwrap();
+        assert_eq!((s.x, s.y, s.z), (0.6, 0.6, 0.6));
+        let p = o.spheres[0]
+            .pose
+            .as_ref()
+            .unwrap()
+            .position
+            .as_ref()
+            .unwrap();
+        assert_eq!((p.x, p.y, p.z), (1.0, 0.5, 0.0));
+        assert_eq!(o.cubes.len(), 1);
+        let c = o.cubes[0].size.as_ref().unwrap();
+        assert!((c.x - 0.5).abs() < 1e-12 && (c.y - 0.2).abs() < 1e-12 && c.z == 1.0);
+    }
+    // offline (no cycles): the growing true path at evenly spaced samples, then the whole
+    let scenes = &back["/mpc/offline/scene"];
+    assert!(scenes.len() >= 10, "{} offline scenes", scenes.len());
+    let mut points = 0;
+    for (_, data) in scenes {
+        let scene = SceneUpdate::decode(data.as_slice()).unwrap();
+        let ids: Vec<&str> = scene.entities.iter().map(|e| e.id.as_str()).collect();
+        assert_eq!(ids, ["true_path", "obstacles"]);
+        let n = scene.entities[0].lines[0].points.len();
+        assert!(n >= points);
+        points = n;
+    }
+    assert_eq!(points, t.len());
+}
+
+/// A plan whose task has obstacles records them on their own topic, `/scene/obstacles`, so
+/// the path on `/scene/plan` is not replaced by them in Foxglove after a seek.
+#[test]
+fn a_plan_records_its_task_obstacles() {
+    use sensitivity_tubes::problems::mass;
+    use sensitivity_tubes::record::record_plan;
+    use sensitivity_tubes::task::{Obstacle, Obstacles};
+    use sensitivity_tubes::{Integrator, TubeShape};
+    let dir = scratch("plan_obstacles");
+    let path = dir.join("plan.mcap");
+    let sphere = Obstacle::Sphere {
+        center: [0.5, 1.5, -0.5],
+        radius: 0.4,
+    };
+    let pb = mass::paper_problem(Integrator::Euler, 9)
+        .unwrap()
+        .to_builder()
+        .term(Obstacles::new([0, 1, 2], vec![sphere]))
+        .build()
+        .unwrap();
+    let free = vec![0.0; pb.family().n_free()];
+    let curve = pb.family().curve(&free).unwrap();
+    let ev = pb.evaluate(&curve, &[TubeShape::Hyperbox]).unwrap();
+    let traj = ev.trajectory;
+    let mut rec = Recorder::create(&path).unwrap();
+    record_plan(&mut rec, &pb, &traj, 50.0).unwrap();
+    let (p, h) = mass::position_tube(&traj, pb.uncertainty());
+    rec.scene(&traj.t, &p, &h).unwrap();
+    let done = rec.finish().unwrap();
+    assert_eq!(done.counts["/scene/obstacles"], 1);
+    assert_eq!(done.counts["/scene/plan"], 1);
+    let back = read_back(&path);
+    let (ns, data) = &back["/scene/obstacles"][0];
+    assert_eq!(*ns, sim_ns(traj.t[0]));
+    let scene = SceneUpdate::decode(data.as_slice()).unwrap();
+    assert_eq!(scene.entities.len(), 1);
+    assert_eq!(scene.entities[0].id, "obstacles");
+    assert_eq!(scene.entities[0].spheres.len(), 1);
 }

@@ -539,14 +539,14 @@ pub fn print_modes(
 }
 
 /// Record one true plant's run through one mode (`/mpc/<mode>/…`): its outputs, the
-/// reference in force, its inputs, and per cycle the new plan's 3D path and tube from
-/// `tube3d` (the mass's position tube, the arm's tip tube); `point3d` maps a state to the
-/// 3D point drawn for the true plant.
+/// reference in force, its inputs, per cycle the new plan's 3D path and tube from `tube3d`
+/// (the mass's position tube, the arm's tip tube), and in every scene the obstacles of `cfg`;
+/// `point3d` maps a state to the 3D point drawn for the true plant.
 pub fn record_mpc<const NP: usize>(
     rec: &mut sensitivity_tubes::record::Recorder,
     mode: sensitivity_tubes::mpc::Mode,
     outcome: &sensitivity_tubes::mpc::PlantOutcome<NP>,
-    output_states: &[usize],
+    cfg: &sensitivity_tubes::mpc::MpcConfig<NP>,
     limits: &[f64],
     point3d: impl Fn(&[f64]) -> [f64; 3],
     tube3d: impl Fn(&sensitivity_tubes::Trajectory<NP>) -> (Vec<[f64; 3]>, Vec<[f64; 3]>),
@@ -556,6 +556,7 @@ pub fn record_mpc<const NP: usize>(
     let n = outcome.t.len();
     let nx = outcome.x.len() / n;
     let nu = outcome.u.len() / n;
+    let output_states = &cfg.output_states;
     let ny = output_states.len();
     let (mut y, mut y_ref, mut path) = (Vec::new(), Vec::new(), Vec::new());
     let (mut r, mut dr, mut ddr) = (vec![0.0; ny], vec![0.0; ny], vec![0.0; ny]);
@@ -594,6 +595,11 @@ pub fn record_mpc<const NP: usize>(
             half_extents: h,
         })
         .collect();
+    let obstacles: Vec<_> = cfg
+        .obstacles
+        .iter()
+        .flat_map(|o| o.obstacles.iter().copied())
+        .collect();
     rec.mpc(&MpcTrace {
         mode: mode.name(),
         t: &outcome.t,
@@ -605,6 +611,7 @@ pub fn record_mpc<const NP: usize>(
         limit: limits,
         path: &path,
         cycles: &cycles,
+        obstacles: &obstacles,
     })
 }
 
@@ -764,7 +771,7 @@ pub fn run_modes<Sys: sensitivity_tubes::ClosedLoop<NP> + Clone + Send, const NP
                 &keep,
                 sensitivity_tubes::seed::mix(seed, shown as u64),
             )?;
-            record_mpc(r, mode, &o, &cfg.output_states, limits, point3d, tube3d)?;
+            record_mpc(r, mode, &o, cfg, limits, point3d, tube3d)?;
         }
         modes.insert(mode.name().into(), mode_json(&s, obstacles));
         rows.push((mode, s));
