@@ -113,7 +113,7 @@ struct Args {
     /// Summary JSON path.
     #[arg(long, default_value = "logs/mass.summary.json")]
     summary: String,
-    /// MCAP log path (open it in Foxglove with examples/foxglove_layout.json).
+    /// MCAP log path (open it in Foxglove with the layout examples/foxglove/plan.json).
     #[arg(long, default_value = "logs/mass.mcap")]
     out: String,
     /// Do not write the MCAP log.

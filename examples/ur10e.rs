@@ -111,7 +111,7 @@ struct Args {
     /// Summary JSON path.
     #[arg(long, default_value = "logs/ur10e.summary.json")]
     summary: String,
-    /// MCAP log path (open it in Foxglove with examples/foxglove_layout.json).
+    /// MCAP log path (open it in Foxglove with the layout examples/foxglove/arm.json).
     #[arg(long, default_value = "logs/ur10e.mcap")]
     out: String,
     /// Do not write the MCAP log.
