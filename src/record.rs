@@ -776,10 +776,11 @@ impl Recorder {
             .collect();
 
         let ns0 = sim_ns(t0);
+        // wider than the best rollout's 3 px, which converges onto the plan and would hide it
         let line = LinePrimitive {
             r#type: line_primitive::Type::LineStrip as i32,
             pose: pose(DVec3::ZERO, DQuat::IDENTITY),
-            thickness: 4.0,
+            thickness: 6.0,
             scale_invariant: true,
             points: pts.iter().map(|&p| point3(p)).collect(),
             color: rgba(1.0, 0.85, 0.1, 1.0),
