@@ -110,9 +110,14 @@ struct Args {
     /// URDF's damping and friction).
     #[arg(long, value_delimiter = ',')]
     friction: Option<Vec<f64>>,
-    /// Half-widths of the friction's uncertainty on every joint: viscous,Coulomb (0: known).
+    /// Half-widths of the friction's uncertainty: viscous,Coulomb (0: known). Each is one
+    /// offset common to every joint's coefficient (see --friction-per-joint).
     #[arg(long, value_delimiter = ',', default_value = "0,0")]
     friction_delta: Vec<f64>,
+    /// With --friction-delta: one uncertain viscous and one Coulomb coefficient per joint, each
+    /// free on its own (default: one offset common to every joint, two parameters in all).
+    #[arg(long)]
+    friction_per_joint: bool,
     /// Armature (reflected rotor inertia, kg m²) on every joint, or one value per joint.
     #[arg(long, value_delimiter = ',', default_value = "0")]
     armature: Vec<f64>,
@@ -426,17 +431,23 @@ fn choices(
             }
         }
     }
-    for (delta, make) in [
-        (*fv, Parameter::Viscous as fn(usize) -> Parameter),
-        (*fc, Parameter::Coulomb),
+    for (delta, make, all) in [
+        (
+            *fv,
+            Parameter::Viscous as fn(usize) -> Parameter,
+            Parameter::ViscousAll,
+        ),
+        (*fc, Parameter::Coulomb, Parameter::CoulombAll),
     ] {
-        if delta > 0.0 {
+        if delta > 0.0 && args.friction_per_joint {
             for j in 0..n {
                 out.push(Choice {
                     par: make(j),
                     delta,
                 });
             }
+        } else if delta > 0.0 {
+            out.push(Choice { par: all, delta });
         }
     }
     if out.is_empty() {

@@ -482,3 +482,31 @@ fn a_five_joint_chain_runs_on_the_same_build() {
         assert!((last[j] - UR_QF[j]).abs() < 0.05, "joint {j}: {}", last[j]);
     }
 }
+
+/// The friction offsets common to every joint: one column each, the hand tangent equal to
+/// automatic differentiation, and a box that would make a friction negative refused.
+#[test]
+fn common_friction_offsets_have_exact_tangents() {
+    let model = Model::from_dh(&ur10e())
+        .unwrap()
+        .with_friction(&[2.0; 6], &[3.0; 6])
+        .unwrap();
+    let pars = [Parameter::ViscousAll, Parameter::CoulombAll];
+    let arm = ArmLoop::<2>::new(model, None, &pars, &UR_Q0).unwrap();
+    assert_eq!(arm.nominal(), [0.0, 0.0]);
+    let unc = arm.uncertainty(&[1.0, 1.5]).unwrap();
+    arm.check_uncertainty(&unc).unwrap();
+    assert!(
+        arm.check_uncertainty(&arm.uncertainty(&[2.5, 1.5]).unwrap())
+            .is_err()
+    );
+    let a = guess_trajectory(arm.clone(), unc.clone(), Tangent::Automatic);
+    let b = guess_trajectory(arm, unc, Tangent::Hand);
+    let (ua, ta) = flat(&a);
+    let (ub, tb) = flat(&b);
+    assert!(rel(&ub, &ua) < 1e-12, "u {}", rel(&ub, &ua));
+    assert!(rel(&tb, &ta) < 1e-9, "theta {}", rel(&tb, &ta));
+    // the viscous offset moves the torque of every joint that moves
+    let mid = a.len() / 2;
+    assert!(a.theta_at(mid).iter().all(|row| row[0] != 0.0));
+}

@@ -1005,6 +1005,8 @@ impl<S: Real, const N: usize> Default for Data<S, N> {
 #[inline(always)]
 fn place<S: Real, const N: usize>(model: &Model, data: &mut Data<S, N>, q: &[S]) {
     let n = model.dof();
+    assert!(n <= N, "a chain longer than the workspace");
+    let q = &q[..n];
     for i in 0..n {
         let g = &model.geometry[i];
         data.sincos[i] = g.sincos(q[i]);
@@ -1057,6 +1059,9 @@ fn forward_pass<S: Real, const N: usize>(
     gravity_on: bool,
 ) {
     let n = model.dof();
+    assert!(n <= N, "a chain longer than the workspace");
+    let qd = &qd[..n];
+    let qdd = &qdd[..n];
     let z = S::zero();
     let (mut w, mut wd) = ([z; 3], [z; 3]);
     let mut acc = if gravity_on {
@@ -1156,6 +1161,9 @@ fn add_joint_terms<S: Real, const N: usize>(
     tau: &mut [S; N],
 ) {
     let n = model.dof();
+    assert!(n <= N, "a chain longer than the workspace");
+    let qd = &qd[..n];
+    let qdd = qdd.map(|a| &a[..n]);
     let inv_vs = 1.0 / model.coulomb_velocity;
     for i in 0..n {
         let mut t =
@@ -1194,6 +1202,9 @@ fn rnea_placed<S: Real, const N: usize>(
     gravity_on: bool,
 ) -> [S; N] {
     let n = model.dof();
+    assert!(n <= N, "a chain longer than the workspace");
+    let qd = &qd[..n];
+    let qdd = &qdd[..n];
     forward_pass(model, data, qd, qdd, gravity_on);
     for i in 0..n {
         let (n, f) = body_wrench(
@@ -1223,6 +1234,10 @@ pub fn rnea_nominal<S: Real, const N: usize>(
     qdd: &[S],
 ) -> [S; N] {
     let n = model.dof();
+    assert!(n <= N, "a chain longer than the workspace");
+    let q = &q[..n];
+    let qd = &qd[..n];
+    let qdd = &qdd[..n];
     place(model, data, q);
     forward_pass(model, data, qd, qdd, true);
     for i in 0..n {
@@ -1319,7 +1334,9 @@ pub fn crba<S: Real, const N: usize>(
     data.mass_matrix
 }
 
-/// [`crba`] after [`place`].
+/// [`crba`] after [`place`]: writes every entry of the leading `n × n` block of
+/// `data.mass_matrix` in place (no local matrix to zero and copy: 11 KB per call for the
+/// 4-lane duals of six parameters at the capacity of seven joints).
 #[inline(always)]
 fn crba_placed<S: Real, const N: usize>(
     model: &Model,
@@ -1327,12 +1344,12 @@ fn crba_placed<S: Real, const N: usize>(
     params: &Parameters<S, N>,
 ) {
     let n = model.dof();
+    assert!(n <= N, "a chain longer than the workspace");
     let z = S::zero();
     // composite (m, h, I) of bodies i..n in frame i
     let mut m = z;
     let mut h = [z; 3];
     let mut inertia = [z; 6]; // xx, xy, yy, xz, yz, zz (Pinocchio order)
-    let mut mm = [[z; N]; N];
     for i in (0..n).rev() {
         let pi = &params.bodies[i];
         if i + 1 < n {
@@ -1376,7 +1393,7 @@ fn crba_placed<S: Real, const N: usize>(
             ];
             (sym_v(&comp, a), cross(a, h))
         };
-        mm[i][i] = if g.prismatic {
+        data.mass_matrix[i][i] = if g.prismatic {
             g.axis_dot(f)
         } else {
             g.axis_dot(n)
@@ -1394,14 +1411,13 @@ fn crba_placed<S: Real, const N: usize>(
             } else {
                 gp.axis_dot(n)
             };
-            mm[j][i] = v;
-            mm[i][j] = v;
+            data.mass_matrix[j][i] = v;
+            data.mass_matrix[i][j] = v;
         }
     }
     for i in 0..n {
-        mm[i][i] += params.armature[i];
+        data.mass_matrix[i][i] += params.armature[i];
     }
-    data.mass_matrix = mm;
 }
 
 /// `R I Rᵀ` of a symmetric matrix in Pinocchio order `[xx, xy, yy, xz, yz, zz]` with the
@@ -1478,6 +1494,10 @@ pub fn forward_dynamics<S: Real, const N: usize>(
     tau: &[S],
 ) -> [S; N] {
     let n = model.dof();
+    assert!(n <= N, "a chain longer than the workspace");
+    let q = &q[..n];
+    let qd = &qd[..n];
+    let tau = &tau[..n];
     place(model, data, q);
     let bias = rnea_placed(model, data, params, qd, &[S::zero(); N], true);
     crba_placed(model, data, params);
@@ -1697,6 +1717,9 @@ where
     D: Real<Re = T>,
 {
     let n = model.dof();
+    assert!(n <= N, "a chain longer than the workspace");
+    let qd = &qd[..n];
+    let qdd = &qdd[..n];
     for i in 0..n {
         let (s, c) = data.sincos[i];
         values.sincos[i] = (s.real(), c.real());

@@ -59,6 +59,13 @@ pub enum Parameter {
     Coulomb(usize),
     /// Armature of a joint.
     Armature(usize),
+    /// An offset common to the viscous friction of every joint, nominal 0: `b_i = b_i,0 + p`
+    /// (joints whose friction is off by the same amount, e.g. the same lubricant's
+    /// temperature). One parameter where [`Viscous`](Self::Viscous) takes one per joint.
+    ViscousAll,
+    /// An offset common to the Coulomb friction of every joint, nominal 0:
+    /// `f_c,i = f_c,i,0 + p`.
+    CoulombAll,
 }
 
 impl Parameter {
@@ -95,6 +102,8 @@ impl Parameter {
             Parameter::Viscous(j) => format!("viscous[{}]", joint(j)),
             Parameter::Coulomb(j) => format!("coulomb[{}]", joint(j)),
             Parameter::Armature(j) => format!("armature[{}]", joint(j)),
+            Parameter::ViscousAll => "viscous[all joints] (offset)".into(),
+            Parameter::CoulombAll => "coulomb[all joints] (offset)".into(),
         }
     }
 }
@@ -240,6 +249,7 @@ impl<const NP: usize> ArmLoop<NP> {
                 Parameter::Viscous(i) if i < n => model_params.viscous[i],
                 Parameter::Coulomb(i) if i < n => model_params.coulomb[i],
                 Parameter::Armature(i) if i < n => model_params.armature[i],
+                Parameter::ViscousAll | Parameter::CoulombAll => 0.0,
                 _ => return bad("uncertain parameter out of range (index)"),
             };
             for other in &uncertain[..j] {
@@ -392,6 +402,16 @@ impl<const NP: usize> ArmLoop<NP> {
                 Parameter::Viscous(i) => out.viscous[i] = p[j],
                 Parameter::Coulomb(i) => out.coulomb[i] = p[j],
                 Parameter::Armature(i) => out.armature[i] = p[j],
+                Parameter::ViscousAll => {
+                    for v in &mut out.viscous[..model.dof()] {
+                        *v += p[j];
+                    }
+                }
+                Parameter::CoulombAll => {
+                    for c in &mut out.coulomb[..model.dof()] {
+                        *c += p[j];
+                    }
+                }
             }
         }
         if let Some(pl) = &self.payload {
