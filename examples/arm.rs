@@ -597,26 +597,9 @@ fn plan<const NP: usize>(
     };
     let ev = check.evaluate(&plan.reference, &shapes)?;
     if let Some(path) = &args.export {
-        let joints = check
-            .system()
-            .model()
-            .joints()
-            .iter()
-            .map(|j| j.name.clone());
-        let samples = sensitivity_tubes::export::sample_evaluation(
-            &check,
-            &plan.reference,
-            &ev,
-            TubeShape::Hyperbox,
-            args.export_period,
-            sensitivity_tubes::export::ExportLabels::arm(joints),
-        )?;
-        samples.write(path)?;
-        println!(
-            "export: {path} ({} samples every {} s, hyperbox tube)",
-            samples.len(),
-            samples.period
-        );
+        let labels = common::arm_labels(check.system().model());
+        let (r, shape, period) = (&plan.reference, TubeShape::Hyperbox, args.export_period);
+        common::export_plan(path, &check, r, &ev, shape, period, labels)?;
     }
     let hb_margin = ev.margin_of(TubeShape::Hyperbox).unwrap_or(f64::NAN);
     let bound = ev.max_abs_u_plus_radius(TubeShape::Hyperbox);

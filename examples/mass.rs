@@ -246,20 +246,9 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     };
     let ev = pb.evaluate(&plan.reference, &shapes)?;
     if let Some(path) = &args.export {
-        let samples = export::sample_evaluation(
-            &pb,
-            &plan.reference,
-            &ev,
-            shape,
-            args.export_period,
-            ExportLabels::cartesian(["x", "y", "z"]),
-        )?;
-        samples.write(path)?;
-        println!(
-            "export: {path} ({} samples every {} s, {shape} tube)",
-            samples.len(),
-            samples.period
-        );
+        let labels = ExportLabels::cartesian(["x", "y", "z"]);
+        let (r, period) = (&plan.reference, args.export_period);
+        common::export_plan(path, &pb, r, &ev, shape, period, labels)?;
     }
     let limits = pb
         .symmetric_input_limits()

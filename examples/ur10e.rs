@@ -9,7 +9,7 @@ mod common;
 
 use clap::Parser;
 use sensitivity_tubes::certify::{CertifyConfig, certify};
-use sensitivity_tubes::export::{self, ExportLabels, Format};
+use sensitivity_tubes::export::{self, Format};
 use sensitivity_tubes::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::planner::{Planner, PlannerConfig};
 use sensitivity_tubes::problems::arm::{PointToPoint, point_to_point};
@@ -274,26 +274,9 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     };
     let ev = check.evaluate(&plan.reference, &shapes)?;
     if let Some(path) = &args.export {
-        let joints = check
-            .system()
-            .model()
-            .joints()
-            .iter()
-            .map(|j| j.name.clone());
-        let samples = export::sample_evaluation(
-            &check,
-            &plan.reference,
-            &ev,
-            shape,
-            args.export_period,
-            ExportLabels::arm(joints),
-        )?;
-        samples.write(path)?;
-        println!(
-            "export: {path} ({} samples every {} s, {shape} tube)",
-            samples.len(),
-            samples.period
-        );
+        let labels = common::arm_labels(check.system().model());
+        let (r, period) = (&plan.reference, args.export_period);
+        common::export_plan(path, &check, r, &ev, shape, period, labels)?;
     }
     let hb_margin = ev.margin_of(TubeShape::Hyperbox).unwrap_or(f64::NAN);
     let bound = ev.max_abs_u_plus_radius(TubeShape::Hyperbox);

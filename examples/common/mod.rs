@@ -932,3 +932,38 @@ impl OnlineArgs {
         Ok(())
     }
 }
+
+/// `--export`: samples the evaluated plan `ev` of `problem` every `period` (default: the
+/// control step) with its `shape` tube, writes it to `path` (CSV or JSON, by the extension)
+/// and says so.
+pub fn export_plan<Sys, const NP: usize, R>(
+    path: &str,
+    problem: &sensitivity_tubes::Problem<Sys, NP>,
+    reference: &R,
+    ev: &sensitivity_tubes::Evaluation<NP>,
+    shape: TubeShape,
+    period: Option<f64>,
+    labels: sensitivity_tubes::export::ExportLabels,
+) -> Result<(), Box<dyn std::error::Error>>
+where
+    Sys: sensitivity_tubes::ClosedLoop<NP>,
+    R: sensitivity_tubes::Reference + ?Sized,
+{
+    let samples = sensitivity_tubes::export::sample_evaluation(
+        problem, reference, ev, shape, period, labels,
+    )?;
+    samples.write(path)?;
+    println!(
+        "export: {path} ({} samples every {} s, {shape} tube)",
+        samples.len(),
+        samples.period
+    );
+    Ok(())
+}
+
+/// The export labels of an arm: its joints' names (rad, Nm).
+pub fn arm_labels(
+    model: &sensitivity_tubes::systems::arm::Model,
+) -> sensitivity_tubes::export::ExportLabels {
+    sensitivity_tubes::export::ExportLabels::arm(model.joints().iter().map(|j| j.name.clone()))
+}
