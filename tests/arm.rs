@@ -159,16 +159,22 @@ fn rich_uncertainty(arm: &ArmLoop<8>) -> Uncertainty<8> {
     .unwrap()
 }
 
+/// The hand tangent's rollout `b` against automatic differentiation's `a`: the inputs to
+/// 1e-12, the input sensitivity to 1e-9 (relative).
+fn assert_hand_equals_ad<const NP: usize>(a: &Trajectory<NP>, b: &Trajectory<NP>) {
+    let (ua, ta) = flat(a);
+    let (ub, tb) = flat(b);
+    assert!(rel(&ub, &ua) < 1e-12, "u {}", rel(&ub, &ua));
+    assert!(rel(&tb, &ta) < 1e-9, "theta {}", rel(&tb, &ta));
+}
+
 #[test]
 fn hand_tangent_equals_ad_for_payload_inertial_friction_and_armature() {
     let arm = rich_loop();
     let unc = rich_uncertainty(&arm);
     let a = guess_trajectory(arm.clone(), unc.clone(), Tangent::Automatic);
     let b = guess_trajectory(arm, unc, Tangent::Hand);
-    let (ua, ta) = flat(&a);
-    let (ub, tb) = flat(&b);
-    assert!(rel(&ub, &ua) < 1e-12, "u {}", rel(&ub, &ua));
-    assert!(rel(&tb, &ta) < 1e-9, "theta {}", rel(&tb, &ta));
+    assert_hand_equals_ad(&a, &b);
 }
 
 #[test]
@@ -471,11 +477,8 @@ fn a_five_joint_chain_runs_on_the_same_build() {
         .unwrap();
     let a = rollout_with(pb.system(), &g, pb.grid(), Tangent::Automatic).unwrap();
     let b = rollout_with(pb.system(), &g, pb.grid(), Tangent::Hand).unwrap();
-    let (ua, ta) = flat(&a);
-    let (ub, tb) = flat(&b);
-    assert_eq!(ua.len(), a.len() * 5);
-    assert!(rel(&ub, &ua) < 1e-12, "u {}", rel(&ub, &ua));
-    assert!(rel(&tb, &ta) < 1e-9, "theta {}", rel(&tb, &ta));
+    assert_eq!(flat(&a).0.len(), a.len() * 5);
+    assert_hand_equals_ad(&a, &b);
     // the tip reaches the goal's neighbourhood: the loop tracks the reference
     let last = a.x_at(a.len() - 1);
     for j in 0..5 {
@@ -502,10 +505,7 @@ fn common_friction_offsets_have_exact_tangents() {
     );
     let a = guess_trajectory(arm.clone(), unc.clone(), Tangent::Automatic);
     let b = guess_trajectory(arm, unc, Tangent::Hand);
-    let (ua, ta) = flat(&a);
-    let (ub, tb) = flat(&b);
-    assert!(rel(&ub, &ua) < 1e-12, "u {}", rel(&ub, &ua));
-    assert!(rel(&tb, &ta) < 1e-9, "theta {}", rel(&tb, &ta));
+    assert_hand_equals_ad(&a, &b);
     // the viscous offset moves the torque of every joint that moves
     let mid = a.len() / 2;
     assert!(a.theta_at(mid).iter().all(|row| row[0] != 0.0));
