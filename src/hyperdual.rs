@@ -26,6 +26,13 @@
 //! tangents repaired afterwards, as
 //! [`forward_dynamics_implicit`](crate::systems::chain::forward_dynamics_implicit) does with one
 //! Newton step) keep the gradient exact but not the Hessian.
+//!
+//! The arithmetic operations are `#[inline(never)]`: a second-order rollout runs once per plan
+//! (the second-order bound, [`crate::certify`]), never in the planner's loop, and inlining
+//! them unrolled every `N × N` Hessian update into every caller. On a 7-joint arm at
+//! `N = 16` one inlined forward-dynamics call was 1 MB of machine code, and the `arm` example
+//! compiled for minutes; the results are the same bits either way (no operation is fused or
+//! reordered).
 
 use crate::dual::{Dual, Real, Scalar};
 use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
@@ -74,7 +81,7 @@ impl<const N: usize> HyperDual<N> {
     }
     /// `f(a)` from `value = f(a)`, `d1 = f'(a)`, `d2 = f''(a)`: `∇ = f' ∇a`,
     /// `H = f' H_a + f'' ∇a ∇aᵀ`.
-    #[inline(always)]
+    #[inline(never)]
     fn chain(self, value: f64, d1: f64, d2: f64) -> Self {
         let mut out = self;
         out.re = value;
@@ -100,7 +107,7 @@ impl<const N: usize> Real for HyperDual<N> {
     }
     /// The gradient is `eps`, the Hessian zero (an initial second-order sensitivity is not
     /// carried).
-    #[inline(always)]
+    #[inline(never)]
     fn with_tangent(v: f64, eps: &[f64]) -> Self {
         let mut d = Self::constant(v);
         for (e, &g) in d.g.iter_mut().zip(eps) {
@@ -116,12 +123,12 @@ impl<const N: usize> Real for HyperDual<N> {
     fn real(self) -> f64 {
         self.re
     }
-    #[inline(always)]
+    #[inline(never)]
     fn add_re(mut self, v: f64) -> Self {
         self.re += v;
         self
     }
-    #[inline(always)]
+    #[inline(never)]
     fn sub_re(mut self, v: f64) -> Self {
         self.re -= v;
         self
@@ -292,7 +299,7 @@ impl<const N: usize> Scalar for HyperDual<N> {
 
 impl<const N: usize> Add for HyperDual<N> {
     type Output = Self;
-    #[inline(always)]
+    #[inline(never)]
     fn add(mut self, o: Self) -> Self {
         self.re += o.re;
         for j in 0..N {
@@ -308,7 +315,7 @@ impl<const N: usize> Add for HyperDual<N> {
 }
 impl<const N: usize> Sub for HyperDual<N> {
     type Output = Self;
-    #[inline(always)]
+    #[inline(never)]
     fn sub(mut self, o: Self) -> Self {
         self.re -= o.re;
         for j in 0..N {
@@ -325,7 +332,7 @@ impl<const N: usize> Sub for HyperDual<N> {
 impl<const N: usize> Mul for HyperDual<N> {
     type Output = Self;
     /// `H(ab) = a H_b + b H_a + ∇a ∇bᵀ + ∇b ∇aᵀ`.
-    #[inline(always)]
+    #[inline(never)]
     fn mul(self, o: Self) -> Self {
         let mut out = self;
         out.re = self.re * o.re;
@@ -347,7 +354,7 @@ impl<const N: usize> Mul for HyperDual<N> {
 impl<const N: usize> Div for HyperDual<N> {
     type Output = Self;
     /// `q = a/b`: `∇q = (∇a − q∇b)/b`, `H_q = (H_a − q H_b − ∇q∇bᵀ − ∇b∇qᵀ)/b`.
-    #[inline(always)]
+    #[inline(never)]
     fn div(self, o: Self) -> Self {
         let inv = 1.0 / o.re;
         let re = self.re * inv;
@@ -369,7 +376,7 @@ impl<const N: usize> Div for HyperDual<N> {
 }
 impl<const N: usize> Neg for HyperDual<N> {
     type Output = Self;
-    #[inline(always)]
+    #[inline(never)]
     fn neg(mut self) -> Self {
         self.re = -self.re;
         for e in self.g.iter_mut() {
@@ -383,7 +390,7 @@ impl<const N: usize> Neg for HyperDual<N> {
 }
 impl<const N: usize> Add<f64> for HyperDual<N> {
     type Output = Self;
-    #[inline(always)]
+    #[inline(never)]
     fn add(mut self, o: f64) -> Self {
         self.re += o;
         self
@@ -391,7 +398,7 @@ impl<const N: usize> Add<f64> for HyperDual<N> {
 }
 impl<const N: usize> Sub<f64> for HyperDual<N> {
     type Output = Self;
-    #[inline(always)]
+    #[inline(never)]
     fn sub(mut self, o: f64) -> Self {
         self.re -= o;
         self
@@ -399,7 +406,7 @@ impl<const N: usize> Sub<f64> for HyperDual<N> {
 }
 impl<const N: usize> Mul<f64> for HyperDual<N> {
     type Output = Self;
-    #[inline(always)]
+    #[inline(never)]
     fn mul(mut self, o: f64) -> Self {
         self.re *= o;
         for e in self.g.iter_mut() {
@@ -413,7 +420,7 @@ impl<const N: usize> Mul<f64> for HyperDual<N> {
 }
 impl<const N: usize> Div<f64> for HyperDual<N> {
     type Output = Self;
-    #[inline(always)]
+    #[inline(never)]
     fn div(self, o: f64) -> Self {
         self * (1.0 / o)
     }
@@ -422,7 +429,7 @@ impl<const N: usize> Div<f64> for HyperDual<N> {
 macro_rules! assign_ops {
     ($($tr:ident $m:ident $op:tt $rhs:ty;)*) => {$(
         impl<const N: usize> $tr<$rhs> for HyperDual<N> {
-            #[inline(always)]
+            #[inline(never)]
             fn $m(&mut self, o: $rhs) {
                 *self = *self $op o;
             }
