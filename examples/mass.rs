@@ -396,7 +396,7 @@ fn report_gaussian(
     pb: &sensitivity_tubes::Problem<sensitivity_tubes::systems::PointMass, 2>,
     plan: &sensitivity_tubes::planner::PlanResult,
     ev: &sensitivity_tubes::Evaluation<2>,
-    rep: &montecarlo::Report<2>,
+    rep: &montecarlo::Report,
     shapes: &[TubeShape],
     shape: TubeShape,
     threads: usize,

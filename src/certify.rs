@@ -113,7 +113,7 @@ pub fn certify<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
     let mut tight = vec![0.0; nu];
     let mut rounds = 0;
     let mut sets = 0;
-    let run = |p: &PlanResult, samples: usize, seed: u64| -> Result<Report<NP>> {
+    let run = |p: &PlanResult, samples: usize, seed: u64| -> Result<Report> {
         let ev = problem.evaluate(&p.reference, &[shape])?;
         validate(
             problem.system(),

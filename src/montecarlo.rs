@@ -220,9 +220,9 @@ pub struct ShapeStats {
 
 /// One simulated draw kept for inspection.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Draw<const NP: usize> {
-    /// Parameters of the plant.
-    pub p: [f64; NP],
+pub struct Draw {
+    /// Parameters of the plant (the problem's `NP` of them).
+    pub p: Vec<f64>,
     /// States (`N × n_x`).
     pub x: Vec<f64>,
     /// Inputs (`N × n_u`).
@@ -234,7 +234,7 @@ pub struct Draw<const NP: usize> {
 
 /// Result of a campaign.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Report<const NP: usize> {
+pub struct Report {
     /// Draws simulated (random + vertices).
     pub draws: usize,
     /// Of which vertices.
@@ -252,7 +252,7 @@ pub struct Report<const NP: usize> {
     /// Per shape, in the order given.
     pub shapes: Vec<ShapeStats>,
     /// The first [`MonteCarlo::keep`] draws.
-    pub kept: Vec<Draw<NP>>,
+    pub kept: Vec<Draw>,
     /// Draws whose position enters an obstacle of [`MonteCarlo::obstacles`] at some sample
     /// (signed distance below 0; a diverged draw counts as a hit).
     pub obstacle_hits: usize,
@@ -269,7 +269,7 @@ pub struct Report<const NP: usize> {
     pub second_order: Option<ShapeStats>,
 }
 
-struct DrawResult<const NP: usize> {
+struct DrawResult {
     diverged: bool,
     max_abs_u: f64,
     max_per_input: Vec<f64>,
@@ -277,7 +277,7 @@ struct DrawResult<const NP: usize> {
     /// per shape: (strict, 2pct, worst excess pct)
     per_shape: Vec<(bool, bool, f64)>,
     hyper_ok: bool,
-    kept: Option<Draw<NP>>,
+    kept: Option<Draw>,
     obstacle_distance: f64,
     /// `|u| > u_max` at the most active constraint (Gaussian only).
     active_violated: bool,
@@ -313,7 +313,7 @@ pub fn validate<const NP: usize, Sys, R>(
     unc: &Uncertainty<NP>,
     limits: &[f64],
     cfg: &MonteCarlo,
-) -> Result<Report<NP>>
+) -> Result<Report>
 where
     Sys: ClosedLoop<NP> + ?Sized,
     R: Reference + ?Sized,
@@ -438,7 +438,7 @@ where
         }
     }
 
-    let results: Vec<DrawResult<NP>> = (0..total)
+    let results: Vec<DrawResult> = (0..total)
         .into_par_iter()
         .map_init(
             || (Workspace::<f64>::new(dims), Vec::new(), Vec::new()),
@@ -522,7 +522,7 @@ where
                     active_idx.is_some_and(|idx| diverged || us[idx].abs() > limits[idx % nu]);
                 left.truncate(n_shapes);
                 let kept = keep.then(|| Draw {
-                    p,
+                    p: p.to_vec(),
                     x: xs.clone(),
                     u: us.clone(),
                     left,

@@ -1551,7 +1551,7 @@ pub fn record_plan<Sys: crate::ClosedLoop<NP>, const NP: usize>(
 pub fn record_montecarlo<const NP: usize>(
     rec: &mut Recorder,
     traj: &crate::Trajectory<NP>,
-    report: &crate::montecarlo::Report<NP>,
+    report: &crate::montecarlo::Report,
 ) -> crate::Result<()> {
     let d = traj.dims;
     for (i, draw) in report.kept.iter().enumerate().take(MAX_DRAW_TOPICS) {

@@ -140,7 +140,7 @@ pub fn plan_json<const NP: usize>(
 }
 
 /// The Monte Carlo part of a summary.
-pub fn montecarlo_json<const NP: usize>(rep: &Report<NP>, seed: u64, saturated: bool) -> Value {
+pub fn montecarlo_json(rep: &Report, seed: u64, saturated: bool) -> Value {
     let mut mc = json!({
         "samples": rep.draws,
         "vertices": rep.vertices,
@@ -208,7 +208,7 @@ pub fn montecarlo_json<const NP: usize>(rep: &Report<NP>, seed: u64, saturated: 
 }
 
 /// Print the Monte Carlo table.
-pub fn print_montecarlo<const NP: usize>(title: &str, rep: &Report<NP>, unit: &str) {
+pub fn print_montecarlo(title: &str, rep: &Report, unit: &str) {
     println!(
         "{title}: {} draws ({} vertices), {} diverged; max |u| = {:.4} {unit}, {} draws beyond the limit (worst excess {:+.4} {unit})",
         rep.draws,
