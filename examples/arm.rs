@@ -17,19 +17,17 @@
 mod common;
 
 use clap::Parser;
-use sensitivity_tubes::certify::{CertifyConfig, certify};
-use sensitivity_tubes::montecarlo::{self, MonteCarlo};
-use sensitivity_tubes::planner::{Planner, PlannerConfig};
-use sensitivity_tubes::problems::arm::{PointToPoint, point_to_point};
+use sensitivity_tubes::certify::CertifyConfig;
+use sensitivity_tubes::dynamic::ArmProblem;
+use sensitivity_tubes::montecarlo::MonteCarlo;
+use sensitivity_tubes::planner::PlannerConfig;
+use sensitivity_tubes::problems::arm::PointToPoint;
 use sensitivity_tubes::problems::ur::{UR_Q0, UR_QF, UR_SUPERQUADRIC_ORDER, paper_torque_limit};
-use sensitivity_tubes::record::{record_montecarlo, record_plan};
 use sensitivity_tubes::scoring::Path;
-use sensitivity_tubes::second_order::rollout_second_order;
 use sensitivity_tubes::systems::arm::{self, Model};
-use sensitivity_tubes::systems::arm_loop::{self, ArmJob, ArmLoop, Parameter, Payload};
+use sensitivity_tubes::systems::arm_loop::{Parameter, Payload};
 use sensitivity_tubes::systems::urdf;
-use sensitivity_tubes::task::{StateLimits, TaskTerm, TubePeak};
-use sensitivity_tubes::{ClosedLoop, Integrator, TubeShape, Uncertainty};
+use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::json;
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
 
@@ -313,36 +311,18 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     }
     let uncertain: Vec<(Parameter, f64)> = choices.iter().map(|c| (c.par, c.delta)).collect();
     let names: Vec<String> = choices.iter().map(|c| c.par.name(&model)).collect();
-    // the sensitivity's width is chosen at run time (arm_loop::with_arm)
-    let job = Plan {
-        args: &args,
-        names,
-        deltas: choices.iter().map(|c| c.delta).collect(),
-        q0: q0.clone(),
+    let deltas: Vec<f64> = choices.iter().map(|c| c.delta).collect();
+    let tf = args.tf.unwrap_or(if n == 7 { 1.5 } else { 1.0 });
+    let motion = PointToPoint {
+        q0,
         qf,
+        tf,
+        ts: args.ts,
+        integrator: args.integrator,
     };
-    arm_loop::with_arm(model, payload, &uncertain, &q0, job)?
-}
-
-/// The planning run on the closed loop that [`arm_loop::with_arm`] builds.
-struct Plan<'a> {
-    args: &'a Args,
-    /// Names and half-widths of the uncertain parameters.
-    names: Vec<String>,
-    deltas: Vec<f64>,
-    q0: Vec<f64>,
-    qf: Vec<f64>,
-}
-
-impl ArmJob for Plan<'_> {
-    type Output = Result<(), Box<dyn std::error::Error>>;
-    fn run<const NP: usize>(
-        self,
-        system: ArmLoop<NP>,
-        uncertainty: Uncertainty<NP>,
-    ) -> Self::Output {
-        plan(self, system, uncertainty)
-    }
+    // the sensitivity's width is chosen at run time, inside the library (dynamic::ArmProblem)
+    let free = ArmProblem::point_to_point(model, payload, &uncertain, &motion, None)?;
+    plan(&args, &free, &motion, &names, &deltas)
 }
 
 /// The uncertain parameters the flags ask for, in the order of the sensitivity columns: link
@@ -469,34 +449,20 @@ fn parse_relative(flag: &'static str, s: &str) -> Result<f64, Box<dyn std::error
     Ok(sensitivity_tubes::check::non_negative(flag, v)?)
 }
 
-fn plan<const NP: usize>(
-    job: Plan<'_>,
-    system: ArmLoop<NP>,
-    uncertainty: Uncertainty<NP>,
+fn plan(
+    args: &Args,
+    free: &ArmProblem,
+    motion: &PointToPoint,
+    names: &[String],
+    deltas: &[f64],
 ) -> Result<(), Box<dyn std::error::Error>> {
-    let Plan {
-        args,
-        names,
-        deltas,
-        q0,
-        qf,
-    } = job;
     let threads = common::init_threads(args.threads)?;
-    let n = system.dof();
-    let tf = args.tf.unwrap_or(if n == 7 { 1.5 } else { 1.0 });
-    let effort = system.model().effort_limits();
-    let nominal = system.nominal();
-    let motion = PointToPoint {
-        q0: q0.clone(),
-        qf: qf.clone(),
-        tf,
-        ts: args.ts,
-        integrator: args.integrator,
-    };
-    let free = point_to_point(system.clone(), uncertainty.clone(), &motion, None)?;
+    let n = free.dof();
+    let effort = free.model().effort_limits();
+    let nominal = free.nominal();
 
     // the guess and the limits
-    let guess = free.family().curve(&free.family().min_norm_guess()?)?;
+    let guess = free.min_norm_guess()?;
     let sq10 = TubeShape::Superquadric {
         k: UR_SUPERQUADRIC_ORDER,
     };
@@ -521,9 +487,9 @@ fn plan<const NP: usize>(
     if limits.iter().any(|l| !l.is_finite()) {
         return Err("the torque limits must be finite (the URDF has no effort limit for some joint: give --limit)".into());
     }
-    let mut check = point_to_point(system.clone(), uncertainty.clone(), &motion, Some(&limits))?;
+    let mut check = free.with_input_limits(&limits)?;
     if args.joint_limits {
-        let j = system.model().joints();
+        let j = free.model().joints();
         let lower = j
             .iter()
             .map(|j| j.limits.lower)
@@ -532,10 +498,7 @@ fn plan<const NP: usize>(
             .iter()
             .map(|j| j.limits.upper)
             .chain(j.iter().map(|j| j.limits.velocity));
-        check = check
-            .to_builder()
-            .term(StateLimits::new(lower.collect(), upper.collect())?)
-            .build()?;
+        check = check.with_state_limits(lower.collect(), upper.collect())?;
     }
     if args.export.is_some() {
         sensitivity_tubes::export::period_stride(check.grid(), args.export_period)
@@ -547,18 +510,16 @@ fn plan<const NP: usize>(
         o => return Err(format!("--objective is kernel or min-bound, got {o}").into()),
     };
     let pb = if min_bound {
-        check
-            .to_builder()
-            .retain(|t| !matches!(t, TaskTerm::Kernel(_) | TaskTerm::InputLimits(_)))
-            .term(TubePeak)
-            .build()?
+        check.minimising_tube_peak()?
     } else {
         check.clone()
     };
     println!("uncertain: {}", names.join(", "));
     println!(
         "initial guess: ||PiWPi'||_2 = {:.7}, max(|u| + alpha_Q(k=10)) = {:.4} Nm -> paper rule {:.2} Nm",
-        g.cost, peak_sq, rule
+        g.cost(),
+        peak_sq,
+        rule
     );
     println!("torque limits ({}): {:?} Nm", args.limit, limits);
 
@@ -573,13 +534,19 @@ fn plan<const NP: usize>(
         restart_window: 80,
         ..PlannerConfig::default()
     };
-    let mut planner = Planner::new(&pb, cfg)?;
+    let mut planner = pb.planner(cfg)?;
     println!("scoring path: {}", planner.path());
     let mut rec = common::recorder(&args.out, args.no_log)?;
-    let sys = pb.system().clone();
-    let plan = common::optimise(&mut planner, &pb, args.iterations, rec.as_mut(), |q| {
-        arm::tip_pose(sys.model(), &q[..n]).translation
-    })?;
+    let model = pb.model();
+    let (family, tf) = (pb.family(), pb.grid().tf);
+    let plan = common::optimise(
+        &mut planner,
+        family,
+        tf,
+        args.iterations,
+        rec.as_mut(),
+        |q| arm::tip_pose(model, &q[..n]).translation,
+    )?;
     let shapes = [TubeShape::Hyperbox, sq10, TubeShape::Ellipsoid];
     let (plan, certification) = if args.certify {
         if min_bound {
@@ -589,7 +556,7 @@ fn plan<const NP: usize>(
             seed: args.seed,
             ..CertifyConfig::default()
         };
-        let (certified, c) = certify(&check, &plan, &limits, TubeShape::Hyperbox, &cfg)?;
+        let (certified, c) = check.certify(&plan, &limits, TubeShape::Hyperbox, &cfg)?;
         common::print_certification(&c, "Nm");
         (certified, Some(c))
     } else {
@@ -597,9 +564,9 @@ fn plan<const NP: usize>(
     };
     let ev = check.evaluate(&plan.reference, &shapes)?;
     if let Some(path) = &args.export {
-        let labels = common::arm_labels(check.system().model());
+        let labels = common::arm_labels(check.model());
         let (r, shape, period) = (&plan.reference, TubeShape::Hyperbox, args.export_period);
-        common::export_plan(path, &check, r, &ev, shape, period, labels)?;
+        common::export_samples(path, check.sample(r, &ev, shape, period, labels)?, shape)?;
     }
     let hb_margin = ev.margin_of(TubeShape::Hyperbox).unwrap_or(f64::NAN);
     let bound = ev.max_abs_u_plus_radius(TubeShape::Hyperbox);
@@ -611,7 +578,7 @@ fn plan<const NP: usize>(
     println!(
         "{:<32} {:>14.7} {:>13.4} {:>13.4}",
         "min-norm guess",
-        g.cost,
+        g.cost(),
         g.margin_of(TubeShape::Hyperbox).unwrap_or(f64::NAN),
         g.max_abs_u_plus_radius(TubeShape::Hyperbox)
     );
@@ -621,7 +588,7 @@ fn plan<const NP: usize>(
             "plan ({threads} threads){}",
             if plan.feasible { "" } else { " INFEASIBLE" }
         ),
-        ev.cost,
+        ev.cost(),
         hb_margin,
         bound,
         plan.rollouts,
@@ -636,14 +603,10 @@ fn plan<const NP: usize>(
     };
     let vertices = names.len() <= 10;
     // the curvature the first-order tube leaves out (a second-order rollout, exact Hessians)
-    let second = rollout_second_order(pb.system(), &plan.reference, pb.grid())?;
-    let so = second.input_bound(pb.uncertainty(), &mc_limits)?;
-    let rep = montecarlo::validate(
-        pb.system(),
+    let second = pb.second_order(&plan.reference, &mc_limits)?;
+    let rep = pb.validate(
         &plan.reference,
-        pb.grid(),
-        &ev.trajectory,
-        pb.uncertainty(),
+        &ev,
         &mc_limits,
         &MonteCarlo {
             samples: args.mc,
@@ -651,10 +614,11 @@ fn plan<const NP: usize>(
             seed: args.seed,
             shapes: shapes.to_vec(),
             keep: if args.no_log { 0 } else { 10 },
-            second_order: Some(second.input_quadratic(pb.uncertainty())),
+            second_order: Some(second.quadratic.clone()),
             ..MonteCarlo::default()
         },
     )?;
+    let so = second.bound;
     println!();
     common::print_montecarlo("Monte Carlo, no saturation", &rep, "Nm");
     common::print_second_order(&so, "Nm");
@@ -684,7 +648,6 @@ fn plan<const NP: usize>(
     let mut mc = common::montecarlo_json(&rep, args.seed, false);
     mc["max_abs_u"] = json!(rep.max_abs_u_per_input);
     mc["max_abs_u_all"] = json!(rep.max_abs_u);
-    let model = pb.system().model();
     let summary = json!({
         "model": {
             "urdf": args.urdf,
@@ -695,21 +658,21 @@ fn plan<const NP: usize>(
             "joints": model.joints().iter().map(|j| j.name.clone()).collect::<Vec<_>>(),
             "armature": model.joints().iter().map(|j| j.armature).collect::<Vec<_>>(),
         },
-        "payload": pb.system().payload().map(|p| json!({
+        "payload": pb.payload().map(|p| json!({
             "mass": p.mass, "com": p.com, "unit_inertia": p.unit_inertia,
             "shape": {"cylinder": {"radius": args.payload_cylinder[0], "height": args.payload_cylinder[1]}},
         })),
-        "parameters": names.iter().zip(&deltas).zip(nominal).map(|((name, delta), nom)| json!({
+        "parameters": names.iter().zip(deltas).zip(&nominal).map(|((name, delta), nom)| json!({
             "name": name, "nominal": nom, "delta": delta,
         })).collect::<Vec<_>>(),
-        "motion": {"q0": q0, "qf": qf, "tf": tf, "ts": args.ts},
+        "motion": {"q0": motion.q0, "qf": motion.qf, "tf": tf, "ts": args.ts},
         "limit": mc_limits,
         "limit_source": args.limit,
         "joint_limits": args.joint_limits,
         "effort_limits": effort.iter().map(|e| e.is_finite().then_some(*e)).collect::<Vec<_>>(),
         "paper_rule_limit": rule,
         "initial_guess": {
-            "cost": g.cost,
+            "cost": g.cost(),
             "max_abs_u_plus_alpha_q10": peak_sq,
             "hyperbox_margin": g.margin_of(TubeShape::Hyperbox),
         },
@@ -722,18 +685,8 @@ fn plan<const NP: usize>(
     println!();
     println!("summary: {}", args.summary);
     if let Some(mut r) = rec {
-        let tr = &ev.trajectory;
-        record_plan(&mut r, &check, tr, UR_SUPERQUADRIC_ORDER)?;
-        let (path, half) = arm::tip_tube(model, tr, pb.uncertainty());
-        r.scene(&tr.t, &path, &half)?;
-        let links: Vec<_> = (0..tr.len())
-            .map(|i| {
-                let x = tr.x_at(i);
-                arm::link_poses(model, &x[..n])
-            })
-            .collect();
-        r.arm(&tr.t, &links, 0.05)?;
-        record_montecarlo(&mut r, tr, &rep)?;
+        check.record_plan(&mut r, &ev, UR_SUPERQUADRIC_ORDER)?;
+        pb.record_montecarlo(&mut r, &ev, &rep)?;
         let done = r.finish()?;
         println!("log: {} ({} messages)", done.path.display(), done.total());
     }

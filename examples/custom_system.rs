@@ -139,7 +139,14 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             L[0] * q[0].sin() + L[1] * (q[0] + q[1]).sin(),
         ]
     };
-    let plan = common::optimise(&mut planner, &problem, 300, rec.as_mut(), tip)?;
+    let plan = common::optimise(
+        &mut planner,
+        problem.family(),
+        problem.grid().tf,
+        300,
+        rec.as_mut(),
+        tip,
+    )?;
 
     // validate: 500 random draws and the 8 vertices of the box, on the true nonlinear loop
     let shapes = MonteCarlo::default().shapes; // hyperbox, superquadric k = 50, ellipsoid

@@ -204,9 +204,14 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     })?;
     println!("scoring path: {}", planner.path());
     let mut rec = common::recorder(&args.out, args.no_log)?;
-    let plan = common::optimise(&mut planner, &pb, args.iterations, rec.as_mut(), |y| {
-        [y[0], y[1], y[2]]
-    })?;
+    let plan = common::optimise(
+        &mut planner,
+        pb.family(),
+        pb.grid().tf,
+        args.iterations,
+        rec.as_mut(),
+        |y| [y[0], y[1], y[2]],
+    )?;
     let (plan, certification) = if args.certify || args.second_order {
         if gaussian {
             return Err("--certify is for the box uncertainty".into());

@@ -93,9 +93,14 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         println!("  ({why})");
     }
     let mut rec = common::recorder(&args.out, args.no_log)?;
-    let plan = common::optimise(&mut planner, &pb, args.iterations, rec.as_mut(), |y| {
-        [y[0], y[1], y[2]]
-    })?;
+    let plan = common::optimise(
+        &mut planner,
+        pb.family(),
+        pb.grid().tf,
+        args.iterations,
+        rec.as_mut(),
+        |y| [y[0], y[1], y[2]],
+    )?;
 
     let shapes = [
         TubeShape::Hyperbox,

@@ -248,9 +248,14 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     println!("scoring path: {}", planner.path());
     let mut rec = common::recorder(&args.out, args.no_log)?;
     let arm = pb.system().clone();
-    let plan = common::optimise(&mut planner, &pb, args.iterations, rec.as_mut(), |q| {
-        arm_model::tip_pose(arm.model(), &q[..6]).translation
-    })?;
+    let plan = common::optimise(
+        &mut planner,
+        pb.family(),
+        pb.grid().tf,
+        args.iterations,
+        rec.as_mut(),
+        |q| arm_model::tip_pose(arm.model(), &q[..6]).translation,
+    )?;
 
     let shapes = [
         TubeShape::Hyperbox,

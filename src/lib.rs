@@ -32,6 +32,9 @@
 //!   many true plants through it;
 //! * [`record`]: MCAP logs for Foxglove; [`export`]: a plan sampled on the controller's clock
 //!   with its tubes, as CSV or JSON;
+//! * [`dynamic`]: the front door for sizes known at run time only: a URDF arm's problem
+//!   with any number of joints and uncertain parameters, planned, scored, validated and
+//!   recorded with plain values in and out (the examples and bindings use it);
 //! * [`check`]: checks of user-given numbers (flags, constructor arguments) with typed errors
 //!   naming the setting.
 //!
@@ -44,6 +47,7 @@
 pub mod certify;
 pub mod check;
 pub mod dual;
+pub mod dynamic;
 pub mod error;
 pub mod export;
 pub mod hyperdual;

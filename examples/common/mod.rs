@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 use indicatif::{ProgressBar, ProgressStyle};
+use sensitivity_tubes::dynamic::{ArmEvaluation, ArmPlanner};
 use sensitivity_tubes::montecarlo::Report;
 use sensitivity_tubes::planner::{IterationView, Observer, PlanResult};
 use sensitivity_tubes::problems::ur::{self, UrProblem};
@@ -82,15 +83,42 @@ impl Observer for Progress {
     }
 }
 
+/// What a summary reads of an evaluation: the typed [`Evaluation`](sensitivity_tubes::Evaluation)
+/// or the door's [`ArmEvaluation`].
+pub trait Evaluated {
+    /// The objective.
+    fn cost(&self) -> f64;
+    /// The margin to the limits under `shape`.
+    fn margin_of(&self, shape: TubeShape) -> Option<f64>;
+}
+
+impl<const NP: usize> Evaluated for sensitivity_tubes::Evaluation<NP> {
+    fn cost(&self) -> f64 {
+        self.cost
+    }
+    fn margin_of(&self, shape: TubeShape) -> Option<f64> {
+        self.margin_of(shape)
+    }
+}
+
+impl Evaluated for ArmEvaluation {
+    fn cost(&self) -> f64 {
+        self.cost()
+    }
+    fn margin_of(&self, shape: TubeShape) -> Option<f64> {
+        self.margin_of(shape)
+    }
+}
+
 /// The `"plan"` part of a summary shared by the planning examples: `cost` is the plan's
 /// objective re-evaluated in `ev` (the kernel norm), with margins (per evaluated shape, by
 /// name), budget spent and the plan as absolute-time monomials (highest power first; `null`
 /// for B-splines with interior knots) and the convergence curve (per iteration: rollouts, best
 /// feasible objective, wall time).
 #[allow(clippy::too_many_arguments)]
-pub fn plan_json<const NP: usize>(
+pub fn plan_json(
     plan: &PlanResult,
-    ev: &sensitivity_tubes::Evaluation<NP>,
+    ev: &impl Evaluated,
     shapes: &[TubeShape],
     shape: TubeShape,
     threads: usize,
@@ -103,7 +131,7 @@ pub fn plan_json<const NP: usize>(
         .map(|&s| (s.name().to_string(), json!(ev.margin_of(s))))
         .collect();
     let mut v = json!({
-        "cost": ev.cost,
+        "cost": ev.cost(),
         "feasible": plan.feasible,
         "violation": plan.score.violation,
         "hyperbox_margin": hb,
@@ -295,12 +323,42 @@ pub fn recorder(
     sensitivity_tubes::record::Recorder::create(out).map(Some)
 }
 
+/// A planner the examples drive: the typed [`Planner`](sensitivity_tubes::planner::Planner)
+/// or the run-time-sized door's [`ArmPlanner`].
+pub trait Optimise {
+    /// Stop at the next iteration once `flag` is set.
+    fn set_interrupt(&mut self, flag: std::sync::Arc<std::sync::atomic::AtomicBool>);
+    /// Run to the end, telling `observer` after every iteration.
+    fn optimise(&mut self, observer: &mut dyn Observer) -> Result<PlanResult, Error>;
+}
+
+impl<Sys: sensitivity_tubes::ClosedLoop<NP>, const NP: usize> Optimise
+    for sensitivity_tubes::planner::Planner<'_, Sys, NP>
+{
+    fn set_interrupt(&mut self, flag: std::sync::Arc<std::sync::atomic::AtomicBool>) {
+        self.set_interrupt(flag)
+    }
+    fn optimise(&mut self, observer: &mut dyn Observer) -> Result<PlanResult, Error> {
+        self.optimise(observer)
+    }
+}
+
+impl Optimise for ArmPlanner<'_> {
+    fn set_interrupt(&mut self, flag: std::sync::Arc<std::sync::atomic::AtomicBool>) {
+        self.set_interrupt(flag)
+    }
+    fn optimise(&mut self, observer: &mut dyn Observer) -> Result<PlanResult, Error> {
+        self.optimise(observer)
+    }
+}
+
 /// Run the planner with a progress bar and, when `rec` is given, record every iteration (the
-/// six heaviest candidates as 3D paths through `map`, the iterations spread over the plan's
-/// duration on the log's clock).
-pub fn optimise<Sys: sensitivity_tubes::ClosedLoop<NP>, const NP: usize>(
-    planner: &mut sensitivity_tubes::planner::Planner<'_, Sys, NP>,
-    problem: &sensitivity_tubes::Problem<Sys, NP>,
+/// six heaviest candidates of `family` as 3D paths through `map`, the iterations spread over
+/// the plan's duration `tf` on the log's clock).
+pub fn optimise(
+    planner: &mut impl Optimise,
+    family: &sensitivity_tubes::CurveFamily,
+    tf: f64,
     iterations: usize,
     rec: Option<&mut sensitivity_tubes::record::Recorder>,
     map: impl Fn(&[f64]) -> [f64; 3],
@@ -322,14 +380,12 @@ pub fn optimise<Sys: sensitivity_tubes::ClosedLoop<NP>, const NP: usize>(
     let mut progress = Progress::new(iterations);
     match rec {
         Some(r) => {
-            r.set_iteration_step(
-                ((problem.grid().tf * 1e9) as u64 / iterations.max(1) as u64).max(1),
-            )?;
+            r.set_iteration_step(((tf * 1e9) as u64 / iterations.max(1) as u64).max(1))?;
             let mut log = sensitivity_tubes::record::PlannerLog::new(
                 r,
                 6,
                 |free: &[f64], out: &mut Vec<[f64; 3]>| {
-                    sensitivity_tubes::record::reference_path(problem.family(), free, 30, &map, out)
+                    sensitivity_tubes::record::reference_path(family, free, 30, &map, out)
                 },
             );
             planner.optimise(&mut (&mut progress, &mut log))
@@ -952,6 +1008,16 @@ where
     let samples = sensitivity_tubes::export::sample_evaluation(
         problem, reference, ev, shape, period, labels,
     )?;
+    export_samples(path, samples, shape)
+}
+
+/// `--export` of samples already taken with their `shape` tube (the door's [`ArmProblem::sample`](sensitivity_tubes::dynamic::ArmProblem::sample)):
+/// writes them to `path` (CSV or JSON, by the extension) and says so.
+pub fn export_samples(
+    path: &str,
+    samples: sensitivity_tubes::export::PlanSamples,
+    shape: TubeShape,
+) -> Result<(), Box<dyn std::error::Error>> {
     samples.write(path)?;
     println!(
         "export: {path} ({} samples every {} s, {shape} tube)",

@@ -639,6 +639,23 @@ pub trait ArmJob {
     ) -> Self::Output;
 }
 
+/// The closed loop of `model` with `payload` and the uncertain parameters `uncertain` (with
+/// their half-widths) at width `NP`, padded, and its checked box: [`ArmLoop::new`],
+/// [`ArmLoop::uncertainty`], [`ArmLoop::check_uncertainty`].
+pub(crate) fn padded<const NP: usize>(
+    model: Model,
+    payload: Option<Payload>,
+    uncertain: &[(Parameter, f64)],
+    q0: &[f64],
+) -> Result<(ArmLoop<NP>, crate::tube::Uncertainty<NP>)> {
+    let pars: Vec<Parameter> = uncertain.iter().map(|u| u.0).collect();
+    let deltas: Vec<f64> = uncertain.iter().map(|u| u.1).collect();
+    let arm = ArmLoop::<NP>::new(model, payload, &pars, q0)?;
+    let unc = arm.uncertainty(&deltas)?;
+    arm.check_uncertainty(&unc)?;
+    Ok((arm, unc))
+}
+
 /// The run-time entry point for arms: builds the closed loop of `model` (any chain of up to
 /// [`MAX_DOF`] joints) with `payload` and the uncertain parameters `uncertain`, each with its
 /// half-width (1 to 16 of them, in any combination), starting at rest at `q0`, checks that
@@ -655,19 +672,6 @@ pub fn with_arm<J: ArmJob>(
     q0: &[f64],
     job: J,
 ) -> Result<J::Output> {
-    fn build<const NP: usize>(
-        model: Model,
-        payload: Option<Payload>,
-        uncertain: &[(Parameter, f64)],
-        q0: &[f64],
-    ) -> Result<(ArmLoop<NP>, crate::tube::Uncertainty<NP>)> {
-        let pars: Vec<Parameter> = uncertain.iter().map(|u| u.0).collect();
-        let deltas: Vec<f64> = uncertain.iter().map(|u| u.1).collect();
-        let arm = ArmLoop::<NP>::new(model, payload, &pars, q0)?;
-        let unc = arm.uncertainty(&deltas)?;
-        arm.check_uncertainty(&unc)?;
-        Ok((arm, unc))
-    }
     let np = uncertain.len();
     if np == 0 {
         return Err(Error::Zero {
@@ -679,7 +683,7 @@ pub fn with_arm<J: ArmJob>(
             const _: () = assert!(matches!(PARAMETER_CAPACITIES, [$($w),*]));
             $(
                 if np <= $w {
-                    let (arm, unc) = build::<$w>(model, payload, uncertain, q0)?;
+                    let (arm, unc) = padded::<$w>(model, payload, uncertain, q0)?;
                     return Ok(job.run(arm, unc));
                 }
             )*
