@@ -17,10 +17,11 @@ mod common;
 use clap::Parser;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
-use sensitivity_tubes::problems::arm::{PointToPoint, point_to_point};
+use sensitivity_tubes::dynamic::ArmProblem;
+use sensitivity_tubes::problems::arm::PointToPoint;
 use sensitivity_tubes::problems::{mass, spring_chain, ur as paper};
 use sensitivity_tubes::scoring::{Path, Score, Scorer};
-use sensitivity_tubes::systems::arm_loop::{self, ArmJob, ArmLoop, Parameter, Payload};
+use sensitivity_tubes::systems::arm_loop::{Parameter, Payload};
 use sensitivity_tubes::systems::urdf;
 use sensitivity_tubes::task::InputLimits;
 use sensitivity_tubes::{ClosedLoop, Integrator, Problem, TubeShape};
@@ -68,39 +69,6 @@ struct Args {
     summary: String,
 }
 
-/// The speed test of one URDF arm configuration (name, settings, where the rates go), run at
-/// the sensitivity width that [`arm_loop::with_arm`] picks.
-struct UrdfJob<'a> {
-    name: &'a str,
-    q0: Vec<f64>,
-    args: &'a Args,
-    all: usize,
-    out: &'a mut Map<String, Value>,
-}
-
-impl ArmJob for UrdfJob<'_> {
-    type Output = Result<(), Box<dyn std::error::Error>>;
-    /// The arm under computed torque on the paper's motion, measured on every path.
-    fn run<const NP: usize>(
-        self,
-        system: ArmLoop<NP>,
-        unc: sensitivity_tubes::Uncertainty<NP>,
-    ) -> Self::Output {
-        let n = system.dof();
-        let mut qf = self.q0.clone();
-        qf[0] += std::f64::consts::FRAC_PI_2;
-        let motion = PointToPoint {
-            q0: self.q0,
-            qf,
-            tf: 1.0,
-            ts: 0.005,
-            integrator: Integrator::Euler,
-        };
-        let pb = point_to_point(system, unc, &motion, Some(&vec![47.84; n]))?;
-        report_paths(self.name, &pb, self.args, self.all, self.out)
-    }
-}
-
 /// Every `--urdf` arm: link masses ±20 % and the payload case.
 fn report_urdfs(args: &Args, all: usize) -> Result<Value, Box<dyn std::error::Error>> {
     const Q0_7: [f64; 7] = [
@@ -140,15 +108,23 @@ fn report_urdfs(args: &Args, all: usize) -> Result<Value, Box<dyn std::error::Er
         let mut m_pay = Map::new();
         let name = format!("{} masses", model.name());
         let name_p = format!("{} payload", model.name());
-        let job = |name, out| UrdfJob {
-            name,
-            q0: q0.clone(),
-            args,
-            all,
-            out,
+        // the paper's motion from q0 (joint 1 turned by π/2 in 1 s), at the sensitivity width
+        // that the door picks
+        let mut qf = q0.clone();
+        qf[0] += FRAC_PI_2;
+        let motion = PointToPoint {
+            q0,
+            qf,
+            tf: 1.0,
+            ts: 0.005,
+            integrator: Integrator::Euler,
         };
-        arm_loop::with_arm(model.clone(), None, &masses, &q0, job(&name, &mut m))??;
-        arm_loop::with_arm(model, payload, &pay, &q0, job(&name_p, &mut m_pay))??;
+        let limits = vec![47.84; n];
+        let arm = |payload, uncertain: &[(Parameter, f64)]| {
+            ArmProblem::point_to_point(model.clone(), payload, uncertain, &motion, Some(&limits))
+        };
+        report_paths(&name, &arm(None, &masses)?, args, all, &mut m)?;
+        report_paths(&name_p, &arm(payload, &pay)?, args, all, &mut m_pay)?;
         res.insert(
             path.clone(),
             json!({"masses": Value::Object(m), "payload": Value::Object(m_pay)}),
@@ -157,9 +133,60 @@ fn report_urdfs(args: &Args, all: usize) -> Result<Value, Box<dyn std::error::Er
     Ok(Value::Object(res))
 }
 
+/// What the speed test measures: a problem whose candidates a scorer scores in bulk, the
+/// typed [`Problem`] or the door's [`ArmProblem`].
+trait Measured {
+    /// The reference family (the candidates' free coordinates).
+    fn family(&self) -> &sensitivity_tubes::CurveFamily;
+    /// The time grid.
+    fn grid(&self) -> &sensitivity_tubes::Grid;
+    /// The sensitivity width (columns per rollout step).
+    fn width(&self) -> usize;
+    /// The bulk scorer on `path`, as a function of (candidates, scores).
+    fn scorer(&self, path: Path) -> Result<Box<ScoreFn<'_>>, sensitivity_tubes::Error>;
+}
+
+type ScoreFn<'a> = dyn Fn(&[f64], &mut [Score]) -> Result<(), sensitivity_tubes::Error> + Sync + 'a;
+
+impl<Sys: ClosedLoop<NP>, const NP: usize> Measured for Problem<Sys, NP> {
+    fn family(&self) -> &sensitivity_tubes::CurveFamily {
+        self.family()
+    }
+    fn grid(&self) -> &sensitivity_tubes::Grid {
+        self.grid()
+    }
+    fn width(&self) -> usize {
+        NP
+    }
+    fn scorer(&self, path: Path) -> Result<Box<ScoreFn<'_>>, sensitivity_tubes::Error> {
+        let s = Scorer::new(self, path)?;
+        Ok(Box::new(move |c, out| {
+            s.score_batch(TubeShape::Hyperbox, 1e3, c, out)
+        }))
+    }
+}
+
+impl Measured for ArmProblem {
+    fn family(&self) -> &sensitivity_tubes::CurveFamily {
+        self.family()
+    }
+    fn grid(&self) -> &sensitivity_tubes::Grid {
+        self.grid()
+    }
+    fn width(&self) -> usize {
+        self.width()
+    }
+    fn scorer(&self, path: Path) -> Result<Box<ScoreFn<'_>>, sensitivity_tubes::Error> {
+        let s = self.scorer(path)?;
+        Ok(Box::new(move |c, out| {
+            s.score_batch(TubeShape::Hyperbox, 1e3, c, out)
+        }))
+    }
+}
+
 /// `batch` candidates around the min-norm guess (fixed seed) and a score buffer.
-fn candidates<Sys: ClosedLoop<NP>, const NP: usize>(
-    problem: &Problem<Sys, NP>,
+fn candidates(
+    problem: &dyn Measured,
     batch: usize,
 ) -> Result<(Vec<f64>, Vec<Score>), Box<dyn std::error::Error>> {
     let guess = problem.family().min_norm_guess()?;
@@ -183,9 +210,9 @@ fn candidates<Sys: ClosedLoop<NP>, const NP: usize>(
 
 /// Rollouts per second of whole batches on `pool` for about `seconds` (at least one batch:
 /// `seconds = 0` is a warm-up).
-fn timed<Sys: ClosedLoop<NP>, const NP: usize>(
+fn timed(
     pool: &rayon::ThreadPool,
-    scorer: &Scorer<'_, Sys, NP>,
+    scorer: &ScoreFn<'_>,
     cands: &[f64],
     scores: &mut [Score],
     seconds: f64,
@@ -194,7 +221,7 @@ fn timed<Sys: ClosedLoop<NP>, const NP: usize>(
         let start = Instant::now();
         let mut rollouts = 0usize;
         loop {
-            scorer.score_batch(TubeShape::Hyperbox, 1e3, cands, scores)?;
+            scorer(cands, scores)?;
             rollouts += scores.len();
             if start.elapsed() >= Duration::from_secs_f64(seconds) {
                 break;
@@ -212,8 +239,8 @@ fn pool(threads: usize) -> Result<rayon::ThreadPool, rayon::ThreadPoolBuildError
 /// `rounds` times, each measurement about `seconds / rounds` long (preparation — basis table,
 /// affine model — once, as in the planner, then a warm-up batch per pool). Returns
 /// `rates[round][pool]`.
-fn measure_rounds<Sys: ClosedLoop<NP>, const NP: usize>(
-    problem: &Problem<Sys, NP>,
+fn measure_rounds(
+    problem: &dyn Measured,
     path: Path,
     batch: usize,
     threads: &[usize],
@@ -221,20 +248,20 @@ fn measure_rounds<Sys: ClosedLoop<NP>, const NP: usize>(
     rounds: usize,
 ) -> Result<Vec<Vec<f64>>, Box<dyn std::error::Error>> {
     let (cands, mut scores) = candidates(problem, batch)?;
-    let scorer = Scorer::new(problem, path)?;
+    let scorer = problem.scorer(path)?;
     let pools = threads
         .iter()
         .map(|&t| pool(t))
         .collect::<Result<Vec<_>, _>>()?;
     for p in &pools {
-        timed(p, &scorer, &cands, &mut scores, 0.0)?;
+        timed(p, &*scorer, &cands, &mut scores, 0.0)?;
     }
     let slice = seconds / rounds as f64;
     let mut rates = Vec::with_capacity(rounds);
     for _ in 0..rounds {
         let round = pools
             .iter()
-            .map(|p| timed(p, &scorer, &cands, &mut scores, slice))
+            .map(|p| timed(p, &*scorer, &cands, &mut scores, slice))
             .collect::<Result<Vec<_>, _>>()?;
         rates.push(round);
     }
@@ -242,8 +269,8 @@ fn measure_rounds<Sys: ClosedLoop<NP>, const NP: usize>(
 }
 
 /// Rollouts per second of `problem` on `path` with `threads` threads for about `seconds`.
-fn measure<Sys: ClosedLoop<NP>, const NP: usize>(
-    problem: &Problem<Sys, NP>,
+fn measure(
+    problem: &dyn Measured,
     path: Path,
     batch: usize,
     threads: usize,
@@ -263,8 +290,8 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 /// 1 thread against `all` threads in [`ROUNDS`] alternating rounds: the median rates and the
 /// median of the per-round speed-ups.
-fn measure_pair<Sys: ClosedLoop<NP>, const NP: usize>(
-    problem: &Problem<Sys, NP>,
+fn measure_pair(
+    problem: &dyn Measured,
     path: Path,
     batch: usize,
     all: usize,
@@ -278,9 +305,9 @@ fn measure_pair<Sys: ClosedLoop<NP>, const NP: usize>(
 
 /// Measure `problem` on every path it supports, 1 thread and all threads; one JSON object per
 /// path, keyed `<path>` for Euler and `<path>_rk4` for RK4.
-fn report_paths<Sys: ClosedLoop<NP>, const NP: usize>(
+fn report_paths(
     name: &str,
-    problem: &Problem<Sys, NP>,
+    problem: &dyn Measured,
     args: &Args,
     all: usize,
     out: &mut Map<String, Value>,
@@ -295,7 +322,7 @@ fn report_paths<Sys: ClosedLoop<NP>, const NP: usize>(
         ("lanes", Path::Lanes),
         ("affine", Path::Affine),
     ] {
-        match Scorer::new(problem, path) {
+        match problem.scorer(path) {
             Ok(_) => {
                 let v = report(name, key, path, problem, args, all)?;
                 out.insert(format!("{key}{suffix}"), v);
@@ -306,11 +333,11 @@ fn report_paths<Sys: ClosedLoop<NP>, const NP: usize>(
     Ok(())
 }
 
-fn report<Sys: ClosedLoop<NP>, const NP: usize>(
+fn report(
     name: &str,
     key: &str,
     path: Path,
-    problem: &Problem<Sys, NP>,
+    problem: &dyn Measured,
     args: &Args,
     all: usize,
 ) -> Result<Value, Box<dyn std::error::Error>> {
@@ -325,7 +352,7 @@ fn report<Sys: ClosedLoop<NP>, const NP: usize>(
             threads,
             rate,
             ns_step,
-            ns_step / NP as f64
+            ns_step / problem.width() as f64
         );
     }
     println!(

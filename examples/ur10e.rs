@@ -8,20 +8,18 @@
 mod common;
 
 use clap::Parser;
-use sensitivity_tubes::certify::{CertifyConfig, certify};
+use sensitivity_tubes::certify::CertifyConfig;
+use sensitivity_tubes::dynamic::ArmProblem;
 use sensitivity_tubes::export::{self, Format};
-use sensitivity_tubes::montecarlo::{self, MonteCarlo};
-use sensitivity_tubes::planner::{Planner, PlannerConfig};
-use sensitivity_tubes::problems::arm::{PointToPoint, point_to_point};
+use sensitivity_tubes::montecarlo::MonteCarlo;
+use sensitivity_tubes::planner::PlannerConfig;
+use sensitivity_tubes::problems::arm::PointToPoint;
 use sensitivity_tubes::problems::ur::{self as paper, UR_Q0, UR_QF, UR_SUPERQUADRIC_ORDER};
-use sensitivity_tubes::record::{record_montecarlo, record_plan};
 use sensitivity_tubes::scoring::Path;
-use sensitivity_tubes::second_order::rollout_second_order;
 use sensitivity_tubes::systems::arm::{self as arm_model, Model as ArmModel};
-use sensitivity_tubes::systems::arm_loop::{ArmLoop, Parameter};
+use sensitivity_tubes::systems::arm_loop::Parameter;
 use sensitivity_tubes::systems::{ur, urdf};
-use sensitivity_tubes::task::{InputLimits, TaskTerm, TubePeak};
-use sensitivity_tubes::{ClosedLoop, Integrator, Problem, TubeShape, Uncertainty};
+use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::json;
 use std::time::Duration;
 
@@ -169,7 +167,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         ),
     };
     // the paper's rule at the min-norm guess
-    let guess = pb.family().curve(&pb.family().min_norm_guess()?)?;
+    let guess = pb.min_norm_guess()?;
     let sq10 = TubeShape::Superquadric {
         k: UR_SUPERQUADRIC_ORDER,
     };
@@ -186,16 +184,9 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     };
     // the paper's task with these limits (what the plan is checked against), and the one
     // planned: the same, or for --min-bound the tube peak without limits
-    let check = pb
-        .to_builder()
-        .set(InputLimits::symmetric(limits.clone())?)
-        .build()?;
+    let check = pb.with_input_limits(&limits)?;
     let pb = if args.min_bound {
-        check
-            .to_builder()
-            .retain(|t| !matches!(t, TaskTerm::Kernel(_) | TaskTerm::InputLimits(_)))
-            .term(TubePeak)
-            .build()?
+        check.minimising_tube_peak()?
     } else {
         check.clone()
     };
@@ -206,7 +197,9 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     );
     println!(
         "initial guess: ||PiWPi'||_2 = {:.7}, max(|u| + alpha_Q(k=10)) = {:.4} Nm -> paper rule 0.92 floor(.) = {:.2} Nm",
-        g.cost, peak_sq, rule
+        g.cost(),
+        peak_sq,
+        rule
     );
     if args.min_bound {
         println!("objective: worst-case torque bound max_t,j (|u_j| + alpha_B,j) (no limit)");
@@ -244,17 +237,17 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         export::period_stride(pb.grid(), args.export_period)
             .map_err(|e| format!("--export-period: {e}"))?;
     }
-    let mut planner = Planner::with_warmup(&pb, &coarse, warmup, cfg)?;
+    let mut planner = pb.planner_with_warmup(&coarse, warmup, cfg)?;
     println!("scoring path: {}", planner.path());
     let mut rec = common::recorder(&args.out, args.no_log)?;
-    let arm = pb.system().clone();
+    let (model, family, tf) = (pb.model(), pb.family(), pb.grid().tf);
     let plan = common::optimise(
         &mut planner,
-        pb.family(),
-        pb.grid().tf,
+        family,
+        tf,
         args.iterations,
         rec.as_mut(),
-        |q| arm_model::tip_pose(arm.model(), &q[..6]).translation,
+        |q| arm_model::tip_pose(model, &q[..6]).translation,
     )?;
 
     let shapes = [
@@ -271,7 +264,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             second_order: args.second_order,
             ..CertifyConfig::default()
         };
-        let (certified, c) = certify(&check, &plan, &limits, shape, &cfg)?;
+        let (certified, c) = check.certify(&plan, &limits, shape, &cfg)?;
         common::print_certification(&c, "Nm");
         (certified, Some(c))
     } else {
@@ -279,9 +272,9 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     };
     let ev = check.evaluate(&plan.reference, &shapes)?;
     if let Some(path) = &args.export {
-        let labels = common::arm_labels(check.system().model());
+        let labels = common::arm_labels(check.model());
         let (r, period) = (&plan.reference, args.export_period);
-        common::export_plan(path, &check, r, &ev, shape, period, labels)?;
+        common::export_samples(path, check.sample(r, &ev, shape, period, labels)?, shape)?;
     }
     let hb_margin = ev.margin_of(TubeShape::Hyperbox).unwrap_or(f64::NAN);
     let bound = ev.max_abs_u_plus_radius(TubeShape::Hyperbox);
@@ -295,7 +288,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             "{:<40} {:>14.4} {:>14.7} {:>6} {:>9} {:>8.2}",
             format!("this crate (sampling, {threads} threads)"),
             bound,
-            ev.cost,
+            ev.cost(),
             plan.iterations,
             plan.rollouts,
             plan.wall.as_secs_f64()
@@ -319,7 +312,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
                 "this crate (sampling, {threads} threads){}",
                 if plan.feasible { "" } else { " INFEASIBLE" }
             ),
-            ev.cost,
+            ev.cost(),
             hb_margin,
             plan.iterations,
             plan.rollouts,
@@ -329,7 +322,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             "{:<40} {:>14.7}",
             "best known (independent tools)", best_known
         );
-        println!("{:<40} {:>14.7}", "min-norm initial guess", g.cost);
+        println!("{:<40} {:>14.7}", "min-norm initial guess", g.cost());
         if !plan.feasible {
             println!(
                 "INFEASIBLE: no reference met the exact hyperbox torque tube; least violation {:.4} Nm ({:.3e} relative)",
@@ -345,16 +338,12 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         limits.clone()
     };
     // the curvature the first-order tube leaves out (a second-order rollout, exact Hessians)
-    let second = rollout_second_order(pb.system(), &plan.reference, pb.grid())?;
-    let so = second.input_bound(pb.uncertainty(), &mc_limits)?;
-    let quadratic = second.input_quadratic(pb.uncertainty());
+    let second = pb.second_order(&plan.reference, &mc_limits)?;
+    let (so, quadratic) = (second.bound, second.quadratic);
     let mc = |saturate| {
-        montecarlo::validate(
-            pb.system(),
+        pb.validate(
             &plan.reference,
-            pb.grid(),
-            &ev.trajectory,
-            pb.uncertainty(),
+            &ev,
             &mc_limits,
             &MonteCarlo {
                 samples: args.mc,
@@ -391,7 +380,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         "model": name,
         "limit": mc_limits,
         "paper_rule_limit": rule,
-        "initial_guess": {"cost": g.cost, "max_abs_u_plus_alpha_q10": peak_sq},
+        "initial_guess": {"cost": g.cost(), "max_abs_u_plus_alpha_q10": peak_sq},
         "plan": plan_json,
         "best_known": {"cost": best_known, "min_bound": best_bound, "gravity_floor": gravity_floor},
         "montecarlo": common::montecarlo_json(&rep, args.seed, false),
@@ -403,18 +392,8 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     println!();
     println!("summary: {}", args.summary);
     if let Some(mut r) = rec {
-        let tr = &ev.trajectory;
-        record_plan(&mut r, &check, tr, args.k)?;
-        let (path, half) = arm_model::tip_tube(pb.system().model(), tr, pb.uncertainty());
-        r.scene(&tr.t, &path, &half)?;
-        let links: Vec<_> = (0..tr.len())
-            .map(|i| {
-                let x = tr.x_at(i);
-                arm_model::link_poses(pb.system().model(), &x[..6])
-            })
-            .collect();
-        r.arm(&tr.t, &links, 0.05)?;
-        record_montecarlo(&mut r, tr, &rep)?;
+        check.record_plan(&mut r, &ev, args.k)?;
+        pb.record_montecarlo(&mut r, &ev, &rep)?;
         let done = r.finish()?;
         println!("log: {} ({} messages)", done.path.display(), done.total());
     }
@@ -427,10 +406,15 @@ fn problem(
     model: ArmModel,
     limits: [f64; 6],
     integrator: Integrator,
-) -> Result<Problem<ArmLoop<6>, 6>, sensitivity_tubes::Error> {
-    let masses: [Parameter; 6] = std::array::from_fn(Parameter::LinkMass);
-    let system = ArmLoop::new(model, None, &masses, &UR_Q0)?;
-    let uncertainty = Uncertainty::relative(system.nominal(), paper::UR_MASS_UNCERTAINTY)?;
+) -> Result<ArmProblem, sensitivity_tubes::Error> {
+    let masses: Vec<(Parameter, f64)> = (0..6)
+        .map(|i| {
+            (
+                Parameter::LinkMass(i),
+                paper::UR_MASS_UNCERTAINTY * model.bodies()[i].mass,
+            )
+        })
+        .collect();
     let motion = PointToPoint {
         q0: UR_Q0.to_vec(),
         qf: UR_QF.to_vec(),
@@ -438,5 +422,5 @@ fn problem(
         ts: 0.005,
         integrator,
     };
-    point_to_point(system, uncertainty, &motion, Some(&limits))
+    ArmProblem::point_to_point(model, None, &masses, &motion, Some(&limits))
 }

@@ -196,8 +196,9 @@ impl ArmProblem {
     /// uncertain parameters `uncertain`, each with its half-width (1 to 16, in any
     /// combination; the box of eq. 2), starting at rest at `motion.q0`.
     ///
-    /// Errors: those of [`with_arm`](crate::systems::arm_loop::with_arm) (no parameter, more
-    /// than 16, a vertex of the box that is not a physical arm) and of [`point_to_point`].
+    /// Errors: no uncertain parameter ([`Error::Zero`]), more than 16 ([`Error::OutOfRange`]),
+    /// those of [`ArmLoop::new`], [`ArmLoop::uncertainty`] and [`ArmLoop::check_uncertainty`]
+    /// (a vertex of the box that is not a physical arm), and those of [`point_to_point`].
     pub fn point_to_point(
         model: Model,
         payload: Option<Payload>,

@@ -14,7 +14,9 @@ use sensitivity_tubes::systems::arm::{self, Model};
 use sensitivity_tubes::systems::arm_loop::{ArmLoop, Parameter, Payload};
 use sensitivity_tubes::systems::chain::{self, ChainData};
 use sensitivity_tubes::systems::ur::{UrArm, ur10e};
-use sensitivity_tubes::{ClosedLoop, Integrator, Tangent, Trajectory, Uncertainty, rollout_with};
+use sensitivity_tubes::{
+    ClosedLoop, Error, Integrator, Tangent, Trajectory, TubeShape, Uncertainty, rollout_with,
+};
 
 fn rel(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len());
@@ -372,40 +374,34 @@ fn padded_sensitivity_columns_reproduce_the_exact_width_bit_for_bit() {
     }
 }
 
-/// The run-time entry point: any joint count up to `MAX_DOF`, any parameter count up to 16,
-/// and typed errors beyond.
+/// The run-time front door: any joint count up to `MAX_DOF`, any parameter count up to 16,
+/// at the smallest width that holds them, and typed errors beyond.
 #[test]
-fn with_arm_takes_run_time_sizes() {
-    use sensitivity_tubes::systems::arm_loop::{ArmJob, with_arm};
-    struct Width;
-    impl ArmJob for Width {
-        type Output = (usize, usize, usize);
-        fn run<const NP: usize>(self, arm: ArmLoop<NP>, unc: Uncertainty<NP>) -> Self::Output {
-            assert_eq!(unc.n_uncertain(), arm.n_uncertain());
-            (NP, arm.dof(), arm.n_uncertain())
-        }
-    }
+fn the_door_takes_run_time_sizes() {
+    use sensitivity_tubes::dynamic::ArmProblem;
+    let motion = |n: usize| PointToPoint {
+        q0: UR_Q0[..n].to_vec(),
+        qf: UR_QF[..n].to_vec(),
+        tf: 1.0,
+        ts: 0.005,
+        integrator: Integrator::Euler,
+    };
+    let sizes = |model: &Model, payload, uncertain: &[(Parameter, f64)]| {
+        ArmProblem::point_to_point(model.clone(), payload, uncertain, &motion(6), None)
+            .map(|pb| (pb.width(), pb.dof(), pb.uncertain().len()))
+    };
     let model = Model::from_dh(&ur10e()).unwrap();
     let masses = |n: usize| -> Vec<(Parameter, f64)> {
         (0..n)
             .map(|i| (Parameter::LinkMass(i), 0.2 * model.bodies()[i].mass))
             .collect()
     };
-    assert_eq!(
-        with_arm(model.clone(), None, &masses(6), &UR_Q0, Width).unwrap(),
-        (6, 6, 6)
-    );
-    assert_eq!(
-        with_arm(model.clone(), None, &masses(3), &UR_Q0, Width).unwrap(),
-        (4, 6, 3)
-    );
+    assert_eq!(sizes(&model, None, &masses(6)).unwrap(), (6, 6, 6));
+    assert_eq!(sizes(&model, None, &masses(3)).unwrap(), (4, 6, 3));
     let payload = Some(Payload::solid_cylinder(5.0, [0.0, 0.0, 0.05], 0.05, 0.1));
     let mut rich = masses(6);
     rich.push((Parameter::PayloadMass, 5.0));
-    assert_eq!(
-        with_arm(model.clone(), payload, &rich, &UR_Q0, Width).unwrap(),
-        (8, 6, 7)
-    );
+    assert_eq!(sizes(&model, payload, &rich).unwrap(), (8, 6, 7));
     let mut many = masses(6);
     for j in 0..6 {
         many.push((Parameter::Armature(j), 0.01));
@@ -417,28 +413,46 @@ fn with_arm_takes_run_time_sizes() {
         .with_armature(&[0.1; 6])
         .unwrap();
     many.extend((0..4).map(|j| (Parameter::Viscous(j), 0.5)));
+    assert_eq!(sizes(&with_friction, None, &many).unwrap(), (16, 6, 16));
+    // the nominal values and half-widths come back without the padding
+    let pb = ArmProblem::point_to_point(model.clone(), None, &masses(3), &motion(6), None).unwrap();
     assert_eq!(
-        with_arm(with_friction.clone(), None, &many, &UR_Q0, Width).unwrap(),
-        (16, 6, 16)
+        pb.nominal(),
+        (0..3).map(|i| model.bodies()[i].mass).collect::<Vec<_>>()
+    );
+    assert_eq!(
+        pb.half_widths(),
+        masses(3).iter().map(|m| m.1).collect::<Vec<_>>()
     );
     many.push((Parameter::Viscous(4), 0.5));
-    assert!(with_arm(with_friction, None, &many, &UR_Q0, Width).is_err());
-    assert!(with_arm(model.clone(), None, &[], &UR_Q0, Width).is_err());
+    assert!(matches!(
+        sizes(&with_friction, None, &many),
+        Err(Error::OutOfRange { .. })
+    ));
+    assert!(matches!(sizes(&model, None, &[]), Err(Error::Zero { .. })));
     // a wrong q0 length, a parameter on a joint that is not there
-    assert!(with_arm(model.clone(), None, &masses(6), &UR_Q0[..5], Width).is_err());
-    assert!(
-        with_arm(
-            model.clone(),
-            None,
-            &[(Parameter::LinkMass(6), 1.0)],
-            &UR_Q0,
-            Width
-        )
-        .is_err()
-    );
+    let short = ArmProblem::point_to_point(model.clone(), None, &masses(6), &motion(5), None);
+    assert!(short.is_err());
+    assert!(sizes(&model, None, &[(Parameter::LinkMass(6), 1.0)]).is_err());
     // a link mass that becomes negative at a vertex
     let m2 = 1.2 * model.bodies()[2].mass;
-    assert!(with_arm(model, None, &[(Parameter::LinkMass(2), m2)], &UR_Q0, Width).is_err());
+    assert!(sizes(&model, None, &[(Parameter::LinkMass(2), m2)]).is_err());
+    // an evaluation of one width is refused by a problem of another, with a typed error
+    let six =
+        ArmProblem::point_to_point(model.clone(), None, &masses(6), &motion(6), None).unwrap();
+    let ev = pb
+        .evaluate(&pb.min_norm_guess().unwrap(), &[TubeShape::Hyperbox])
+        .unwrap();
+    assert!(matches!(
+        six.sample(
+            &pb.min_norm_guess().unwrap(),
+            &ev,
+            TubeShape::Hyperbox,
+            None,
+            sensitivity_tubes::export::ExportLabels::arm(["a", "b", "c", "d", "e", "f"])
+        ),
+        Err(Error::DimensionMismatch { .. })
+    ));
 }
 
 /// A 5-joint chain (the UR10e cut at its fifth joint) plans from the same build, and its hand

@@ -20,11 +20,11 @@
 //! The joint count is the model's, read at run time: the dynamics run over the first
 //! [`Model::dof`] entries of fixed-size workspaces of capacity [`MAX_DOF`]. The number of
 //! uncertain parameters is the width `NP` of the sensitivity, a compile-time constant of the
-//! hot kernels; [`with_arm`] takes any set of 1 to 16 parameters at run time and runs the
-//! caller's generic [`ArmJob`] at the smallest width of [`PARAMETER_CAPACITIES`] that holds it,
-//! padding with zero columns that leave every number unchanged bit for bit. Code that knows
-//! its parameters when it is written (the `ur10e` and `mpc_ur10e` examples) names the exact
-//! width, `ArmLoop::<6>`.
+//! hot kernels; the front door [`ArmProblem`](crate::dynamic::ArmProblem) takes any set of 1
+//! to 16 parameters at run time and runs at the smallest width of [`PARAMETER_CAPACITIES`]
+//! that holds it, padding with zero columns that leave every number unchanged bit for bit.
+//! Code that knows its parameters when it is written names the exact width,
+//! `ArmLoop::<6>`.
 
 use super::arm::{
     Data, Inertia, MAX_DOF, Model, ParameterJacobian, Parameters, Placement, forward_dynamics,
@@ -155,7 +155,7 @@ impl Payload {
 /// and up to `NP` uncertain parameters, both counts chosen at run time: the joint count is
 /// the model's, and `NP` is the number of sensitivity columns, of which the first
 /// [`n_uncertain`](Self::n_uncertain) are the chosen parameters and the rest, if any, are
-/// padding that no parameter moves (zero columns; [`with_arm`] picks the capacity).
+/// padding that no parameter moves (zero columns; [`ArmProblem`](crate::dynamic::ArmProblem) picks the capacity).
 #[derive(Debug, Clone)]
 pub struct ArmLoop<const NP: usize> {
     model: Model,
@@ -617,27 +617,13 @@ impl<const NP: usize> ClosedLoop<NP> for ArmLoop<NP> {
     }
 }
 
-/// The sensitivity widths that [`with_arm`] compiles. A run-time count of uncertain parameters
+/// The sensitivity widths that [`ArmProblem`](crate::dynamic::ArmProblem) compiles. A run-time count of uncertain parameters
 /// runs at the smallest that holds it, padded with zero columns
 /// ([`Uncertainty::boxed_padded`](crate::tube::Uncertainty::boxed_padded): the same numbers
 /// bit for bit as at the exact width, at the cost of the padding's arithmetic). Four and six
 /// are exact for the common cases (a payload's mass and centre of mass; the link masses of a
-/// 6-joint arm); each width compiles the planner once more.
+/// 6-joint arm); each width compiles the planner once more, in this crate.
 pub const PARAMETER_CAPACITIES: [usize; 4] = [4, 6, 8, 16];
-
-/// Work to do on an arm whose number of uncertain parameters is known at run time only: the
-/// generic body is written once and [`with_arm`] calls it at the width that fits.
-pub trait ArmJob {
-    /// What the work gives back.
-    type Output;
-    /// The work on the closed loop and its box (`NP` ≥ the chosen parameters; the columns past
-    /// [`ArmLoop::n_uncertain`] are padding, zero throughout).
-    fn run<const NP: usize>(
-        self,
-        arm: ArmLoop<NP>,
-        uncertainty: crate::tube::Uncertainty<NP>,
-    ) -> Self::Output;
-}
 
 /// The closed loop of `model` with `payload` and the uncertain parameters `uncertain` (with
 /// their half-widths) at width `NP`, padded, and its checked box: [`ArmLoop::new`],
@@ -654,44 +640,4 @@ pub(crate) fn padded<const NP: usize>(
     let unc = arm.uncertainty(&deltas)?;
     arm.check_uncertainty(&unc)?;
     Ok((arm, unc))
-}
-
-/// The run-time entry point for arms: builds the closed loop of `model` (any chain of up to
-/// [`MAX_DOF`] joints) with `payload` and the uncertain parameters `uncertain`, each with its
-/// half-width (1 to 16 of them, in any combination), starting at rest at `q0`, checks that
-/// every vertex of the box is a physical arm ([`ArmLoop::check_uncertainty`]), and runs `job`
-/// at the smallest width of [`PARAMETER_CAPACITIES`] that holds the parameters.
-///
-/// Errors: no uncertain parameter ([`Error::Zero`]), more than 16 ([`Error::OutOfRange`]),
-/// and those of [`ArmLoop::new`], [`ArmLoop::uncertainty`] and
-/// [`ArmLoop::check_uncertainty`].
-pub fn with_arm<J: ArmJob>(
-    model: Model,
-    payload: Option<Payload>,
-    uncertain: &[(Parameter, f64)],
-    q0: &[f64],
-    job: J,
-) -> Result<J::Output> {
-    let np = uncertain.len();
-    if np == 0 {
-        return Err(Error::Zero {
-            what: "uncertain parameters",
-        });
-    }
-    macro_rules! widths {
-        ($($w:literal),*) => {{
-            const _: () = assert!(matches!(PARAMETER_CAPACITIES, [$($w),*]));
-            $(
-                if np <= $w {
-                    let (arm, unc) = padded::<$w>(model, payload, uncertain, q0)?;
-                    return Ok(job.run(arm, unc));
-                }
-            )*
-        }};
-    }
-    widths!(4, 6, 8, 16);
-    Err(Error::OutOfRange {
-        what: "number of uncertain parameters (at most 16)",
-        value: np as f64,
-    })
 }
