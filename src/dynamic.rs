@@ -378,7 +378,7 @@ impl ArmProblem {
     }
 
     /// The plan's second-order rollout (exact Hessians `∂²u/∂p²`,
-    /// [`rollout_second_order`](crate::second_order::rollout_second_order)): its torque bound
+    /// [`rollout_second_order`]): its torque bound
     /// against `limits` and the quadratic terms for the Monte Carlo.
     pub fn second_order(&self, reference: &dyn Reference, limits: &[f64]) -> Result<SecondOrder> {
         each!(&self.0, p => {
