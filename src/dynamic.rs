@@ -34,7 +34,7 @@
 //! use sensitivity_tubes::systems::{arm_loop::Parameter, urdf};
 //! use sensitivity_tubes::{Integrator, TubeShape};
 //!
-//! # fn main() -> sensitivity_tubes::Result<()> {
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
 //! let model = urdf::load_chain("data/ur10e.urdf", None, None)?;
 //! // the six link masses ±20 % and nothing else: width 6
 //! let uncertain: Vec<_> = (0..model.dof())
