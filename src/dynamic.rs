@@ -495,16 +495,6 @@ impl ArmEvaluation {
     pub fn u(&self) -> &[f64] {
         each!(&self.0, e => &e.trajectory.u)
     }
-    /// `Θ_i = ∂u_i/∂p` for the uncertain parameters (without the padding), `N × dof` rows of
-    /// `n_p`, row-major.
-    pub fn theta(&self, n_uncertain: usize) -> Vec<f64> {
-        each!(&self.0, e => e
-            .trajectory
-            .theta
-            .iter()
-            .flat_map(|row| row[..n_uncertain.min(row.len())].iter().copied())
-            .collect())
-    }
 }
 
 impl ArmPlanner<'_> {
