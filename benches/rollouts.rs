@@ -15,15 +15,13 @@ use criterion::measurement::WallTime;
 use criterion::{
     BatchSize, BenchmarkGroup, Criterion, Throughput, criterion_group, criterion_main,
 };
+use sensitivity_tubes::closed_loop::{RefPoint, seed_parameters};
+use sensitivity_tubes::paper::mass;
+use sensitivity_tubes::paper::ur as paper;
 use sensitivity_tubes::planner::{NoObserver, Planner, PlannerConfig};
-use sensitivity_tubes::problems::mass;
-use sensitivity_tubes::problems::ur as paper;
+use sensitivity_tubes::rbd::dh::{ChainData, forward_dynamics, forward_dynamics_mass_derivative};
+use sensitivity_tubes::robots::ur::ur10e;
 use sensitivity_tubes::scoring::{self, Path, Score, Scorer, Scratch};
-use sensitivity_tubes::sensitivity::{RefPoint, seed_parameters};
-use sensitivity_tubes::systems::chain::{
-    ChainData, forward_dynamics, forward_dynamics_mass_derivative,
-};
-use sensitivity_tubes::systems::ur::ur10e;
 use sensitivity_tubes::task::InputLimits;
 use sensitivity_tubes::{
     ClosedLoop, Dual, Integrator, Problem, Real, Reference, Tangent, TubeShape, rollout,

@@ -17,16 +17,16 @@
 mod common;
 
 use clap::Parser;
-use sensitivity_tubes::certify::CertifyConfig;
 use sensitivity_tubes::dynamic::ArmProblem;
-use sensitivity_tubes::montecarlo::MonteCarlo;
+use sensitivity_tubes::eval::certify::CertifyConfig;
+use sensitivity_tubes::eval::montecarlo::MonteCarlo;
+use sensitivity_tubes::paper::arm::PointToPoint;
+use sensitivity_tubes::paper::ur::{UR_Q0, UR_QF, UR_SUPERQUADRIC_ORDER, paper_torque_limit};
 use sensitivity_tubes::planner::PlannerConfig;
-use sensitivity_tubes::problems::arm::PointToPoint;
-use sensitivity_tubes::problems::ur::{UR_Q0, UR_QF, UR_SUPERQUADRIC_ORDER, paper_torque_limit};
+use sensitivity_tubes::rbd::urdf;
+use sensitivity_tubes::rbd::{self, Model};
+use sensitivity_tubes::robots::serial_arm::{Parameter, Payload};
 use sensitivity_tubes::scoring::Path;
-use sensitivity_tubes::systems::arm::{self, Model};
-use sensitivity_tubes::systems::arm_loop::{Parameter, Payload};
-use sensitivity_tubes::systems::urdf;
 use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::json;
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
@@ -192,14 +192,14 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
     let mut model = urdf::load_chain(&args.urdf, args.root.as_deref(), args.tip.as_deref())?;
     let n = model.dof();
-    if n > arm::MAX_DOF {
+    if n > rbd::MAX_DOF {
         return Err(format!(
             "{}: the chain from {} to {} has {n} joints; at most {} are supported (choose a \
              shorter chain with --root/--tip)",
             args.urdf,
             model.root(),
             model.tip(),
-            arm::MAX_DOF
+            rbd::MAX_DOF
         )
         .into());
     }
@@ -227,7 +227,8 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     if let Some(path) = &args.export {
-        sensitivity_tubes::export::Format::of(path).map_err(|e| format!("--export {path}: {e}"))?;
+        sensitivity_tubes::record::export::Format::of(path)
+            .map_err(|e| format!("--export {path}: {e}"))?;
     }
     let armature = match args.armature.as_slice() {
         [a] => vec![*a; n],
@@ -501,7 +502,7 @@ fn plan(
         check = check.with_state_limits(lower.collect(), upper.collect())?;
     }
     if args.export.is_some() {
-        sensitivity_tubes::export::period_stride(check.grid(), args.export_period)
+        sensitivity_tubes::record::export::period_stride(check.grid(), args.export_period)
             .map_err(|e| format!("--export-period: {e}"))?;
     }
     let min_bound = match args.objective.as_str() {
@@ -545,7 +546,7 @@ fn plan(
         tf,
         args.iterations,
         rec.as_mut(),
-        |q| arm::tip_pose(model, &q[..n]).translation,
+        |q| rbd::tip_pose(model, &q[..n]).translation,
     )?;
     let shapes = [TubeShape::Hyperbox, sq10, TubeShape::Ellipsoid];
     let (plan, certification) = if args.certify {

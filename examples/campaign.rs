@@ -24,7 +24,7 @@ mod common;
 
 use clap::Parser;
 use common::ModelArg;
-use sensitivity_tubes::montecarlo::{self, MonteCarlo};
+use sensitivity_tubes::eval::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::problem::{RandomReferenceConfig, random_references};
 use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::json;

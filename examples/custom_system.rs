@@ -7,7 +7,7 @@
 
 mod common;
 
-use sensitivity_tubes::montecarlo::{self, MonteCarlo};
+use sensitivity_tubes::eval::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::planner::{Planner, PlannerConfig};
 use sensitivity_tubes::task::{Effort, InputLimits, TerminalKernel};
 use sensitivity_tubes::{

@@ -12,15 +12,15 @@
 mod common;
 
 use clap::Parser;
-use sensitivity_tubes::certify::{CertifyConfig, certify};
 use sensitivity_tubes::check;
-use sensitivity_tubes::export::{self, ExportLabels, Format};
-use sensitivity_tubes::montecarlo::{self, MonteCarlo};
+use sensitivity_tubes::closed_loop::second_order::rollout_second_order;
+use sensitivity_tubes::eval::certify::{CertifyConfig, certify};
+use sensitivity_tubes::eval::montecarlo::{self, MonteCarlo};
+use sensitivity_tubes::paper::mass;
 use sensitivity_tubes::planner::{Planner, PlannerConfig};
-use sensitivity_tubes::problems::mass;
+use sensitivity_tubes::record::export::{self, ExportLabels, Format};
 use sensitivity_tubes::record::{record_montecarlo, record_plan};
 use sensitivity_tubes::scoring::Path;
-use sensitivity_tubes::second_order::rollout_second_order;
 use sensitivity_tubes::{Error, Integrator, TubeShape, Uncertainty};
 use serde_json::json;
 use std::time::Duration;
@@ -398,7 +398,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
 #[allow(clippy::too_many_arguments)]
 fn report_gaussian(
     args: &Args,
-    pb: &sensitivity_tubes::Problem<sensitivity_tubes::systems::PointMass, 2>,
+    pb: &sensitivity_tubes::Problem<sensitivity_tubes::robots::point_mass::PointMass, 2>,
     plan: &sensitivity_tubes::planner::PlanResult,
     ev: &sensitivity_tubes::Evaluation<2>,
     rep: &montecarlo::Report,

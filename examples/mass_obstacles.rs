@@ -9,9 +9,9 @@
 mod common;
 
 use clap::Parser;
-use sensitivity_tubes::montecarlo::{self, MonteCarlo};
+use sensitivity_tubes::eval::montecarlo::{self, MonteCarlo};
+use sensitivity_tubes::paper::mass;
 use sensitivity_tubes::planner::{Planner, PlannerConfig};
-use sensitivity_tubes::problems::mass;
 use sensitivity_tubes::record::{record_montecarlo, record_plan};
 use sensitivity_tubes::scoring::Path;
 use sensitivity_tubes::task::{Obstacle, Obstacles};

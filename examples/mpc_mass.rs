@@ -12,7 +12,7 @@ mod common;
 
 use clap::Parser;
 use sensitivity_tubes::mpc::{Disturbance, PlantSet};
-use sensitivity_tubes::problems::mass;
+use sensitivity_tubes::paper::mass;
 use sensitivity_tubes::task::{Effort, Obstacle, Obstacles};
 use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::json;

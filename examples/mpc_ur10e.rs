@@ -11,11 +11,11 @@ mod common;
 
 use clap::Parser;
 use sensitivity_tubes::mpc::{Disturbance, PlantSet};
-use sensitivity_tubes::problems::arm::{PointToPoint, point_to_point};
-use sensitivity_tubes::problems::ur::{self as paper, UR_Q0, UR_QF};
-use sensitivity_tubes::systems::arm::{tip_pose, tip_tube};
-use sensitivity_tubes::systems::arm_loop::{ArmLoop, Parameter, Payload};
-use sensitivity_tubes::systems::urdf;
+use sensitivity_tubes::paper::arm::{PointToPoint, point_to_point};
+use sensitivity_tubes::paper::ur::{self as paper, UR_Q0, UR_QF};
+use sensitivity_tubes::rbd::urdf;
+use sensitivity_tubes::rbd::{tip_pose, tip_tube};
+use sensitivity_tubes::robots::serial_arm::{ArmLoop, Parameter, Payload};
 use sensitivity_tubes::{ClosedLoop, Integrator, Problem, TubeShape, Uncertainty};
 use serde_json::json;
 

@@ -7,8 +7,8 @@
 mod common;
 
 use clap::Parser;
-use sensitivity_tubes::montecarlo::{self, MonteCarlo};
-use sensitivity_tubes::problems::mass::{self, RES_BOX, RES_SQ};
+use sensitivity_tubes::eval::montecarlo::{self, MonteCarlo};
+use sensitivity_tubes::paper::mass::{self, RES_BOX, RES_SQ};
 use sensitivity_tubes::record::{record_montecarlo, record_plan};
 use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::json;

@@ -8,17 +8,18 @@
 mod common;
 
 use clap::Parser;
-use sensitivity_tubes::certify::CertifyConfig;
 use sensitivity_tubes::dynamic::ArmProblem;
-use sensitivity_tubes::export::{self, Format};
-use sensitivity_tubes::montecarlo::MonteCarlo;
+use sensitivity_tubes::eval::certify::CertifyConfig;
+use sensitivity_tubes::eval::montecarlo::MonteCarlo;
+use sensitivity_tubes::paper::arm::PointToPoint;
+use sensitivity_tubes::paper::ur::{self as paper, UR_Q0, UR_QF, UR_SUPERQUADRIC_ORDER};
 use sensitivity_tubes::planner::PlannerConfig;
-use sensitivity_tubes::problems::arm::PointToPoint;
-use sensitivity_tubes::problems::ur::{self as paper, UR_Q0, UR_QF, UR_SUPERQUADRIC_ORDER};
+use sensitivity_tubes::rbd::urdf;
+use sensitivity_tubes::rbd::{self as arm_model, Model as ArmModel};
+use sensitivity_tubes::record::export::{self, Format};
+use sensitivity_tubes::robots::serial_arm::Parameter;
+use sensitivity_tubes::robots::ur;
 use sensitivity_tubes::scoring::Path;
-use sensitivity_tubes::systems::arm::{self as arm_model, Model as ArmModel};
-use sensitivity_tubes::systems::arm_loop::Parameter;
-use sensitivity_tubes::systems::{ur, urdf};
 use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::json;
 use std::time::Duration;

@@ -2,8 +2,8 @@
 //! number of joints and of uncertain parameters come from data (a URDF, flags, Python), with
 //! `&[f64]` and plain results in and out.
 //!
-//! [`ArmProblem`] is the paper's point-to-point problem ([`crate::problems::arm`]) on an
-//! [`ArmLoop`] of any chain of up to [`MAX_DOF`](crate::systems::arm::MAX_DOF) joints with 1
+//! [`ArmProblem`] is the paper's point-to-point problem ([`crate::paper::arm`]) on an
+//! [`ArmLoop`] of any chain of up to [`MAX_DOF`](crate::rbd::MAX_DOF) joints with 1
 //! to 16 uncertain parameters of any kind ([`Parameter`]). Inside, it is a
 //! [`Problem<ArmLoop<NP>, NP>`](crate::Problem) at the smallest sensitivity width `NP` of
 //! [`PARAMETER_CAPACITIES`] that holds the parameters, padded with zero columns (bit for bit
@@ -21,17 +21,18 @@
 //! | [`Problem::evaluate`](crate::Problem::evaluate) → [`Evaluation<NP>`] | [`ArmProblem::evaluate`] → [`ArmEvaluation`] |
 //! | [`Planner::new`], [`Planner::with_warmup`] | [`ArmProblem::planner`], [`ArmProblem::planner_with_warmup`] → [`ArmPlanner`] |
 //! | [`Scorer::new`] | [`ArmProblem::scorer`] → [`ArmScorer`] |
-//! | [`certify`](crate::certify::certify) | [`ArmProblem::certify`] |
+//! | [`certify`](crate::eval::certify::certify) | [`ArmProblem::certify`] |
 //! | [`montecarlo::validate`] | [`ArmProblem::validate`] |
 //! | [`rollout_second_order`] | [`ArmProblem::second_order`] |
-//! | [`sample_evaluation`](crate::export::sample_evaluation) | [`ArmProblem::sample`] |
+//! | [`sample_evaluation`](crate::record::export::sample_evaluation) | [`ArmProblem::sample`] |
 //! | [`record_plan`](crate::record::record_plan), [`record_montecarlo`](crate::record::record_montecarlo) | [`ArmProblem::record_plan`], [`ArmProblem::record_montecarlo`] |
 //!
 //! ```no_run
 //! use sensitivity_tubes::dynamic::ArmProblem;
 //! use sensitivity_tubes::planner::{NoObserver, PlannerConfig};
-//! use sensitivity_tubes::problems::arm::PointToPoint;
-//! use sensitivity_tubes::systems::{arm_loop::Parameter, urdf};
+//! use sensitivity_tubes::paper::arm::PointToPoint;
+//! use sensitivity_tubes::rbd::urdf;
+//! use sensitivity_tubes::robots::serial_arm::Parameter;
 //! use sensitivity_tubes::{Integrator, TubeShape};
 //!
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -55,26 +56,26 @@
 //! [`Planner::new`]: crate::planner::Planner::new
 //! [`Planner::with_warmup`]: crate::planner::Planner::with_warmup
 //! [`Scorer::new`]: crate::scoring::Scorer::new
-//! [`rollout_second_order`]: crate::second_order::rollout_second_order
+//! [`rollout_second_order`]: crate::closed_loop::second_order::rollout_second_order
 //! [`Uncertainty::boxed_padded`]: crate::tube::Uncertainty::boxed_padded
 
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
-use crate::certify::{Certification, CertifyConfig};
+use crate::closed_loop::Grid;
+use crate::closed_loop::second_order::{InputBound, rollout_second_order};
 use crate::error::{Error, Result};
-use crate::export::{ExportLabels, PlanSamples};
-use crate::montecarlo::{self, MonteCarlo, Report};
+use crate::eval::certify::{Certification, CertifyConfig};
+use crate::eval::montecarlo::{self, MonteCarlo, Report};
+use crate::paper::arm::{PointToPoint, point_to_point};
 use crate::planner::{Observer, PlanResult, Planner, PlannerConfig};
 use crate::problem::{Evaluation, Problem};
-use crate::problems::arm::{PointToPoint, point_to_point};
+use crate::rbd::{self, Model};
 use crate::record::Recorder;
+use crate::record::export::{ExportLabels, PlanSamples};
 use crate::reference::{CurveFamily, Reference};
+use crate::robots::serial_arm::{ArmLoop, PARAMETER_CAPACITIES, Parameter, Payload};
 use crate::scoring::{Path, Score, Scorer};
-use crate::second_order::{InputBound, rollout_second_order};
-use crate::sensitivity::Grid;
-use crate::systems::arm::{self, Model};
-use crate::systems::arm_loop::{ArmLoop, PARAMETER_CAPACITIES, Parameter, Payload};
 use crate::task::{InputLimits, StateLimits, TaskTerm, TubePeak};
 use crate::tube::TubeShape;
 
@@ -181,10 +182,10 @@ pub struct ArmScorer<'p>(
 #[derive(Clone, Debug, PartialEq)]
 pub struct SecondOrder {
     /// The first- and second-order torque bounds against the limits
-    /// ([`SecondOrderTrajectory::input_bound`](crate::second_order::SecondOrderTrajectory::input_bound)).
+    /// ([`SecondOrderTrajectory::input_bound`](crate::closed_loop::second_order::SecondOrderTrajectory::input_bound)).
     pub bound: InputBound,
     /// The quadratic terms of the inputs along the plan, `N × n_u`
-    /// ([`SecondOrderTrajectory::input_quadratic`](crate::second_order::SecondOrderTrajectory::input_quadratic)),
+    /// ([`SecondOrderTrajectory::input_quadratic`](crate::closed_loop::second_order::SecondOrderTrajectory::input_quadratic)),
     /// for [`MonteCarlo::second_order`].
     pub quadratic: Vec<f64>,
 }
@@ -206,7 +207,7 @@ impl ArmProblem {
         motion: &PointToPoint,
         limits: Option<&[f64]>,
     ) -> Result<Self> {
-        use crate::systems::arm_loop::padded;
+        use crate::robots::serial_arm::padded;
         let np = uncertain.len();
         let q0 = &motion.q0;
         let w = if np == 0 {
@@ -365,7 +366,7 @@ impl ArmProblem {
         Ok(ArmScorer(map!(&self.0, p => Scorer::new(p, path)?)))
     }
 
-    /// Certify `plan` ([`crate::certify::certify`]): simulate the true closed loop at the box's
+    /// Certify `plan` ([`crate::eval::certify::certify`]): simulate the true closed loop at the box's
     /// vertices and draws, tighten the limits where they are exceeded and re-plan.
     pub fn certify(
         &self,
@@ -374,7 +375,7 @@ impl ArmProblem {
         shape: TubeShape,
         cfg: &CertifyConfig,
     ) -> Result<(PlanResult, Certification)> {
-        each!(&self.0, p => crate::certify::certify(p, plan, limits, shape, cfg))
+        each!(&self.0, p => crate::eval::certify::certify(p, plan, limits, shape, cfg))
     }
 
     /// The plan's second-order rollout (exact Hessians `∂²u/∂p²`,
@@ -411,7 +412,7 @@ impl ArmProblem {
     }
 
     /// The plan as the controller executes it, every `period` (default: the control step), with
-    /// its `shape` tube ([`crate::export::sample_evaluation`]).
+    /// its `shape` tube ([`crate::record::export::sample_evaluation`]).
     pub fn sample(
         &self,
         reference: &dyn Reference,
@@ -421,7 +422,7 @@ impl ArmProblem {
         labels: ExportLabels,
     ) -> Result<PlanSamples> {
         pair!(&self.0, &evaluation.0, (p, e) =>
-            crate::export::sample_evaluation(p, reference, e, shape, period, labels))
+            crate::record::export::sample_evaluation(p, reference, e, shape, period, labels))
     }
 
     /// Record the evaluated plan ([`crate::record::record_plan`], superquadric order `k`), the
@@ -436,11 +437,11 @@ impl ArmProblem {
             let tr = &e.trajectory;
             let model = p.system().model();
             crate::record::record_plan(rec, p, tr, k)?;
-            let (path, half) = arm::tip_tube(model, tr, p.uncertainty());
+            let (path, half) = rbd::tip_tube(model, tr, p.uncertainty());
             rec.scene(&tr.t, &path, &half)?;
             let n = model.dof();
             let links: Vec<_> = (0..tr.len())
-                .map(|i| arm::link_poses(model, &tr.x_at(i)[..n]))
+                .map(|i| rbd::link_poses(model, &tr.x_at(i)[..n]))
                 .collect();
             rec.arm(&tr.t, &links, 0.05)
         })

@@ -130,7 +130,7 @@ pub enum Error {
         max: usize,
     },
     /// An export period that is not a positive whole multiple of the sample time dividing the
-    /// horizon ([`crate::export`]).
+    /// horizon ([`crate::record::export`]).
     ExportPeriod {
         /// The period asked for (s).
         period: f64,

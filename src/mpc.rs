@@ -7,7 +7,7 @@
 //! on the problem's own grid (`t_s`), from `t = 0` to `t_f`. Every replanning period `T_r`
 //! (a multiple of `t_s`), at `t_k = k T_r`, the state `(x, ξ)(t_k)` is measured and a new
 //! reference is planned for the remaining motion `[t_k + T_r, t_f]` (a shrinking horizon, for
-//! the point-to-point tasks of [`crate::problems`]). The new reference takes over one period
+//! the point-to-point tasks of [`crate::paper`]). The new reference takes over one period
 //! after its measurement, so the planning latency is real: planning starts from the state
 //! *predicted* at `t_k + T_r` by the nominal closed loop on the reference still in force.
 //!
@@ -27,8 +27,8 @@
 //!   compares them.
 //! * **Back-off** ([`MpcConfig::back_off`]). The tube cycles may plan against input limits
 //!   moved inwards, for what the first-order tube leaves out: its linearisation error
-//!   (measured offline by [`certify`](crate::certify::certify)) and a bounded disturbance
-//!   (for the mass, [`pulse_back_off`](crate::problems::mass::pulse_back_off)).
+//!   (measured offline by [`certify`](crate::eval::certify::certify)) and a bounded disturbance
+//!   (for the mass, [`pulse_back_off`](crate::paper::mass::pulse_back_off)).
 //! * **Horizon.** The whole remaining motion, or a fixed window ([`MpcConfig::window`]) that
 //!   rejoins the reference in force at its end ([`Schedule::piece`] gives the warm start).
 //! * **Budget, anytime.** Each cycle runs the planner with a fixed budget
@@ -58,16 +58,16 @@
 
 use std::time::Instant;
 
+use crate::closed_loop::{
+    ClosedLoop, Dims, Grid, Integrator, RefPoint, Tangent, TangentScratch, Trajectory,
+    has_hand_tangent,
+};
 use crate::error::{Error, Result, check_finite, check_len};
 use crate::planner::{NoObserver, Planner, PlannerConfig};
 use crate::problem::Problem;
 use crate::reference::{BasisTable, Boundary, CurveFamily, Reference, SplineReference};
 use crate::scoring::Scorer;
 use crate::seed::mix;
-use crate::sensitivity::{
-    ClosedLoop, Dims, Grid, Integrator, RefPoint, Tangent, TangentScratch, Trajectory,
-    has_hand_tangent,
-};
 use crate::task::{Goal, Obstacles};
 use crate::tube::TubeShape;
 use crate::{Dual, Real};
@@ -331,7 +331,7 @@ pub struct MpcConfig<const NP: usize> {
     /// Back-off of the input limits in the cycles of [`Mode::Tube`], per input (empty: none):
     /// they plan against `u_max,i − b_i` ([`Problem::with_input_back_off`]) while the true
     /// plants are judged against `u_max,i`. A margin for what the first-order tube does not
-    /// cover: its linearisation error (as [`certify`](crate::certify::certify) measures it)
+    /// cover: its linearisation error (as [`certify`](crate::eval::certify::certify) measures it)
     /// and a bounded disturbance the planner does not model. Nominal cycles never back off.
     pub back_off: Vec<f64>,
     /// Weight `w` of a terminal goal cost added to the cycles of [`Mode::Tube`] and
@@ -439,7 +439,7 @@ impl<const NP: usize> PlantSet<NP> {
             });
         }
         let mut parameters: Vec<[f64; NP]> = (0..draws)
-            .map(|d| crate::montecarlo::draw(unc, seed, d as u64))
+            .map(|d| crate::eval::montecarlo::draw(unc, seed, d as u64))
             .collect();
         let vertices = unc.vertices();
         let mut vertex = vec![false; draws];
@@ -779,7 +779,7 @@ pub fn run_plant<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
                     t0: t,
                 };
                 let pgrid = Grid::new(g.integrator, g.ts, per as f64 * g.ts)?;
-                let pr = crate::sensitivity::rollout(&measured, &shifted, &pgrid)?;
+                let pr = crate::closed_loop::rollout(&measured, &shifted, &pgrid)?;
                 let xp = pr.x_at(per);
                 let xip = &pr.xi[per * dims.nxi..(per + 1) * dims.nxi];
                 let pi0 = if cfg.carry_sensitivity {
@@ -791,7 +791,7 @@ pub fn run_plant<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
                         xi0: total.0[dims.nx..].to_vec(),
                         pi0: total.1.clone(),
                     };
-                    let tr = crate::sensitivity::rollout(&from_start, &shifted, &pgrid)?;
+                    let tr = crate::closed_loop::rollout(&from_start, &shifted, &pgrid)?;
                     total.1 = sensitivity_seed(&tr, per, nz);
                     total.0 = tr.x_at(per).to_vec();
                     total

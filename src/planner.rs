@@ -35,12 +35,12 @@
 //! observers that watch it ([`Observer`]) are separate; all the loop's state (stall counter,
 //! restarts, warm-up) lives in the planner, so both loops behave the same.
 
+use crate::closed_loop::ClosedLoop;
 use crate::error::{Error, Result};
 use crate::problem::Problem;
 use crate::reference::SplineReference;
 use crate::scoring::{Path, Score, Scorer, Scratch, evaluate};
 use crate::seed::mix;
-use crate::sensitivity::ClosedLoop;
 use crate::tube::TubeShape;
 use nalgebra::{DMatrix, DVector};
 use rand::SeedableRng;

@@ -12,7 +12,7 @@
 //! ```
 //! use sensitivity_tubes::{Boundary, CurveFamily, Grid, Integrator, KernelNorm, Problem,
 //!     SplineBasis, Uncertainty};
-//! use sensitivity_tubes::systems::PointMass;
+//! use sensitivity_tubes::robots::point_mass::PointMass;
 //! use sensitivity_tubes::task::{InputLimits, TerminalKernel};
 //! # fn main() -> sensitivity_tubes::Result<()> {
 //! let system = PointMass::default();
@@ -28,9 +28,9 @@
 //! # Ok(()) }
 //! ```
 
+use crate::closed_loop::{ClosedLoop, Grid, Trajectory, rollout};
 use crate::error::{Error, Result, check_len};
 use crate::reference::{BasisTable, CurveFamily, Reference, SplineReference};
-use crate::sensitivity::{ClosedLoop, Grid, Trajectory, rollout};
 use crate::task::{InputLimits, Tally, Task, TaskTerm};
 use crate::tube::{Envelope, TubeShape, Uncertainty};
 
@@ -300,7 +300,8 @@ impl<Sys: ClosedLoop<NP>, const NP: usize> Problem<Sys, NP> {
             .unwrap_or(self.uncertainty.default_shape());
         self.uncertainty.check_shape(first)?;
         let mut tally = Tally::new(&self.task, d, self.grid.ts, self.tube_skip, first);
-        let dual = |v: &[f64], rows: &[[f64; NP]], k: usize| crate::dual::Dual::new(v[k], rows[k]);
+        let dual =
+            |v: &[f64], rows: &[[f64; NP]], k: usize| crate::ad::dual::Dual::new(v[k], rows[k]);
         for i in 0..trajectory.len() {
             let (x, pi, u, th) = (
                 trajectory.x_at(i),

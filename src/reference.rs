@@ -11,7 +11,7 @@
 use std::cell::RefCell;
 use std::sync::Arc;
 
-use crate::dual::{Lanes, Real};
+use crate::ad::dual::{Lanes, Real};
 use crate::error::{Error, Result, check_finite, check_len};
 use nalgebra::{DMatrix, DVector};
 

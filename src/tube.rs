@@ -12,7 +12,7 @@
 //!   `k = 1` the ellipsoid and `k → ∞` the hyperbox (eq. 44). So `α_E ≤ α_Q ≤ α_B`.
 //!
 //! Beyond the paper, [`second_order_hyperbox_radius`] adds the curvature of the output:
-//! with its Hessian `H` (from [`crate::second_order`]),
+//! with its Hessian `H` (from [`crate::closed_loop::second_order`]),
 //! `α₂ = Σ_i |θ_i| Δ_i + ½ Σ_ij |H_ij| Δ_i Δ_j`, an upper bound of the worst case of the
 //! second-order expansion over the box.
 //!
@@ -43,7 +43,7 @@
 //!   the ball event is sufficient, not necessary, for all constraints to hold.
 //!
 //! Both statements are about the linearisation `δu = Θ δp`; the Monte Carlo
-//! ([`crate::montecarlo`]) measures the rates of the nonlinear closed loop.
+//! ([`crate::eval::montecarlo`]) measures the rates of the nonlinear closed loop.
 
 use crate::error::{Error, Result, check_finite, check_len};
 use statrs::distribution::{ChiSquared, ContinuousCDF, Normal};

@@ -1,19 +1,19 @@
-//! The general arm dynamics (`systems::arm`) and its closed loop (`systems::arm_loop`) against
-//! independent references: the DH algorithms of `systems::chain` on the UR10e (to 1e-12), the
-//! UR closed loop of `systems::ur` (same rollout and sensitivity), the automatic-differentiation
+//! The general arm dynamics (`rbd`) and its closed loop (`robots::serial_arm`) against
+//! independent references: the DH algorithms of `rbd::dh` on the UR10e (to 1e-12), the
+//! UR closed loop of `robots::ur` (same rollout and sensitivity), the automatic-differentiation
 //! path (the hand tangent for payload, inertial, friction and armature parameters) and finite
 //! differences of the perturbed closed loop.
 
 #![allow(clippy::needless_range_loop)]
 
 use rand::{RngExt, SeedableRng};
-use sensitivity_tubes::problems::arm::{PointToPoint, point_to_point};
-use sensitivity_tubes::problems::ur::{UR_Q0, UR_QF};
-use sensitivity_tubes::sensitivity::{Workspace, simulate_perturbed};
-use sensitivity_tubes::systems::arm::{self, Model};
-use sensitivity_tubes::systems::arm_loop::{ArmLoop, Parameter, Payload};
-use sensitivity_tubes::systems::chain::{self, ChainData};
-use sensitivity_tubes::systems::ur::{UrArm, ur10e};
+use sensitivity_tubes::closed_loop::{Workspace, simulate_perturbed};
+use sensitivity_tubes::paper::arm::{PointToPoint, point_to_point};
+use sensitivity_tubes::paper::ur::{UR_Q0, UR_QF};
+use sensitivity_tubes::rbd::dh::{self, ChainData};
+use sensitivity_tubes::rbd::{self, Model};
+use sensitivity_tubes::robots::serial_arm::{ArmLoop, Parameter, Payload};
+use sensitivity_tubes::robots::ur::{UrArm, ur10e};
 use sensitivity_tubes::{
     ClosedLoop, Error, Integrator, Tangent, Trajectory, TubeShape, Uncertainty, rollout_with,
 };
@@ -41,28 +41,28 @@ fn dh_chain_as_a_general_model_agrees_with_the_dh_algorithms() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     for _ in 0..8 {
         let (q, qd, qdd) = random_state(&mut rng);
-        let mut a = arm::Data::<f64, 6>::new();
+        let mut a = rbd::Data::<f64, 6>::new();
         let mut c = ChainData::<f64, 6>::new();
-        let t1 = arm::rnea(&model, &mut a, &params, &q, &qd, &qdd);
-        let t2 = chain::rnea(&dh, &mut c, &q, &qd, &qdd, &masses);
+        let t1 = rbd::rnea(&model, &mut a, &params, &q, &qd, &qdd);
+        let t2 = dh::rnea(&dh, &mut c, &q, &qd, &qdd, &masses);
         assert!(rel(&t1, &t2) < 1e-12, "rnea {}", rel(&t1, &t2));
-        let m1 = arm::crba(&model, &mut a, &params, &q);
-        let m2 = chain::crba(&dh, &mut c, &q, &masses);
+        let m1 = rbd::crba(&model, &mut a, &params, &q);
+        let m2 = dh::crba(&dh, &mut c, &q, &masses);
         assert!(rel(m1.as_flattened(), m2.as_flattened()) < 1e-12);
-        let g1 = arm::gravity(&model, &mut a, &params, &q);
-        let g2 = chain::gravity(&dh, &mut c, &q, &masses);
+        let g1 = rbd::gravity(&model, &mut a, &params, &q);
+        let g2 = dh::gravity(&dh, &mut c, &q, &masses);
         assert!(rel(&g1, &g2) < 1e-12);
-        let c1 = arm::coriolis_times_qdot(&model, &mut a, &params, &q, &qd);
-        let c2 = chain::coriolis_times_qdot(&dh, &mut c, &q, &qd, &masses);
+        let c1 = rbd::coriolis_times_qdot(&model, &mut a, &params, &q, &qd);
+        let c2 = dh::coriolis_times_qdot(&dh, &mut c, &q, &qd, &masses);
         assert!(rel(&c1, &c2) < 1e-12);
-        let f1 = arm::forward_dynamics(&model, &mut a, &params, &q, &qd, &t1);
+        let f1 = rbd::forward_dynamics(&model, &mut a, &params, &q, &qd, &t1);
         assert!(rel(&f1, &qdd) < 1e-10, "fd {}", rel(&f1, &qdd));
-        let p1 = arm::tip_pose(&model, &q);
-        let p2 = chain::forward_kinematics(&dh, &q)[5];
+        let p1 = rbd::tip_pose(&model, &q);
+        let p2 = dh::forward_kinematics(&dh, &q)[5];
         assert!(rel(&p1.translation, &p2.translation) < 1e-12);
         assert!(rel(p1.rotation.as_flattened(), p2.rotation.as_flattened()) < 1e-12);
         // the regressor reproduces the rigid-body torques
-        let y = arm::joint_torque_regressor(&model, &q, &qd, &qdd);
+        let y = rbd::joint_torque_regressor(&model, &q, &qd, &qdd);
         for i in 0..6 {
             let t: f64 = (0..6)
                 .map(|k| {
@@ -254,7 +254,7 @@ fn parameter_selection_errors_are_typed() {
 
 #[test]
 fn boxes_with_unphysical_vertices_are_refused_and_draws_inside_are_physical() {
-    use sensitivity_tubes::systems::arm::is_physically_consistent;
+    use sensitivity_tubes::rbd::is_physically_consistent;
     let model = Model::from_dh(&ur10e()).unwrap();
     // a link mass that can reach zero
     let arm = ArmLoop::<1>::new(model.clone(), None, &[Parameter::LinkMass(2)], &UR_Q0).unwrap();
@@ -449,7 +449,7 @@ fn the_door_takes_run_time_sizes() {
             &ev,
             TubeShape::Hyperbox,
             None,
-            sensitivity_tubes::export::ExportLabels::arm(["a", "b", "c", "d", "e", "f"])
+            sensitivity_tubes::record::export::ExportLabels::arm(["a", "b", "c", "d", "e", "f"])
         ),
         Err(Error::DimensionMismatch { .. })
     ));
@@ -469,7 +469,7 @@ fn a_five_joint_chain_runs_on_the_same_build() {
         full.links()[..5].to_vec(),
         full.joints()[..5].to_vec(),
         bodies,
-        arm::Placement::from_xyz_rpy([0.0; 3], [0.0; 3]),
+        rbd::Placement::from_xyz_rpy([0.0; 3], [0.0; 3]),
     )
     .unwrap();
     assert_eq!(five.dof(), 5);

@@ -1,10 +1,10 @@
 //! Certification (`certify`): the certified plan keeps the limits on its fresh validation set,
 //! the tightening is what the rounds measured, and a budget that runs out is an error.
 
-use sensitivity_tubes::certify::{CertifyConfig, certify};
-use sensitivity_tubes::montecarlo::{MonteCarlo, validate};
+use sensitivity_tubes::eval::certify::{CertifyConfig, certify};
+use sensitivity_tubes::eval::montecarlo::{MonteCarlo, validate};
+use sensitivity_tubes::paper::mass;
 use sensitivity_tubes::planner::{NoObserver, Planner, PlannerConfig};
-use sensitivity_tubes::problems::mass;
 use sensitivity_tubes::seed::mix;
 use sensitivity_tubes::task::InputLimits;
 use sensitivity_tubes::{Error, Integrator, TubeShape};
@@ -115,7 +115,7 @@ fn an_exhausted_budget_is_an_error_and_a_clean_plan_needs_no_round() {
 
 #[test]
 fn second_order_certification_makes_the_curvature_bound_hold() {
-    use sensitivity_tubes::second_order::rollout_second_order;
+    use sensitivity_tubes::closed_loop::second_order::rollout_second_order;
     let pb = mass::paper_problem(Integrator::Euler, 9)
         .unwrap()
         .coarsened(10)

@@ -1,7 +1,7 @@
 //! Bad input gets a typed error, never a panic or a silently wrong result.
 
-use sensitivity_tubes::montecarlo::{self, MonteCarlo};
-use sensitivity_tubes::problems::mass;
+use sensitivity_tubes::eval::montecarlo::{self, MonteCarlo};
+use sensitivity_tubes::paper::mass;
 use sensitivity_tubes::task::InputLimits;
 use sensitivity_tubes::tube::{order_for_coverage, volume_ratio};
 use sensitivity_tubes::{

@@ -1,9 +1,9 @@
-//! Executable plans (`sensitivity_tubes::export`): a plan written as CSV and JSON reads back
+//! Executable plans (`sensitivity_tubes::record::export`): a plan written as CSV and JSON reads back
 //! as the reference curves at the sample times, the nominal rollout's input and tubes whose
 //! margin to the limits is the evaluation's; bad periods and file names get typed errors.
 
-use sensitivity_tubes::export::{ExportLabels, OutputKind, PlanSamples, sample_plan};
-use sensitivity_tubes::problems::{mass, ur};
+use sensitivity_tubes::paper::{mass, ur};
+use sensitivity_tubes::record::export::{ExportLabels, OutputKind, PlanSamples, sample_plan};
 use sensitivity_tubes::task::StateLimits;
 use sensitivity_tubes::{ClosedLoop, Error, Integrator, Problem, Reference, TubeShape};
 use serde_json::Value;

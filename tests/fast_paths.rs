@@ -9,13 +9,14 @@ mod common;
 use common::{PidPendulum, pendulum_grid, pendulum_reference, rel_err};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
-use sensitivity_tubes::problems::ur::ur10e_problem;
-use sensitivity_tubes::problems::{mass, spring_chain};
-use sensitivity_tubes::scoring::{AffineModel, Path, Score, Scorer};
-use sensitivity_tubes::systems::chain::{
+use sensitivity_tubes::paper::mass;
+use sensitivity_tubes::paper::ur::ur10e_problem;
+use sensitivity_tubes::rbd::dh::{
     ChainData, forward_dynamics, forward_dynamics_mass_derivative, mass_regressor, rnea,
 };
-use sensitivity_tubes::systems::ur::ur10e;
+use sensitivity_tubes::robots::spring_chain;
+use sensitivity_tubes::robots::ur::ur10e;
+use sensitivity_tubes::scoring::{AffineModel, Path, Score, Scorer};
 use sensitivity_tubes::task::{InputLimits, StateLimits, TerminalKernel, TubePeak};
 use sensitivity_tubes::{
     Boundary, ClosedLoop, CurveFamily, Dual, Error, Integrator, KernelNorm, Problem, Real,

@@ -1,8 +1,8 @@
 //! The paper's mass problem against the golden numbers of `data/mass_paper_reference.json`
 //! (recomputed independently with CasADi/Ipopt; provenance in `data/README.md`).
 
-use sensitivity_tubes::montecarlo::{self, MonteCarlo};
-use sensitivity_tubes::problems::mass::{self, RES_BOX, RES_SQ};
+use sensitivity_tubes::eval::montecarlo::{self, MonteCarlo};
+use sensitivity_tubes::paper::mass::{self, RES_BOX, RES_SQ};
 use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::Value;
 

@@ -4,8 +4,8 @@
 use sensitivity_tubes::mpc::{
     self, Disturbance, Mode, MpcConfig, PlantSet, Schedule, StartAt, cycle_problem,
 };
+use sensitivity_tubes::paper::mass;
 use sensitivity_tubes::planner::PlannerConfig;
-use sensitivity_tubes::problems::mass;
 use sensitivity_tubes::{Integrator, Reference, TubeShape, rollout};
 
 fn rel(a: f64, b: f64) -> f64 {

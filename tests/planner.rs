@@ -2,12 +2,12 @@
 
 mod common;
 
-use sensitivity_tubes::montecarlo::{self, MonteCarlo};
+use sensitivity_tubes::closed_loop::{ClosedLoop, Dims, RefPoint};
+use sensitivity_tubes::eval::montecarlo::{self, MonteCarlo};
+use sensitivity_tubes::paper::mass;
 use sensitivity_tubes::planner::{self, IterationView, NoObserver, Planner, PlannerConfig};
-use sensitivity_tubes::problems::mass;
+use sensitivity_tubes::robots::point_mass::PointMass;
 use sensitivity_tubes::scoring::{self, Path, Score};
-use sensitivity_tubes::sensitivity::{ClosedLoop, Dims, RefPoint};
-use sensitivity_tubes::systems::mass::PointMass;
 use sensitivity_tubes::task::{InputLimits, TerminalKernel};
 use sensitivity_tubes::{Error, Integrator, KernelNorm, Problem, Scalar, TubeShape, Uncertainty};
 
@@ -352,7 +352,7 @@ fn a_coarse_warm_up_hands_over_its_search_and_the_plan_is_scored_on_the_fine_gri
 
 #[test]
 fn the_ur10e_default_path_plan_is_bit_identical_for_one_and_two_threads() {
-    let pb = sensitivity_tubes::problems::ur::ur10e_problem(Integrator::Euler).unwrap();
+    let pb = sensitivity_tubes::paper::ur::ur10e_problem(Integrator::Euler).unwrap();
     let run = |threads| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)

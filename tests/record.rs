@@ -546,9 +546,9 @@ fn validation_errors_write_nothing() {
 /// tubes, 3D scene and Monte Carlo draws, read back and compared with what was computed.
 #[test]
 fn mass_planning_run_reads_back() {
-    use sensitivity_tubes::montecarlo::{self, MonteCarlo};
+    use sensitivity_tubes::eval::montecarlo::{self, MonteCarlo};
+    use sensitivity_tubes::paper::mass;
     use sensitivity_tubes::planner::{Planner, PlannerConfig};
-    use sensitivity_tubes::problems::mass;
     use sensitivity_tubes::record::{PlannerLog, record_montecarlo, record_plan};
     use sensitivity_tubes::{Envelope, Integrator, Reference, TubeShape};
 
@@ -670,9 +670,9 @@ fn mass_planning_run_reads_back() {
 /// `J(q)Π_q` and the plan, read back and compared with the forward kinematics.
 #[test]
 fn ur10e_recording_reads_back() {
-    use sensitivity_tubes::problems::ur::ur10e_problem;
+    use sensitivity_tubes::paper::ur::ur10e_problem;
     use sensitivity_tubes::record::record_plan;
-    use sensitivity_tubes::systems::ur;
+    use sensitivity_tubes::robots::ur;
     use sensitivity_tubes::task::InputLimits;
     use sensitivity_tubes::{Integrator, rollout};
 
@@ -955,7 +955,7 @@ fn an_online_run_shows_its_obstacles() {
 /// the path on `/scene/plan` is not replaced by them in Foxglove after a seek.
 #[test]
 fn a_plan_records_its_task_obstacles() {
-    use sensitivity_tubes::problems::mass;
+    use sensitivity_tubes::paper::mass;
     use sensitivity_tubes::record::record_plan;
     use sensitivity_tubes::task::{Obstacle, Obstacles};
     use sensitivity_tubes::{Integrator, TubeShape};

@@ -11,11 +11,11 @@
 mod common;
 
 use common::{PidPendulum, pendulum_grid, pendulum_reference, rel_err};
-use sensitivity_tubes::montecarlo::{self, MonteCarlo};
-use sensitivity_tubes::problems::mass::{self, RES_BOX, RES_SQ};
-use sensitivity_tubes::problems::ur::ur10e_problem;
-use sensitivity_tubes::second_order::{SecondOrderTrajectory, rollout_second_order};
-use sensitivity_tubes::sensitivity::{Outcome, Workspace, simulate, simulate_perturbed};
+use sensitivity_tubes::closed_loop::second_order::{SecondOrderTrajectory, rollout_second_order};
+use sensitivity_tubes::closed_loop::{Outcome, Workspace, simulate, simulate_perturbed};
+use sensitivity_tubes::eval::montecarlo::{self, MonteCarlo};
+use sensitivity_tubes::paper::mass::{self, RES_BOX, RES_SQ};
+use sensitivity_tubes::paper::ur::ur10e_problem;
 use sensitivity_tubes::{
     ClosedLoop, Dual, Grid, Integrator, Problem, Reference, TubeShape, Uncertainty, rollout,
 };

@@ -3,8 +3,8 @@
 mod common;
 
 use common::{PidPendulum, pendulum_grid, pendulum_reference, rel_err};
-use sensitivity_tubes::problems::mass;
-use sensitivity_tubes::sensitivity::{Outcome, Workspace, simulate, simulate_perturbed};
+use sensitivity_tubes::closed_loop::{Outcome, Workspace, simulate, simulate_perturbed};
+use sensitivity_tubes::paper::mass;
 use sensitivity_tubes::{ClosedLoop, Grid, Integrator, Reference, rollout};
 
 /// Finite-difference columns of x_i, ξ_i, u_i and the terminal state for one parameter.
@@ -152,7 +152,7 @@ fn paper_euler_ordering_reaches_one_step_past_tf() {
 
 #[test]
 fn spring_chain_sensitivity_matches_finite_differences() {
-    use sensitivity_tubes::problems::spring_chain;
+    use sensitivity_tubes::robots::spring_chain;
     for integ in [Integrator::Euler, Integrator::Rk4] {
         let pb = spring_chain::problem::<4>(integ, 0.01, 1.0).unwrap();
         let free: Vec<f64> = (0..pb.family().n_free())

@@ -3,16 +3,19 @@
 //! term works like a built-in; the planner's step loop gives what optimise gives; a goal keeps
 //! the one-pass input fold; the switch guard's score on the hand tangent is the AD one.
 
+use sensitivity_tubes::paper::mass;
 use sensitivity_tubes::planner::{
     IterationView, NoObserver, Observer, PlanResult, Planner, PlannerConfig,
 };
-use sensitivity_tubes::problems::{mass, spring_chain};
+use sensitivity_tubes::robots::spring_chain;
 use sensitivity_tubes::scoring::{Path, Score, Scorer, evaluate_reference};
 use sensitivity_tubes::task::{
     Channels, Effort, Goal, InputLimits, Obstacle, Obstacles, Smoothness, StateLimits, TaskTerm,
     TerminalView, TubePeak, ViaPoint, at_end, per_sample,
 };
-use sensitivity_tubes::{Error, Integrator, Problem, Tangent, TubeShape, systems::PointMass};
+use sensitivity_tubes::{
+    Error, Integrator, Problem, Tangent, TubeShape, robots::point_mass::PointMass,
+};
 
 fn candidates(pb: &Problem<PointMass, 2>, k: usize) -> Vec<f64> {
     let g = pb.family().min_norm_guess().unwrap();

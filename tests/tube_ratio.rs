@@ -5,7 +5,7 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use sensitivity_tubes::problems::ur::ur10e_problem;
+use sensitivity_tubes::paper::ur::ur10e_problem;
 use sensitivity_tubes::{Integrator, TubeShape, rollout};
 
 const ORDERS: [f64; 7] = [1.0, 2.0, 3.0, 5.0, 10.0, 20.0, 50.0];

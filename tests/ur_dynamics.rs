@@ -2,15 +2,15 @@
 //! closed-loop sensitivity against finite differences, and the paper's golden numbers.
 
 use nalgebra::{SMatrix, SymmetricEigen};
-use sensitivity_tubes::problems::ur::{
+use sensitivity_tubes::closed_loop::{Workspace, simulate_perturbed};
+use sensitivity_tubes::paper::ur::{
     UR_SUPERQUADRIC_ORDER, paper_torque_limit, ur5e_paper_problem, ur10e_problem,
 };
-use sensitivity_tubes::sensitivity::{Workspace, simulate_perturbed};
-use sensitivity_tubes::systems::chain::{
+use sensitivity_tubes::rbd::dh::{
     ChainData, SerialChain, coriolis_times_qdot, crba, forward_dynamics, forward_kinematics,
     gravity, ldlt_solve, nonlinear_effects, rnea,
 };
-use sensitivity_tubes::systems::ur::{ur5e_paper, ur10e};
+use sensitivity_tubes::robots::ur::{ur5e_paper, ur10e};
 use sensitivity_tubes::{
     ClosedLoop, Dual, Grid, Integrator, Reference, Trajectory, TubeShape, Uncertainty, rollout,
 };
@@ -408,7 +408,7 @@ fn ur5e_paper_golden_values_at_the_min_norm_guess() {
 /// factorisation, on random dual states, and the closed loop's Π and Θ with either plant agree.
 #[test]
 fn implicit_forward_dynamics_agrees_with_the_generic_path() {
-    use sensitivity_tubes::systems::chain::forward_dynamics_implicit;
+    use sensitivity_tubes::rbd::dh::forward_dynamics_implicit;
     let model = ur10e();
     let masses = model.masses::<6>().expect("six links");
     let mut state = 12345u64;

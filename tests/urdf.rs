@@ -7,9 +7,10 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Isometry3, Matrix3, Rotation3, SMatrix, Translation3, UnitQuaternion, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use sensitivity_tubes::systems::arm::{self, Data, Inertia, JointKind, Model};
-use sensitivity_tubes::systems::urdf::{self, Description, UrdfError};
-use sensitivity_tubes::systems::{chain, ur};
+use sensitivity_tubes::rbd::dh;
+use sensitivity_tubes::rbd::urdf::{self, Description, UrdfError};
+use sensitivity_tubes::rbd::{self, Data, Inertia, JointKind, Model};
+use sensitivity_tubes::robots::ur;
 use serde_json::Value;
 
 // ---------------------------------------------------------------------------------------------
@@ -719,7 +720,7 @@ fn flat<const N: usize>(m: &[[f64; N]; N]) -> Vec<f64> {
     m.iter().flatten().copied().collect()
 }
 
-fn pose(f: &chain::Frame<f64>) -> Vec<f64> {
+fn pose(f: &dh::Frame<f64>) -> Vec<f64> {
     let mut v = f.translation.to_vec();
     v.extend(f.rotation.iter().flatten());
     v
@@ -766,14 +767,14 @@ fn fixed_and_locked_links_fold_like_precombined_inertials() {
         let q = random_state::<NJ>(&mut rng, -0.5, 0.5);
         let qd = random_state::<NJ>(&mut rng, -1.0, 1.0);
         let qdd = random_state::<NJ>(&mut rng, -2.0, 2.0);
-        let mt = arm::crba(&tree, &mut dt, &pt, &q);
-        let mf = arm::crba(&flat_model, &mut df, &pf, &q);
+        let mt = rbd::crba(&tree, &mut dt, &pt, &q);
+        let mf = rbd::crba(&flat_model, &mut df, &pf, &q);
         wm = wm.max(dev(&flat(&mt), &flat(&mf)));
-        let rt = arm::rnea(&tree, &mut dt, &pt, &q, &qd, &qdd);
-        let rf = arm::rnea(&flat_model, &mut df, &pf, &q, &qd, &qdd);
+        let rt = rbd::rnea(&tree, &mut dt, &pt, &q, &qd, &qdd);
+        let rf = rbd::rnea(&flat_model, &mut df, &pf, &q, &qd, &qdd);
         wr = wr.max(dev(&rt, &rf));
-        let tt = arm::tip_pose(&tree, &q);
-        let tf = arm::tip_pose(&flat_model, &q);
+        let tt = rbd::tip_pose(&tree, &q);
+        let tf = rbd::tip_pose(&flat_model, &q);
         wp = wp.max(dev(&pose(&tt), &pose(&tf)));
     }
     eprintln!("folding: params {worst_params:.1e} M {wm:.1e} rnea {wr:.1e} tip {wp:.1e}");
@@ -788,9 +789,9 @@ fn fixed_and_locked_links_fold_like_precombined_inertials() {
 /// central differences along `qd`).
 fn energies<const N: usize>(model: &Model, q: &[f64; N], qd: &[f64; N]) -> (f64, f64) {
     let h = 1e-6;
-    let at = |s: f64| -> Vec<chain::Frame<f64>> {
+    let at = |s: f64| -> Vec<dh::Frame<f64>> {
         let qs: [f64; N] = std::array::from_fn(|i| q[i] + s * qd[i]);
-        arm::forward_kinematics(model, &qs)
+        rbd::forward_kinematics(model, &qs)
     };
     let (f0, fp, fm) = (at(0.0), at(h), at(-h));
     let m3 = |r: &[[f64; 3]; 3]| Matrix3::from_fn(|a, b| r[a][b]);
@@ -798,7 +799,7 @@ fn energies<const N: usize>(model: &Model, q: &[f64; N], qd: &[f64; N]) -> (f64,
     let g = Vector3::from(model.gravity);
     for (k, b) in model.bodies().iter().enumerate() {
         let r0 = m3(&f0[k].rotation);
-        let com = |f: &chain::Frame<f64>| {
+        let com = |f: &dh::Frame<f64>| {
             m3(&f.rotation) * Vector3::from(b.com) + Vector3::from(f.translation)
         };
         let vel = (com(&fp[k]) - com(&fm[k])) / (2.0 * h);
@@ -827,25 +828,25 @@ fn general_chain_dynamics_pass_independent_checks() {
         let qd = random_state::<NJ>(&mut rng, -1.0, 1.0);
         let qdd = random_state::<NJ>(&mut rng, -2.0, 2.0);
         let tau = random_state::<NJ>(&mut rng, -20.0, 20.0);
-        let m = arm::crba(&model, &mut data, &p, &q);
+        let m = rbd::crba(&model, &mut data, &p, &q);
         // symmetric positive definite
         let mm = SMatrix::<f64, NJ, NJ>::from_fn(|i, j| m[i][j]);
         worst[0] = worst[0].max((mm - mm.transpose()).abs().max());
         assert!(mm.cholesky().is_some(), "M not positive definite");
         // columns of M = rnea(q, 0, e_j) − rnea(q, 0, 0)
         let z = [0.0; NJ];
-        let g = arm::rnea(&model, &mut data, &p, &q, &z, &z);
+        let g = rbd::rnea(&model, &mut data, &p, &q, &z, &z);
         for jj in 0..NJ {
             let mut e = [0.0; NJ];
             e[jj] = 1.0;
-            let col = arm::rnea(&model, &mut data, &p, &q, &z, &e);
+            let col = rbd::rnea(&model, &mut data, &p, &q, &z, &e);
             let col: Vec<f64> = (0..NJ).map(|i| col[i] - g[i]).collect();
             let want: Vec<f64> = (0..NJ).map(|i| m[i][jj]).collect();
             worst[1] = worst[1].max(dev(&col, &want));
         }
         // regressor · π == rnea (rigid part)
-        let y = arm::joint_torque_regressor(&model, &q, &qd, &qdd);
-        let tau_rigid = arm::rnea(&model, &mut data, &rigid, &q, &qd, &qdd);
+        let y = rbd::joint_torque_regressor(&model, &q, &qd, &qdd);
+        let tau_rigid = rbd::rnea(&model, &mut data, &rigid, &q, &qd, &qdd);
         let from_y: Vec<f64> = (0..NJ)
             .map(|i| {
                 (0..NJ)
@@ -855,7 +856,7 @@ fn general_chain_dynamics_pass_independent_checks() {
             .collect();
         worst[2] = worst[2].max(dev(&from_y, &tau_rigid));
         // friction on top of the rigid part
-        let full = arm::rnea(&model, &mut data, &p, &q, &qd, &qdd);
+        let full = rbd::rnea(&model, &mut data, &p, &q, &qd, &qdd);
         let fric: Vec<f64> = (0..NJ)
             .map(|i| {
                 tau_rigid[i]
@@ -865,8 +866,8 @@ fn general_chain_dynamics_pass_independent_checks() {
             .collect();
         worst[2] = worst[2].max(dev(&full, &fric));
         // forward dynamics inverts rnea
-        let a = arm::forward_dynamics(&model, &mut data, &p, &q, &qd, &tau);
-        let back = arm::rnea(&model, &mut data, &p, &q, &qd, &a);
+        let a = rbd::forward_dynamics(&model, &mut data, &p, &q, &qd, &tau);
+        let back = rbd::rnea(&model, &mut data, &p, &q, &qd, &a);
         worst[3] = worst[3].max(dev(&back, &tau));
         // kinetic energy from the kinematics alone: ½ q̇ᵀ M q̇
         let (t, _) = energies(&model, &q, &qd);
@@ -883,10 +884,10 @@ fn general_chain_dynamics_pass_independent_checks() {
             worst[5] = worst[5].max((dv - g[jj]).abs() / g[jj].abs().max(1.0));
         }
         // C(q, q̇) q̇ = Ṁ q̇ − ½ ∂(q̇ᵀ M q̇)/∂q, from M alone
-        let cqd = arm::coriolis_times_qdot(&model, &mut data, &p, &q, &qd);
+        let cqd = rbd::coriolis_times_qdot(&model, &mut data, &p, &q, &qd);
         let h = 1e-5;
         let mat = |qq: [f64; NJ], data: &mut Data<f64, NJ>| {
-            let m = arm::crba(&model, data, &p, &qq);
+            let m = rbd::crba(&model, data, &p, &qq);
             SMatrix::<f64, NJ, NJ>::from_fn(|i, j| m[i][j])
         };
         let qp: [f64; NJ] = std::array::from_fn(|i| q[i] + h * qd[i]);
@@ -903,7 +904,7 @@ fn general_chain_dynamics_pass_independent_checks() {
         }
         worst[6] = worst[6].max(dev(&cqd, want.as_slice()));
         // and C q̇ + g + friction = rnea(q, q̇, 0)
-        let nle = arm::nonlinear_effects(&model, &mut data, &p, &q, &qd);
+        let nle = rbd::nonlinear_effects(&model, &mut data, &p, &q, &qd);
         let sum: Vec<f64> = (0..NJ)
             .map(|i| {
                 cqd[i]
@@ -953,7 +954,7 @@ fn ur10e_urdf_matches_the_hand_coded_model() {
     let p = model.parameters::<6>().unwrap();
     let dh = ur::ur10e();
     let masses = dh.masses::<6>().unwrap();
-    let mut cd = chain::ChainData::<f64, 6>::new();
+    let mut cd = dh::ChainData::<f64, 6>::new();
     let mut ad = Data::<f64, 6>::new();
     let mut rng = ChaCha8Rng::seed_from_u64(6);
     let mut worst = [0.0f64; 6];
@@ -962,23 +963,23 @@ fn ur10e_urdf_matches_the_hand_coded_model() {
         let qd = random_state::<6>(&mut rng, -1.0, 1.0);
         let qdd = random_state::<6>(&mut rng, -2.0, 2.0);
         let tau = random_state::<6>(&mut rng, -20.0, 20.0);
-        let m_a = arm::crba(&model, &mut ad, &p, &q);
-        let m_c = chain::crba(&dh, &mut cd, &q, &masses);
+        let m_a = rbd::crba(&model, &mut ad, &p, &q);
+        let m_c = dh::crba(&dh, &mut cd, &q, &masses);
         worst[0] = worst[0].max(dev(&flat(&m_a), &flat(&m_c)));
-        let g_a = arm::gravity(&model, &mut ad, &p, &q);
-        let g_c = chain::gravity(&dh, &mut cd, &q, &masses);
+        let g_a = rbd::gravity(&model, &mut ad, &p, &q);
+        let g_c = dh::gravity(&dh, &mut cd, &q, &masses);
         worst[1] = worst[1].max(dev(&g_a, &g_c));
-        let c_a = arm::coriolis_times_qdot(&model, &mut ad, &p, &q, &qd);
-        let c_c = chain::coriolis_times_qdot(&dh, &mut cd, &q, &qd, &masses);
+        let c_a = rbd::coriolis_times_qdot(&model, &mut ad, &p, &q, &qd);
+        let c_c = dh::coriolis_times_qdot(&dh, &mut cd, &q, &qd, &masses);
         worst[2] = worst[2].max(dev(&c_a, &c_c));
-        let f_a = arm::forward_dynamics(&model, &mut ad, &p, &q, &qd, &tau);
-        let f_c = chain::forward_dynamics(&dh, &mut cd, &q, &qd, &tau, &masses);
+        let f_a = rbd::forward_dynamics(&model, &mut ad, &p, &q, &qd, &tau);
+        let f_c = dh::forward_dynamics(&dh, &mut cd, &q, &qd, &tau, &masses);
         worst[3] = worst[3].max(dev(&f_a, &f_c));
-        let r_a = arm::rnea(&model, &mut ad, &p, &q, &qd, &qdd);
-        let r_c = chain::rnea(&dh, &mut cd, &q, &qd, &qdd, &masses);
+        let r_a = rbd::rnea(&model, &mut ad, &p, &q, &qd, &qdd);
+        let r_c = dh::rnea(&dh, &mut cd, &q, &qd, &qdd, &masses);
         worst[4] = worst[4].max(dev(&r_a, &r_c));
-        let t_a = arm::tip_pose(&model, &q);
-        let t_c = chain::forward_kinematics(&dh, &q)[5];
+        let t_a = rbd::tip_pose(&model, &q);
+        let t_c = dh::forward_kinematics(&dh, &q)[5];
         worst[5] = worst[5].max(dev(&pose(&t_a), &pose(&t_c)));
     }
     let names = ["M", "g", "Cqd", "forward dynamics", "rnea", "tool0 pose"];
@@ -1062,12 +1063,12 @@ fn compare_case<const N: usize>(
     );
     for &key in keys {
         let got: Vec<f64> = match key {
-            "rnea" => arm::rnea(model, &mut d, &p, &q, &qd, &qdd).to_vec(),
-            "M" => flat(&arm::crba(model, &mut d, &p, &q)),
-            "g" => arm::gravity(model, &mut d, &p, &q).to_vec(),
-            "Cqd" => arm::coriolis_times_qdot(model, &mut d, &p, &q, &qd).to_vec(),
-            "aba" => arm::forward_dynamics(model, &mut d, &p, &q, &qd, &tau).to_vec(),
-            "regressor" => regressor_rows(&arm::joint_torque_regressor(model, &q, &qd, &qdd)),
+            "rnea" => rbd::rnea(model, &mut d, &p, &q, &qd, &qdd).to_vec(),
+            "M" => flat(&rbd::crba(model, &mut d, &p, &q)),
+            "g" => rbd::gravity(model, &mut d, &p, &q).to_vec(),
+            "Cqd" => rbd::coriolis_times_qdot(model, &mut d, &p, &q, &qd).to_vec(),
+            "aba" => rbd::forward_dynamics(model, &mut d, &p, &q, &qd, &tau).to_vec(),
+            "regressor" => regressor_rows(&rbd::joint_torque_regressor(model, &q, &qd, &qdd)),
             other => panic!("unknown key {other}"),
         };
         worst.add(&format!("{prefix}{key}"), &got, &nums(&want[key]));
@@ -1117,7 +1118,7 @@ fn check_model<const N: usize>(entry: &Value, worst: &mut Worst) {
     let mut d = Data::<f64, N>::new();
     worst.add(
         "g_at_zero",
-        &arm::gravity(&model, &mut d, &p, &[0.0; N]),
+        &rbd::gravity(&model, &mut d, &p, &[0.0; N]),
         &nums(&entry["g_at_zero"]),
     );
 
@@ -1151,7 +1152,7 @@ fn check_model<const N: usize>(entry: &Value, worst: &mut Worst) {
             worst,
         );
         let q = arr::<N>(&c["q"]);
-        let tp = arm::tip_pose(&model, &q);
+        let tp = rbd::tip_pose(&model, &q);
         let mut want = nums(&c["tip_pose"]["translation"]);
         want.extend(nums(&c["tip_pose"]["rotation"]));
         worst.add("tip_pose", &pose(&tp), &want);

@@ -20,10 +20,10 @@
 //! on x86-64 the kernel is compiled for AVX-512 and AVX2+FMA as well and picked at run time.
 
 use super::Score;
-use crate::dual::Dual;
+use crate::ad::dual::Dual;
+use crate::closed_loop::{ClosedLoop, Outcome, Tangent, Workspace, simulate_nominal};
 use crate::error::{Error, Result};
 use crate::problem::Problem;
-use crate::sensitivity::{ClosedLoop, Outcome, Tangent, Workspace, simulate_nominal};
 use crate::task::{Goal, Obstacle, Obstacles, Task, TaskTerm, TerminalKernel, excess};
 use crate::tube::TubeShape;
 use rand::SeedableRng;

@@ -2,13 +2,13 @@
 //! or on the system's hand-written tangent ([`Path::Hand`](super::Path::Hand)).
 
 use super::Score;
-use crate::dual::Dual;
+use crate::ad::dual::Dual;
+use crate::closed_loop::{
+    ClosedLoop, Outcome, Sample, Tangent, Workspace, check_tangent, simulate_nominal,
+};
 use crate::error::Result;
 use crate::problem::Problem;
 use crate::reference::{Reference, SplineReference};
-use crate::sensitivity::{
-    ClosedLoop, Outcome, Sample, Tangent, Workspace, check_tangent, simulate_nominal,
-};
 use crate::task::{Tally, Task, excess};
 use crate::tube::{TubeShape, Uncertainty};
 

@@ -3,11 +3,11 @@
 
 use super::Score;
 use super::generic::new_tally;
-use crate::dual::{Dual, LANES, Lanes};
+use crate::ad::dual::{Dual, LANES, Lanes};
+use crate::closed_loop::{ClosedLoop, Sample, Workspace, simulate_nominal_lanes};
 use crate::error::{Error, Result};
 use crate::problem::Problem;
 use crate::reference::LaneReference;
-use crate::sensitivity::{ClosedLoop, Sample, Workspace, simulate_nominal_lanes};
 use crate::task::{Tally, Task, excess};
 use crate::tube::{TubeShape, Uncertainty};
 

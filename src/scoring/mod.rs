@@ -28,10 +28,10 @@ pub use affine::{AFFINE_TOLERANCE, AffineModel, AffineScratch, LANES as AFFINE_L
 pub use generic::{Scratch, evaluate, evaluate_reference};
 pub use lanes::{LaneScratch, evaluate_lanes};
 
-use crate::dual::LANES;
+use crate::ad::dual::LANES;
+use crate::closed_loop::{ClosedLoop, Tangent, has_hand_tangent};
 use crate::error::{Error, Result};
 use crate::problem::Problem;
-use crate::sensitivity::{ClosedLoop, Tangent, has_hand_tangent};
 use crate::tube::TubeShape;
 use rayon::prelude::*;
 
@@ -106,7 +106,7 @@ pub enum Path {
     /// [`ClosedLoop::closed_loop_tangent`]), one candidate at a time.
     Hand,
     /// The hand-written tangent on [`LANES`] candidates at once, one per SIMD lane
-    /// ([`crate::sensitivity::simulate_nominal_lanes`]); the same numbers as [`Path::Hand`],
+    /// ([`crate::closed_loop::simulate_nominal_lanes`]); the same numbers as [`Path::Hand`],
     /// bit for bit.
     Lanes,
     /// Superposition of precomputed responses, [`AFFINE_LANES`] candidates per SIMD register

@@ -1,7 +1,7 @@
 //! Test systems shared by the integration tests.
 #![allow(dead_code)]
 
-use sensitivity_tubes::sensitivity::{ClosedLoop, Dims, RefPoint};
+use sensitivity_tubes::closed_loop::{ClosedLoop, Dims, RefPoint};
 use sensitivity_tubes::{Boundary, CurveFamily, Grid, Scalar, SplineBasis, SplineReference};
 
 /// A damped pendulum (nonlinear plant) under a PID controller with an integrator state `ξ`

@@ -1,4 +1,4 @@
-//! Any serial arm ([`arm::Model`](super::arm::Model), e.g. from a URDF) under computed torque,
+//! Any serial arm ([`rbd::Model`](crate::rbd::Model), e.g. from a URDF) under computed torque,
 //! with the uncertain parameters chosen by the user: link masses, any of the ten inertial
 //! parameters of a body, a payload at the tip (mass, centre of mass), joint friction and
 //! armature.
@@ -6,7 +6,7 @@
 //! The closed loop [`ArmLoop`] (state `x = (q, q̇) ∈ R²ᴺ`, input `τ ∈ Rᴺ`):
 //!
 //! * plant: `q̈ = M(q, π(p))⁻¹ (τ − rnea(q, q̇, 0; π(p)))`, with the dynamic parameters `π(p)`
-//!   of [`ArmLoop::parameters_at`] (friction and armature included, see [`super::arm`]);
+//!   of [`ArmLoop::parameters_at`] (friction and armature included, see [`crate::rbd`]);
 //! * controller: `τ = rnea(q, q̇, q̈_d + K_p (q_d − q) + K_d (q̇_d − q̇); π(p_n))`, the
 //!   computed torque of the paper's eq. 50 on the nominal model (friction compensated too).
 //!
@@ -26,13 +26,13 @@
 //! Code that knows its parameters when it is written names the exact width,
 //! `ArmLoop::<6>`.
 
-use super::arm::{
+use crate::ad::dual::{Dual, Real, Scalar};
+use crate::closed_loop::{ClosedLoop, Dims, RefPoint, TangentScratch};
+use crate::error::{Error, Result};
+use crate::rbd::{
     Data, Inertia, MAX_DOF, Model, ParameterJacobian, Parameters, Placement, forward_dynamics,
     forward_dynamics_parameter_derivative, is_physically_consistent, rnea_nominal,
 };
-use crate::dual::{Dual, Real, Scalar};
-use crate::error::{Error, Result};
-use crate::sensitivity::{ClosedLoop, Dims, RefPoint, TangentScratch};
 
 /// One uncertain parameter of an arm (joint and body indices from the root, 0-based).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

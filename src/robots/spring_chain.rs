@@ -10,10 +10,15 @@
 //! * controller: `u_i = m_n,i (z̈_d,i + K_p (z_d,i − z_i) + K_d (ż_d,i − ż_i)) + s_i(z) + c ż_i`.
 //!
 //! Like the paper's two systems the controller cancels the nominal model exactly, but the
-//! springs couple the sensitivity columns.
+//! springs couple the sensitivity columns. [`problem`] is the scaling problem posed on it.
 
-use crate::dual::Scalar;
-use crate::sensitivity::{ClosedLoop, Dims, RefPoint};
+use crate::ad::dual::Scalar;
+use crate::closed_loop::{ClosedLoop, Dims, Grid, Integrator, RefPoint};
+use crate::error::Result;
+use crate::problem::Problem;
+use crate::reference::{Boundary, CurveFamily, SplineBasis};
+use crate::task::{InputLimits, TerminalKernel};
+use crate::tube::{KernelNorm, Uncertainty};
 
 /// The chain of `NP` masses.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -86,4 +91,28 @@ impl<const NP: usize> ClosedLoop<NP> for SpringChain<NP> {
     fn affine_in_reference(&self) -> bool {
         true
     }
+}
+
+/// A planning problem on the chain: every mass from 0 to 1 m in `tf` seconds at rest at both
+/// ends (degree-8 Bézier references), masses ± 20 %, `|u_i| ≤ 50 N`, step `ts`.
+pub fn problem<const NP: usize>(
+    integrator: Integrator,
+    ts: f64,
+    tf: f64,
+) -> Result<Problem<SpringChain<NP>, NP>> {
+    let system = SpringChain::<NP>::default();
+    Problem::builder(
+        system,
+        Uncertainty::relative(system.masses, 0.2)?,
+        Grid::new(integrator, ts, tf)?,
+        CurveFamily::new(
+            SplineBasis::new(8, 9)?,
+            tf,
+            &Boundary::rest(&[0.0; NP]),
+            &Boundary::rest(&[1.0; NP]),
+        )?,
+    )
+    .term(TerminalKernel::new(KernelNorm::Frobenius))
+    .term(InputLimits::symmetric(vec![50.0; NP])?)
+    .build()
 }

@@ -32,9 +32,9 @@
 //! non-negative (their logarithm is taken); a NaN or infinite score makes the candidate
 //! infeasible with zero update weight, as a diverged rollout.
 
-use crate::dual::Dual;
+use crate::ad::dual::Dual;
+use crate::closed_loop::{Dims, Trajectory};
 use crate::error::{Error, Result, check_len};
-use crate::sensitivity::{Dims, Trajectory};
 use crate::tube::{KernelNorm, TubeShape, Uncertainty};
 use std::sync::Arc;
 

@@ -9,8 +9,13 @@
 //! `Π = ∂x/∂p` (eq. 3), `Π_ξ = ∂ξ/∂p` and `Θ = ∂u/∂p` (eq. 4), i.e. the discrete counterpart of
 //! the sensitivity ODE (eq. 5). The same code on `f64` is the plain (perturbed) simulator used
 //! by the Monte Carlo validation.
+//!
+//! [`second_order`] is the same rollout on hyper-dual numbers, with the exact Hessians
+//! `∂²x/∂p²`, `∂²u/∂p²` of the discrete trajectory.
 
-use crate::dual::{Dual, Lanes, Real, Scalar};
+pub mod second_order;
+
+use crate::ad::dual::{Dual, Lanes, Real, Scalar};
 use crate::error::{Error, Result, check_finite, check_len};
 use crate::reference::{LaneReference, Reference};
 
@@ -575,7 +580,7 @@ pub fn has_hand_tangent<const NP: usize, Sys: ClosedLoop<NP> + ?Sized>(sys: &Sys
     sys.closed_loop_tangent(0.0, &z, &r, &mut u, &mut dz, &mut TangentScratch::default())
 }
 
-/// The nominal rollout with sensitivity of [`LANES`](crate::dual::LANES) candidates at once,
+/// The nominal rollout with sensitivity of [`LANES`](crate::ad::dual::LANES) candidates at once,
 /// one per lane of `reference`, on the system's hand-written tangent
 /// ([`ClosedLoop::closed_loop_tangent`] with `T = Lanes`): every lane computes what
 /// [`simulate_nominal`] with [`Tangent::Hand`] computes for its candidate, bit for bit, with

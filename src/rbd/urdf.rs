@@ -1,12 +1,12 @@
 //! Serial chains read from URDF robot descriptions (parsing by the `urdf-rs` crate), as
-//! [`arm::Model`]s.
+//! [`rbd::Model`]s.
 //!
 //! ```no_run
-//! use sensitivity_tubes::systems::{arm, urdf};
+//! use sensitivity_tubes::rbd::{self, urdf};
 //! let model = urdf::load_chain("data/ur10e.urdf", None, None)?; // base_link → tool0
 //! let params = model.parameters::<6>()?;
-//! let mut data = arm::Data::<f64, 6>::new();
-//! let g = arm::gravity(&model, &mut data, &params, &[0.0; 6]);
+//! let mut data = rbd::Data::<f64, 6>::new();
+//! let g = rbd::gravity(&model, &mut data, &params, &[0.0; 6]);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!
@@ -29,25 +29,25 @@
 //!   fixed descendants and the subtrees of locked joints, each `<inertial>` (mass, centre of
 //!   mass at the inertial `origin`'s `xyz`, tensor about the centre of mass in the axes of
 //!   the inertial frame, rotated by its `rpy`) carried into link frame `i` by
-//!   [`arm::Inertia::transformed`] and summed by [`arm::Inertia::add`]. A body with neither
+//!   [`rbd::Inertia::transformed`] and summed by [`rbd::Inertia::add`]. A body with neither
 //!   mass nor inertia is refused ([`UrdfError::MissingInertia`]). Links fixed to the root
 //!   (before the first moving joint) and links above the root are welded to the ground and
 //!   take no part in the dynamics.
 //! * **Numbers.** `origin` = translation `xyz`, then rotation `Rz(yaw)·Ry(pitch)·Rx(roll)` of
-//!   `rpy` ([`arm::Placement::from_xyz_rpy`]). The joint axis is normalised (zero:
+//!   `rpy` ([`rbd::Placement::from_xyz_rpy`]). The joint axis is normalised (zero:
 //!   [`UrdfError::ZeroAxis`]; the URDF default is `1 0 0`). Limits: `effort` →
-//!   [`arm::JointLimits::effort`], `velocity` → [`arm::JointLimits::velocity`] (0 or absent
+//!   [`rbd::JointLimits::effort`], `velocity` → [`rbd::JointLimits::velocity`] (0 or absent
 //!   → infinite), `lower`/`upper` for revolute and prismatic joints (infinite for continuous
 //!   ones, and for a joint without `<limit>`, which `urdf-rs` reads as all zeros);
-//!   `<dynamics damping friction>` → [`arm::Joint::damping`], [`arm::Joint::friction`];
-//!   armature 0 (set it with [`arm::Model::with_armature`]). Pinocchio reads damping and
-//!   friction too but leaves them out of its `rnea` and `aba`; [`arm::rnea`] includes them
-//!   (see [`arm`]'s conventions). Any NaN or infinity in an `origin`, axis, `<inertial>` or
+//!   `<dynamics damping friction>` → [`rbd::Joint::damping`], [`rbd::Joint::friction`];
+//!   armature 0 (set it with [`rbd::Model::with_armature`]). Pinocchio reads damping and
+//!   friction too but leaves them out of its `rnea` and `aba`; [`rbd::rnea`] includes them
+//!   (see [`rbd`]'s conventions). Any NaN or infinity in an `origin`, axis, `<inertial>` or
 //!   `<dynamics>` that enters the model, and any NaN in a `<limit>` (an infinite limit is no
 //!   limit), is refused ([`UrdfError::NonFinite`], naming the element). Gravity
-//!   `(0, 0, −9.81)` m/s² in the root frame ([`arm::GRAVITY`]).
+//!   `(0, 0, −9.81)` m/s² in the root frame ([`rbd::GRAVITY`]).
 //!
-//! Joint and link names are kept in the model ([`arm::Model::links`], [`arm::Joint::name`]).
+//! Joint and link names are kept in the model ([`rbd::Model::links`], [`rbd::Joint::name`]).
 //! No input makes the loader panic or overflow the stack: every malformed description
 //! (XML nested deeper than 200 levels included) is an [`UrdfError`].
 
@@ -55,7 +55,8 @@ use std::collections::HashMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-use super::arm::{self, Inertia, JointKind, JointLimits, Placement};
+use super::{Inertia, JointKind, JointLimits, Placement};
+use crate::rbd;
 
 /// Why a URDF description could not be turned into a serial chain.
 #[derive(Debug, Clone, PartialEq)]
@@ -158,7 +159,7 @@ pub enum UrdfError {
         /// The joint.
         joint: String,
     },
-    /// The chain was built but [`arm::Model::new`] refused it (e.g. a negative mass or
+    /// The chain was built but [`rbd::Model::new`] refused it (e.g. a negative mass or
     /// damping, or `lower > upper`).
     Model(crate::error::Error),
 }
@@ -261,7 +262,7 @@ pub fn load_chain(
     path: impl AsRef<Path>,
     root: Option<&str>,
     tip: Option<&str>,
-) -> Result<arm::Model, UrdfError> {
+) -> Result<rbd::Model, UrdfError> {
     Description::load(path)?.chain(root, tip)
 }
 
@@ -270,7 +271,7 @@ pub fn parse_chain(
     xml: &str,
     root: Option<&str>,
     tip: Option<&str>,
-) -> Result<arm::Model, UrdfError> {
+) -> Result<rbd::Model, UrdfError> {
     Description::parse(xml)?.chain(root, tip)
 }
 
@@ -584,8 +585,8 @@ impl Description {
     }
 
     /// The serial chain from link `root` (default: the URDF's root link) to link `tip`
-    /// (default: the only leaf below `root`), as a [`arm::Model`] (see the module docs).
-    pub fn chain(&self, root: Option<&str>, tip: Option<&str>) -> Result<arm::Model, UrdfError> {
+    /// (default: the only leaf below `root`), as a [`rbd::Model`] (see the module docs).
+    pub fn chain(&self, root: Option<&str>, tip: Option<&str>) -> Result<rbd::Model, UrdfError> {
         let root = match root {
             Some(r) => self.link(r)?,
             None => self.root,
@@ -666,7 +667,7 @@ impl Description {
             bodies.push(body);
             links.push(self.links[link].name.clone());
         }
-        Ok(arm::Model::new(
+        Ok(rbd::Model::new(
             self.name.clone(),
             root_name.clone(),
             tip_name.clone(),
@@ -690,7 +691,7 @@ impl Description {
         j: usize,
         kind: JointKind,
         placement: Placement,
-    ) -> Result<arm::Joint, UrdfError> {
+    ) -> Result<rbd::Joint, UrdfError> {
         let jd = &self.joints[j];
         let name = &jd.name;
         let element = |what: &'static str| move || format!("joint '{name}' {what}");
@@ -732,7 +733,7 @@ impl Description {
         let positions = jd.kind != Kind::Continuous && !no_limit;
         let unbounded = |v: f64| if v == 0.0 { f64::INFINITY } else { v };
         let default = JointLimits::default();
-        Ok(arm::Joint {
+        Ok(rbd::Joint {
             name: name.clone(),
             kind,
             placement,

@@ -14,13 +14,13 @@
 //! end, another fresh set. The result reports the rounds, the cost paid against the
 //! first-order plan and the validation result.
 
+use crate::closed_loop::ClosedLoop;
+use crate::closed_loop::second_order::rollout_second_order;
 use crate::error::{Error, Result};
-use crate::montecarlo::{MonteCarlo, Report, validate};
+use crate::eval::montecarlo::{MonteCarlo, Report, validate};
 use crate::planner::{NoObserver, PlanResult, Planner, PlannerConfig};
 use crate::problem::Problem;
-use crate::second_order::rollout_second_order;
 use crate::seed::mix;
-use crate::sensitivity::ClosedLoop;
 use crate::task::InputLimits;
 use crate::tube::TubeShape;
 

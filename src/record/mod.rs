@@ -58,6 +58,10 @@
 //! (`/montecarlo/draw_3.u[0]`). All custom messages are flat (no arrays of arrays), so every
 //! field can be plotted over time, e.g. `/plan/inputs.box_upper[0]`. All geometry is in the
 //! fixed frame `world`.
+//!
+//! [`export`] writes a plan sampled on the controller's clock, with its tubes, as CSV or JSON.
+
+pub mod export;
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -1551,7 +1555,7 @@ pub fn record_plan<Sys: crate::ClosedLoop<NP>, const NP: usize>(
 pub fn record_montecarlo<const NP: usize>(
     rec: &mut Recorder,
     traj: &crate::Trajectory<NP>,
-    report: &crate::montecarlo::Report,
+    report: &crate::eval::montecarlo::Report,
 ) -> crate::Result<()> {
     let d = traj.dims;
     for (i, draw) in report.kept.iter().enumerate().take(MAX_DRAW_TOPICS) {

@@ -3,7 +3,7 @@
 //! The model is plain data (Pinocchio style): a [`SerialChain`] is a list of [`Link`]s, and the
 //! algorithms are free functions over `(model, data)` named after the algorithm, with a
 //! [`ChainData`] workspace of fixed-size arrays (no allocation). Written once for any scalar,
-//! the same code runs on `f64` (simulation) and on [`Dual`](crate::dual::Dual) numbers (sensitivity
+//! the same code runs on `f64` (simulation) and on [`Dual`](crate::ad::dual::Dual) numbers (sensitivity
 //! with respect to the link masses, or to the state).
 //!
 //! # Conventions
@@ -49,7 +49,7 @@
 //! other twist takes the general formulas. On `Dual<6>` one forward-dynamics call costs about
 //! 3 µs (one RNEA ≈ 1.3 µs, one CRBA ≈ 1.3 µs, the `LDLᵀ` solve the rest).
 
-use crate::dual::{Real, Scalar};
+use crate::ad::dual::{Real, Scalar};
 use crate::error::{Error, Result, check_finite, check_len};
 use std::ops::Mul;
 

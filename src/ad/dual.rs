@@ -26,7 +26,7 @@ use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssi
 /// `tanh(v/ε)`. On a dual number each function takes its value from the same `f64` function
 /// (per lane for [`Lanes`]) and its tangents from the derivative in its documentation.
 ///
-/// Rigid-body algorithms ([`crate::systems::chain`]) are written against this trait, so the
+/// Rigid-body algorithms ([`crate::rbd::dh`]) are written against this trait, so the
 /// same code runs on one candidate or on [`LANES`] candidates at once.
 pub trait Real:
     Copy

@@ -7,10 +7,10 @@
 //! * controller (48): `u = b_n ż + m_n (z̈_d + K_p (z_d − z) + K_d (ż_d − ż))`,
 //!   `K_p = 100`, `K_d = 10` (from the authors' code; not printed in the paper).
 //!
-//! The paper's problem on it is [`crate::problems::mass`].
+//! The paper's problem on it is [`crate::paper::mass`].
 
-use crate::dual::{Dual, Real, Scalar};
-use crate::sensitivity::{ClosedLoop, Dims, RefPoint, TangentScratch};
+use crate::ad::dual::{Dual, Real, Scalar};
+use crate::closed_loop::{ClosedLoop, Dims, RefPoint, TangentScratch};
 
 /// The point mass with nominal parameters and controller gains.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -20,10 +20,10 @@
 //! Every draw `s` has its own generator seeded from `(seed, s)`, and results are reduced in
 //! draw order, so the report is identical for any number of threads.
 
+use crate::closed_loop::{ClosedLoop, Grid, Outcome, Trajectory, Workspace, simulate_perturbed};
 use crate::error::{Error, Result, check_len};
 use crate::reference::Reference;
 use crate::seed::mix;
-use crate::sensitivity::{ClosedLoop, Grid, Outcome, Trajectory, Workspace, simulate_perturbed};
 use crate::task::Obstacles;
 use crate::tube::{Envelope, TubeShape, Uncertainty};
 use rand::SeedableRng;
@@ -66,7 +66,7 @@ pub struct MonteCarlo {
     /// [`epsilon`](Self::epsilon), [`TubeShape::chance`]. Gaussian uncertainty only.
     pub chance_tube: Option<TubeShape>,
     /// The quadratic terms `q_{i,c} = ½ Σ_jk |H_jk| Δ_j Δ_k` of the inputs along the nominal
-    /// plan (`N × n_u`, from [`crate::second_order::SecondOrderTrajectory::input_quadratic`]):
+    /// plan (`N × n_u`, from [`crate::closed_loop::second_order::SecondOrderTrajectory::input_quadratic`]):
     /// when given, the draws are also checked against the second-order tube `α₁ + q` and the
     /// result is [`Report::second_order`]. Box or zonotope uncertainty only.
     pub second_order: Option<Vec<f64>>,

@@ -1,12 +1,12 @@
 //! The paper's point-to-point arm problem (Sec. IV-B, eq. 46) on any arm: from rest at `q0` to
 //! rest at `q_f` in `t_f`, degree-8 Bézier references, objective `‖Π(t_f) W Π(t_f)ᵀ‖₂`, and
-//! hyperbox torque tubes within the limits. [`crate::problems::ur`] is this problem on the UR
+//! hyperbox torque tubes within the limits. [`crate::paper::ur`] is this problem on the UR
 //! arms with the paper's settings.
 
+use crate::closed_loop::{ClosedLoop, Grid, Integrator};
 use crate::error::{Error, Result};
 use crate::problem::Problem;
 use crate::reference::{Boundary, CurveFamily, SplineBasis};
-use crate::sensitivity::{ClosedLoop, Grid, Integrator};
 use crate::task::{InputLimits, TerminalKernel};
 use crate::tube::{KernelNorm, Uncertainty};
 

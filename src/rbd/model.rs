@@ -10,7 +10,7 @@
 //! algorithm as scalars ([`Parameters`]), so any of them can be a dual variable: that is how
 //! the sensitivity to a payload, an inertia or a friction coefficient is obtained exactly. The
 //! closed loop on this model, with the uncertain parameters chosen by the user, is
-//! [`super::arm_loop::ArmLoop`]; models are read from URDF files by [`super::urdf`].
+//! [`crate::robots::serial_arm::ArmLoop`]; models are read from URDF files by [`super::urdf`].
 //!
 //! # Conventions (those of URDF and Pinocchio)
 //!
@@ -54,8 +54,8 @@
 //! the UR and Panda files: `rpy` multiples of π/2) are applied as exact permutations, and axes
 //! along a coordinate axis as plane rotations; anything else takes the general formulas.
 
-use super::chain::{Frame, ldlt_factor_n, ldlt_substitute_n};
-use crate::dual::Real;
+use super::dh::{Frame, ldlt_factor_n, ldlt_substitute_n};
+use crate::ad::dual::Real;
 use crate::error::{Error, Result, check_finite};
 
 /// Standard gravity in the root frame, `(0, 0, −9.81)` m/s².
@@ -64,7 +64,7 @@ pub const GRAVITY: [f64; 3] = [0.0, 0.0, -9.81];
 /// Default smoothing velocity `v_s` of the Coulomb friction `f_c tanh(q̇ / v_s)` (rad/s or m/s).
 pub const COULOMB_VELOCITY: f64 = 0.01;
 
-/// The most joints of a chain that the closed loop ([`super::arm_loop::ArmLoop`]) and the
+/// The most joints of a chain that the closed loop ([`crate::robots::serial_arm::ArmLoop`]) and the
 /// run-time entry points take: the capacity of their fixed-size [`Data`] workspaces. Seven
 /// covers the UR arms and the Franka Panda; a longer chain is refused with a typed error.
 pub const MAX_DOF: usize = 7;
@@ -495,14 +495,14 @@ impl Model {
         })
     }
 
-    /// The chain of a standard-DH [`SerialChain`](super::chain::SerialChain) (revolute
+    /// The chain of a standard-DH [`SerialChain`](super::dh::SerialChain) (revolute
     /// joints about `z`): link frame `i` is DH frame `i−1` turned by `q_i`, so joint `i`'s
     /// placement is the fixed part `Tz(d)Tx(a)Rx(α)` of DH row `i−1`, body `i` is link `i`'s
     /// inertia carried by that of row `i`, and the tip is DH frame `N` (the flange). Same
-    /// dynamics as the DH algorithms of [`super::chain`]; names `joint_1…`, `link_1…`.
-    pub fn from_dh(chain: &super::chain::SerialChain) -> Result<Self> {
+    /// dynamics as the DH algorithms of [`super::dh`]; names `joint_1…`, `link_1…`.
+    pub fn from_dh(chain: &super::dh::SerialChain) -> Result<Self> {
         let fixed =
-            |l: &super::chain::Link| Placement::from_xyz_rpy([l.a, 0.0, l.d], [l.alpha, 0.0, 0.0]);
+            |l: &super::dh::Link| Placement::from_xyz_rpy([l.a, 0.0, l.d], [l.alpha, 0.0, 0.0]);
         let n = chain.links.len();
         let mut joints = Vec::with_capacity(n);
         let mut bodies = Vec::with_capacity(n);
@@ -1628,10 +1628,10 @@ pub fn link_poses(model: &Model, q: &[f64]) -> Vec<(glam::DVec3, glam::DQuat)> {
 /// whose tangents are the rows of `Π_q`.
 pub fn tip_tube<const NP: usize>(
     model: &Model,
-    traj: &crate::sensitivity::Trajectory<NP>,
+    traj: &crate::closed_loop::Trajectory<NP>,
     uncertainty: &crate::tube::Uncertainty<NP>,
 ) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
-    use crate::dual::Dual;
+    use crate::ad::dual::Dual;
     (0..traj.len())
         .map(|i| {
             let x = traj.x_at(i);
@@ -1670,7 +1670,7 @@ pub(crate) struct ParameterJacobian<const N: usize, const NP: usize> {
 
 impl<const N: usize, const NP: usize> ParameterJacobian<N, NP> {
     /// From parameters whose tangents are `∂π/∂p`.
-    pub(crate) fn of(p: &Parameters<crate::dual::Dual<NP>, N>) -> Self {
+    pub(crate) fn of(p: &Parameters<crate::ad::dual::Dual<NP>, N>) -> Self {
         let mut out = Self {
             bodies: [[[0.0; 10]; N]; NP],
             touches: [[false; N]; NP],

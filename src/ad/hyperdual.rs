@@ -5,7 +5,7 @@
 //! [`Dual<NP>`]: seeding the uncertain parameters as [`HyperDual::variable`]s and the state as
 //! constants, one rollout gives the exact first *and* second derivatives of the discrete
 //! trajectory, `∂x/∂p`, `∂u/∂p` (the `Π`, `Θ` of eq. 3–5) and `∂²x/∂p²`, `∂²u/∂p²`
-//! ([`crate::second_order`]).
+//! ([`crate::closed_loop::second_order`]).
 //!
 //! Every operation propagates the truncated Taylor expansion
 //! `a(p_n + δ) = a + ∇aᵀδ + ½ δᵀH_a δ + O(δ³)` exactly:
@@ -24,17 +24,17 @@
 //!
 //! First-order shortcuts in generic code (values computed on `f64` and only the first-order
 //! tangents repaired afterwards, as
-//! [`forward_dynamics_implicit`](crate::systems::chain::forward_dynamics_implicit) does with one
+//! [`forward_dynamics_implicit`](crate::rbd::dh::forward_dynamics_implicit) does with one
 //! Newton step) keep the gradient exact but not the Hessian.
 //!
 //! The arithmetic operations are `#[inline(never)]`: a second-order rollout runs once per plan
-//! (the second-order bound, [`crate::certify`]), never in the planner's loop, and inlining
+//! (the second-order bound, [`crate::eval::certify`]), never in the planner's loop, and inlining
 //! them unrolled every `N × N` Hessian update into every caller. On a 7-joint arm at
 //! `N = 16` one inlined forward-dynamics call was 1 MB of machine code, and the `arm` example
 //! compiled for minutes; the results are the same bits either way (no operation is fused or
 //! reordered).
 
-use crate::dual::{Dual, Real, Scalar};
+use crate::ad::dual::{Dual, Real, Scalar};
 use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
 
 /// Hyper-dual number: value `re`, gradient `g = ∇re` and Hessian `h = ∇²re` with respect to

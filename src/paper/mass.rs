@@ -5,11 +5,11 @@
 //! `z: 0 → (1, 3, −1)` in 5 s at rest at both ends, superquadric order 50, forward Euler with
 //! `t_s = 5 ms`.
 
+use crate::closed_loop::{ClosedLoop, Grid, Integrator};
 use crate::error::Result;
 use crate::problem::Problem;
 use crate::reference::{Boundary, CurveFamily, SplineBasis, SplineReference};
-use crate::sensitivity::{ClosedLoop, Grid, Integrator};
-use crate::systems::PointMass;
+use crate::robots::point_mass::PointMass;
 use crate::task::{InputLimits, TerminalKernel};
 use crate::tube::{KernelNorm, Uncertainty};
 

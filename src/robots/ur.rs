@@ -1,7 +1,7 @@
 //! Universal Robots arms (paper Sec. IV-B, eq. 49–50) with a computed-torque controller.
 //!
 //! Two shipped models (standard DH, base = DH frame 0, `tool0` = DH frame 6, gravity
-//! `(0, 0, −9.81)`; see [`chain`](super::chain) for the conventions):
+//! `(0, 0, −9.81)`; see [`chain`](crate::rbd::dh) for the conventions):
 //!
 //! * [`ur10e`]: the real UR10e — Universal Robots' "DH parameters for calculations of
 //!   kinematics and dynamics" page (DH rows, masses, centres of mass) and the full inertia
@@ -21,16 +21,16 @@
 //!   evaluated as one inverse-dynamics call `rnea(q, q̇, q̈_d + K_p q̃ + K_d q̃̇, p_n)`;
 //!   `K_p = 100`, `K_d = 10`.
 //!
-//! The paper's problem on these arms is [`crate::problems::ur`].
+//! The paper's problem on these arms is [`crate::paper::ur`].
 
 use std::f64::consts::FRAC_PI_2;
 
-use crate::dual::{Dual, Real, Scalar};
+use crate::ad::dual::{Dual, Real, Scalar};
+use crate::closed_loop::{ClosedLoop, Dims, RefPoint, TangentScratch};
 use crate::error::{Error, Result};
-use crate::sensitivity::{ClosedLoop, Dims, RefPoint, TangentScratch};
 use crate::tube::Uncertainty;
 
-use super::chain::{
+use crate::rbd::dh::{
     ChainData, Link, SerialChain, forward_dynamics, forward_dynamics_implicit,
     forward_dynamics_mass_derivative_after_rnea, rnea,
 };
@@ -160,8 +160,8 @@ pub struct UrArm {
     /// ([`forward_dynamics_implicit`]) instead of
     /// through the factorisation: same sensitivities up to round-off, fewer dual operations.
     /// Off by default (the generic path is the reference). First order only: on
-    /// [`HyperDual`](crate::hyperdual::HyperDual) numbers the gradients stay exact but the
-    /// Hessians do not (keep it off for [`crate::second_order`]).
+    /// [`HyperDual`](crate::ad::hyperdual::HyperDual) numbers the gradients stay exact but the
+    /// Hessians do not (keep it off for [`crate::closed_loop::second_order`]).
     pub implicit_dynamics: bool,
 }
 
@@ -302,16 +302,16 @@ impl ClosedLoop<6> for UrArm {
 /// kinematics on dual numbers whose tangents are the rows of `Π_q`.
 pub fn flange_tube(
     arm: &UrArm,
-    traj: &crate::sensitivity::Trajectory<6>,
+    traj: &crate::closed_loop::Trajectory<6>,
     uncertainty: &Uncertainty<6>,
 ) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
     (0..traj.len())
         .map(|i| {
             let x = traj.x_at(i);
             let pi = traj.pi_at(i);
-            let q: [crate::dual::Dual<6>; 6] =
-                std::array::from_fn(|j| crate::dual::Dual::new(x[j], pi[j]));
-            let frames = super::chain::forward_kinematics(arm.model(), &q);
+            let q: [crate::ad::dual::Dual<6>; 6] =
+                std::array::from_fn(|j| crate::ad::dual::Dual::new(x[j], pi[j]));
+            let frames = crate::rbd::dh::forward_kinematics(arm.model(), &q);
             let p = frames[5].translation;
             (
                 std::array::from_fn(|a| p[a].re),
@@ -326,7 +326,7 @@ pub fn flange_tube(
 /// The base and the six DH frames at configuration `q` as (position, orientation), for
 /// drawing the arm.
 pub fn link_poses(arm: &UrArm, q: &[f64; 6]) -> Vec<(glam::DVec3, glam::DQuat)> {
-    let frames = super::chain::forward_kinematics(arm.model(), q);
+    let frames = crate::rbd::dh::forward_kinematics(arm.model(), q);
     std::iter::once((glam::DVec3::ZERO, glam::DQuat::IDENTITY))
         .chain(frames.iter().map(|f| {
             let r = f.rotation;

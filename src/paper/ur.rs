@@ -1,4 +1,4 @@
-//! The paper's arm problem (Sec. IV-B) on the UR arms of [`crate::systems::ur`].
+//! The paper's arm problem (Sec. IV-B) on the UR arms of [`crate::robots::ur`].
 //!
 //! Settings (docs/DESIGN.md §6): `q0 = [0, −3π/5, 3π/5, −π/2, −π/2, 0]`, `q_f` = `q0` with
 //! joint 1 at `π/2`, `t_f = 1 s`, at rest at both ends, masses ±20 %, superquadric order 10,
@@ -6,12 +6,12 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
+use crate::closed_loop::{ClosedLoop, Grid, Integrator};
 use crate::error::{Error, Result};
 use crate::problem::Problem;
+use crate::rbd::dh::SerialChain;
 use crate::reference::{Boundary, CurveFamily, SplineBasis};
-use crate::sensitivity::{ClosedLoop, Grid, Integrator};
-use crate::systems::SerialChain;
-use crate::systems::ur::{UR5E_EFFORT, UR10E_EFFORT, UrArm, ur5e_paper, ur10e};
+use crate::robots::ur::{UR5E_EFFORT, UR10E_EFFORT, UrArm, ur5e_paper, ur10e};
 use crate::task::{InputLimits, TerminalKernel};
 use crate::tube::{KernelNorm, Uncertainty};
 

@@ -1,14 +1,14 @@
 //! Second-order sensitivity of the closed loop, exact for the discrete rollout, and the
 //! second-order tube (docs/DESIGN.md §10).
 //!
-//! [`crate::sensitivity::simulate`] is generic over the scalar and takes the plant's
+//! [`crate::closed_loop::simulate`] is generic over the scalar and takes the plant's
 //! parameters as `[S; NP]`. On `S = HyperDual<NP>`, with the state starting as constants and
 //! `p_j = HyperDual::variable(p_n,j, j)` ([`seed_parameters_second_order`]), every integrator
 //! step propagates value, gradient and Hessian exactly, so after each step
 //!
 //! * the gradients are the first-order sensitivities `Π = ∂x/∂p`, `Π_ξ = ∂ξ/∂p` and
-//!   `Θ = ∂u/∂p` of eq. (3–5), bit for bit those of [`crate::sensitivity::rollout`] (the same
-//!   `f64` operations in the same order, see [`crate::hyperdual`]);
+//!   `Θ = ∂u/∂p` of eq. (3–5), bit for bit those of [`crate::closed_loop::rollout`] (the same
+//!   `f64` operations in the same order, see [`crate::ad::hyperdual`]);
 //! * the Hessians are `∂²x/∂p²`, `∂²ξ/∂p²` and `∂²u/∂p²` of the *discrete* trajectory (Euler
 //!   or RK4 alike), the second-order counterpart of the sensitivity ODE:
 //!   `d/dt ∂²z/∂p_i∂p_j = ∂F/∂z ∂²z/∂p_i∂p_j + (∂/∂p_i of the first-order right-hand side)`,
@@ -25,12 +25,12 @@
 //! [`second_order_hyperbox_radius`](crate::tube::second_order_hyperbox_radius) bounds
 //! ([`SecondOrderTrajectory::input_radius`]).
 //!
-//! [`UrArm::implicit_dynamics`]: crate::systems::ur::UrArm::implicit_dynamics
+//! [`UrArm::implicit_dynamics`]: crate::robots::ur::UrArm::implicit_dynamics
 
+use crate::ad::hyperdual::HyperDual;
+use crate::closed_loop::{ClosedLoop, Dims, Grid, Outcome, Trajectory, Workspace, simulate};
 use crate::error::{Error, Result, check_finite, check_len};
-use crate::hyperdual::HyperDual;
 use crate::reference::Reference;
-use crate::sensitivity::{ClosedLoop, Dims, Grid, Outcome, Trajectory, Workspace, simulate};
 use crate::tube::{SecondOrderRadius, Uncertainty};
 
 /// A symmetric `NP × NP` matrix of second derivatives `∂²y/∂p_i∂p_j`.
@@ -68,7 +68,7 @@ pub struct SecondOrderTrajectory<const NP: usize> {
     pub xi_hessian: Vec<Hessian<NP>>,
     /// `∂²u_i/∂p²` (`N × n_u` Hessians).
     pub u_hessian: Vec<Hessian<NP>>,
-    /// Terminal state after the last step (see [`crate::sensitivity::Integrator`]).
+    /// Terminal state after the last step (see [`crate::closed_loop::Integrator`]).
     pub x_final: Vec<f64>,
     /// Terminal sensitivity `Π(t_f)` (`n_x` rows).
     pub pi_final: Vec<[f64; NP]>,
@@ -115,7 +115,7 @@ impl<const NP: usize> SecondOrderTrajectory<NP> {
         let nu = self.dims.nu;
         &self.u_hessian[i * nu..(i + 1) * nu]
     }
-    /// The first-order part: the [`Trajectory`] that [`crate::sensitivity::rollout`] gives
+    /// The first-order part: the [`Trajectory`] that [`crate::closed_loop::rollout`] gives
     /// (equal to it bit for bit on the automatic-differentiation path).
     pub fn first_order(&self) -> Trajectory<NP> {
         Trajectory {
@@ -155,7 +155,7 @@ impl<const NP: usize> SecondOrderTrajectory<NP> {
 impl<const NP: usize> SecondOrderTrajectory<NP> {
     /// The quadratic terms `q_{i,c} = ½ Σ_jk |∂²u_c/∂p_j∂p_k| Δ_j Δ_k` of every input at
     /// every sample (`N × n_u`, sample-major) over `unc`: what the second-order tube adds to
-    /// the first-order hyperbox radius ([`crate::montecarlo::MonteCarlo::second_order`]).
+    /// the first-order hyperbox radius ([`crate::eval::montecarlo::MonteCarlo::second_order`]).
     pub fn input_quadratic(&self, unc: &Uncertainty<NP>) -> Vec<f64> {
         let nu = self.dims.nu;
         (0..self.len() * nu)

@@ -15,8 +15,8 @@
 //! coordinates.
 //!
 //! ```
-//! use sensitivity_tubes::export::{ExportLabels, sample_plan};
-//! use sensitivity_tubes::problems::mass;
+//! use sensitivity_tubes::record::export::{ExportLabels, sample_plan};
+//! use sensitivity_tubes::paper::mass;
 //! use sensitivity_tubes::{Integrator, TubeShape};
 //! # fn main() -> sensitivity_tubes::Result<()> {
 //! let problem = mass::paper_problem(Integrator::Euler, 9)?;
@@ -29,10 +29,10 @@
 //! # Ok(()) }
 //! ```
 
+use crate::closed_loop::{ClosedLoop, Grid};
 use crate::error::{Error, Result, check_len};
 use crate::problem::{Evaluation, Problem};
 use crate::reference::Reference;
-use crate::sensitivity::{ClosedLoop, Grid};
 use crate::tube::{Envelope, TubeShape};
 use serde_json::{Map, Value, json};
 use std::fmt::Write as _;
@@ -61,8 +61,8 @@ impl OutputKind {
 /// Names and units of an export's channels.
 ///
 /// The two constructors fill the units and the state names for the crate's two state
-/// layouts, `x = (q, q̇)` ([`ArmLoop`](crate::systems::arm_loop::ArmLoop), revolute joints)
-/// and `x = (z, ż)` ([`PointMass`](crate::systems::PointMass)); change the fields for
+/// layouts, `x = (q, q̇)` ([`ArmLoop`](crate::robots::serial_arm::ArmLoop), revolute joints)
+/// and `x = (z, ż)` ([`PointMass`](crate::robots::point_mass::PointMass)); change the fields for
 /// anything else (a prismatic joint's metres, another system's states).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ExportLabels {
