@@ -17,7 +17,7 @@
 mod common;
 
 use clap::Parser;
-use sensitivity_tubes::dynamic::ArmProblem;
+use sensitivity_tubes::dynamic::AnyProblem;
 use sensitivity_tubes::eval::certify::CertifyConfig;
 use sensitivity_tubes::eval::montecarlo::MonteCarlo;
 use sensitivity_tubes::paper::arm::PointToPoint;
@@ -321,8 +321,8 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         ts: args.ts,
         integrator: args.integrator,
     };
-    // the sensitivity's width is chosen at run time, inside the library (dynamic::ArmProblem)
-    let free = ArmProblem::point_to_point(model, payload, &uncertain, &motion, None)?;
+    // the sensitivity's width is chosen at run time, inside the library (dynamic::AnyProblem)
+    let free = AnyProblem::arm_point_to_point(model, payload, &uncertain, &motion, None)?;
     plan(&args, &free, &motion, &names, &deltas)
 }
 
@@ -452,14 +452,14 @@ fn parse_relative(flag: &'static str, s: &str) -> Result<f64, Box<dyn std::error
 
 fn plan(
     args: &Args,
-    free: &ArmProblem,
+    free: &AnyProblem,
     motion: &PointToPoint,
     names: &[String],
     deltas: &[f64],
 ) -> Result<(), Box<dyn std::error::Error>> {
     let threads = common::init_threads(args.threads)?;
-    let n = free.dof();
-    let effort = free.model().effort_limits();
+    let n = free.dims().ny;
+    let effort = free.arm()?.model.effort_limits();
     let nominal = free.nominal();
 
     // the guess and the limits
@@ -490,7 +490,7 @@ fn plan(
     }
     let mut check = free.with_input_limits(&limits)?;
     if args.joint_limits {
-        let j = free.model().joints();
+        let j = free.arm()?.model.joints();
         let lower = j
             .iter()
             .map(|j| j.limits.lower)
@@ -538,7 +538,7 @@ fn plan(
     let mut planner = pb.planner(cfg)?;
     println!("scoring path: {}", planner.path());
     let mut rec = common::recorder(&args.out, args.no_log)?;
-    let model = pb.model();
+    let model = pb.arm()?.model;
     let (family, tf) = (pb.family(), pb.grid().tf);
     let plan = common::optimise(
         &mut planner,
@@ -565,7 +565,7 @@ fn plan(
     };
     let ev = check.evaluate(&plan.reference, &shapes)?;
     if let Some(path) = &args.export {
-        let labels = common::arm_labels(check.model());
+        let labels = common::arm_labels(check.arm()?.model);
         let (r, shape, period) = (&plan.reference, TubeShape::Hyperbox, args.export_period);
         common::export_samples(path, check.sample(r, &ev, shape, period, labels)?, shape)?;
     }
@@ -659,7 +659,7 @@ fn plan(
             "joints": model.joints().iter().map(|j| j.name.clone()).collect::<Vec<_>>(),
             "armature": model.joints().iter().map(|j| j.armature).collect::<Vec<_>>(),
         },
-        "payload": pb.payload().map(|p| json!({
+        "payload": pb.arm()?.payload.map(|p| json!({
             "mass": p.mass, "com": p.com, "unit_inertia": p.unit_inertia,
             "shape": {"cylinder": {"radius": args.payload_cylinder[0], "height": args.payload_cylinder[1]}},
         })),

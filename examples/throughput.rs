@@ -17,7 +17,7 @@ mod common;
 use clap::Parser;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
-use sensitivity_tubes::dynamic::ArmProblem;
+use sensitivity_tubes::dynamic::AnyProblem;
 use sensitivity_tubes::paper::arm::PointToPoint;
 use sensitivity_tubes::paper::{mass, ur as paper};
 use sensitivity_tubes::rbd::urdf;
@@ -122,7 +122,13 @@ fn report_urdfs(args: &Args, all: usize) -> Result<Value, Box<dyn std::error::Er
         };
         let limits = vec![47.84; n];
         let arm = |payload, uncertain: &[(Parameter, f64)]| {
-            ArmProblem::point_to_point(model.clone(), payload, uncertain, &motion, Some(&limits))
+            AnyProblem::arm_point_to_point(
+                model.clone(),
+                payload,
+                uncertain,
+                &motion,
+                Some(&limits),
+            )
         };
         report_paths(&name, &arm(None, &masses)?, args, all, &mut m)?;
         report_paths(&name_p, &arm(payload, &pay)?, args, all, &mut m_pay)?;
@@ -135,7 +141,7 @@ fn report_urdfs(args: &Args, all: usize) -> Result<Value, Box<dyn std::error::Er
 }
 
 /// What the speed test measures: a problem whose candidates a scorer scores in bulk, the
-/// typed [`Problem`] or the door's [`ArmProblem`].
+/// typed [`Problem`] or the door's [`AnyProblem`].
 trait Measured {
     /// The reference family (the candidates' free coordinates).
     fn family(&self) -> &sensitivity_tubes::CurveFamily;
@@ -167,7 +173,7 @@ impl<Sys: ClosedLoop<NP>, const NP: usize> Measured for Problem<Sys, NP> {
     }
 }
 
-impl Measured for ArmProblem {
+impl Measured for AnyProblem {
     fn family(&self) -> &sensitivity_tubes::CurveFamily {
         self.family()
     }

@@ -8,7 +8,7 @@
 mod common;
 
 use clap::Parser;
-use sensitivity_tubes::dynamic::ArmProblem;
+use sensitivity_tubes::dynamic::AnyProblem;
 use sensitivity_tubes::eval::certify::CertifyConfig;
 use sensitivity_tubes::eval::montecarlo::MonteCarlo;
 use sensitivity_tubes::paper::arm::PointToPoint;
@@ -241,7 +241,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let mut planner = pb.planner_with_warmup(&coarse, warmup, cfg)?;
     println!("scoring path: {}", planner.path());
     let mut rec = common::recorder(&args.out, args.no_log)?;
-    let (model, family, tf) = (pb.model(), pb.family(), pb.grid().tf);
+    let (model, family, tf) = (pb.arm()?.model, pb.family(), pb.grid().tf);
     let plan = common::optimise(
         &mut planner,
         family,
@@ -273,7 +273,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     };
     let ev = check.evaluate(&plan.reference, &shapes)?;
     if let Some(path) = &args.export {
-        let labels = common::arm_labels(check.model());
+        let labels = common::arm_labels(check.arm()?.model);
         let (r, period) = (&plan.reference, args.export_period);
         common::export_samples(path, check.sample(r, &ev, shape, period, labels)?, shape)?;
     }
@@ -407,7 +407,7 @@ fn problem(
     model: ArmModel,
     limits: [f64; 6],
     integrator: Integrator,
-) -> Result<ArmProblem, sensitivity_tubes::Error> {
+) -> Result<AnyProblem, sensitivity_tubes::Error> {
     let masses: Vec<(Parameter, f64)> = (0..6)
         .map(|i| {
             (
@@ -423,5 +423,5 @@ fn problem(
         ts: 0.005,
         integrator,
     };
-    ArmProblem::point_to_point(model, None, &masses, &motion, Some(&limits))
+    AnyProblem::arm_point_to_point(model, None, &masses, &motion, Some(&limits))
 }

@@ -386,7 +386,7 @@ impl<const NP: usize> Uncertainty<NP> {
     }
     /// The box `p_n ± Δp_max` over the first `half_width.len()` of `NP` parameters, the others
     /// known (zero width): how a run-time number of uncertain parameters fills a compiled
-    /// capacity `NP` ([`crate::dynamic::ArmProblem`]). The known parameters' columns
+    /// capacity `NP` ([`crate::dynamic::AnyProblem`]). The known parameters' columns
     /// of `Π` and `Θ` stay zero and add exactly `+0` to every radius and kernel norm, so the
     /// numbers are those of the unpadded box bit for bit; [`vertices`](Self::vertices) spans
     /// only the uncertain ones, and the Monte Carlo draws them from the same streams.

@@ -378,7 +378,7 @@ fn padded_sensitivity_columns_reproduce_the_exact_width_bit_for_bit() {
 /// at the smallest width that holds them, and typed errors beyond.
 #[test]
 fn the_door_takes_run_time_sizes() {
-    use sensitivity_tubes::dynamic::ArmProblem;
+    use sensitivity_tubes::dynamic::AnyProblem;
     let motion = |n: usize| PointToPoint {
         q0: UR_Q0[..n].to_vec(),
         qf: UR_QF[..n].to_vec(),
@@ -387,8 +387,8 @@ fn the_door_takes_run_time_sizes() {
         integrator: Integrator::Euler,
     };
     let sizes = |model: &Model, payload, uncertain: &[(Parameter, f64)]| {
-        ArmProblem::point_to_point(model.clone(), payload, uncertain, &motion(6), None)
-            .map(|pb| (pb.width(), pb.dof(), pb.uncertain().len()))
+        AnyProblem::arm_point_to_point(model.clone(), payload, uncertain, &motion(6), None)
+            .map(|pb| (pb.width(), pb.dims().ny, pb.parameters()))
     };
     let model = Model::from_dh(&ur10e()).unwrap();
     let masses = |n: usize| -> Vec<(Parameter, f64)> {
@@ -415,7 +415,8 @@ fn the_door_takes_run_time_sizes() {
     many.extend((0..4).map(|j| (Parameter::Viscous(j), 0.5)));
     assert_eq!(sizes(&with_friction, None, &many).unwrap(), (16, 6, 16));
     // the nominal values and half-widths come back without the padding
-    let pb = ArmProblem::point_to_point(model.clone(), None, &masses(3), &motion(6), None).unwrap();
+    let pb =
+        AnyProblem::arm_point_to_point(model.clone(), None, &masses(3), &motion(6), None).unwrap();
     assert_eq!(
         pb.nominal(),
         (0..3).map(|i| model.bodies()[i].mass).collect::<Vec<_>>()
@@ -431,7 +432,7 @@ fn the_door_takes_run_time_sizes() {
     ));
     assert!(matches!(sizes(&model, None, &[]), Err(Error::Zero { .. })));
     // a wrong q0 length, a parameter on a joint that is not there
-    let short = ArmProblem::point_to_point(model.clone(), None, &masses(6), &motion(5), None);
+    let short = AnyProblem::arm_point_to_point(model.clone(), None, &masses(6), &motion(5), None);
     assert!(short.is_err());
     assert!(sizes(&model, None, &[(Parameter::LinkMass(6), 1.0)]).is_err());
     // a link mass that becomes negative at a vertex
@@ -439,7 +440,7 @@ fn the_door_takes_run_time_sizes() {
     assert!(sizes(&model, None, &[(Parameter::LinkMass(2), m2)]).is_err());
     // an evaluation of one width is refused by a problem of another, with a typed error
     let six =
-        ArmProblem::point_to_point(model.clone(), None, &masses(6), &motion(6), None).unwrap();
+        AnyProblem::arm_point_to_point(model.clone(), None, &masses(6), &motion(6), None).unwrap();
     let ev = pb
         .evaluate(&pb.min_norm_guess().unwrap(), &[TubeShape::Hyperbox])
         .unwrap();

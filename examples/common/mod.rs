@@ -2,7 +2,7 @@
 #![allow(dead_code)]
 
 use indicatif::{ProgressBar, ProgressStyle};
-use sensitivity_tubes::dynamic::{ArmEvaluation, ArmPlanner};
+use sensitivity_tubes::dynamic::{AnyEvaluation, AnyPlanner};
 use sensitivity_tubes::eval::montecarlo::Report;
 use sensitivity_tubes::paper::ur::{self, UrProblem};
 use sensitivity_tubes::planner::{IterationView, Observer, PlanResult};
@@ -88,7 +88,7 @@ impl Observer for Progress {
 }
 
 /// What a summary reads of an evaluation: the typed [`Evaluation`](sensitivity_tubes::Evaluation)
-/// or the door's [`ArmEvaluation`].
+/// or the door's [`AnyEvaluation`].
 pub trait Evaluated {
     /// The objective.
     fn cost(&self) -> f64;
@@ -105,7 +105,7 @@ impl<const NP: usize> Evaluated for sensitivity_tubes::Evaluation<NP> {
     }
 }
 
-impl Evaluated for ArmEvaluation {
+impl Evaluated for AnyEvaluation {
     fn cost(&self) -> f64 {
         self.cost()
     }
@@ -328,7 +328,7 @@ pub fn recorder(
 }
 
 /// A planner the examples drive: the typed [`Planner`](sensitivity_tubes::planner::Planner)
-/// or the run-time-sized door's [`ArmPlanner`].
+/// or the run-time-sized door's [`AnyPlanner`].
 pub trait Optimise {
     /// Stop at the next iteration once `flag` is set.
     fn set_interrupt(&mut self, flag: std::sync::Arc<std::sync::atomic::AtomicBool>);
@@ -347,7 +347,7 @@ impl<Sys: sensitivity_tubes::ClosedLoop<NP>, const NP: usize> Optimise
     }
 }
 
-impl Optimise for ArmPlanner<'_> {
+impl Optimise for AnyPlanner<'_> {
     fn set_interrupt(&mut self, flag: std::sync::Arc<std::sync::atomic::AtomicBool>) {
         self.set_interrupt(flag)
     }
@@ -509,7 +509,7 @@ where
     export_samples(path, samples, shape)
 }
 
-/// `--export` of samples already taken with their `shape` tube (the door's [`ArmProblem::sample`](sensitivity_tubes::dynamic::ArmProblem::sample)):
+/// `--export` of samples already taken with their `shape` tube (the door's [`AnyProblem::sample`](sensitivity_tubes::dynamic::AnyProblem::sample)):
 /// writes them to `path` (CSV or JSON, by the extension) and says so.
 pub fn export_samples(
     path: &str,

@@ -664,6 +664,36 @@ impl<const NP: usize> Trajectory<NP> {
         let nu = self.dims.nu;
         &self.u[i * nu..(i + 1) * nu]
     }
+    /// A point of the robot along the rollout with its tube: `point` maps the state `x_i`,
+    /// on dual numbers whose tangents are the rows of `Π_i`, to a 3D point (the mass's
+    /// position, an arm's tip by its forward kinematics), so its tangents are the point's
+    /// sensitivity `∂c/∂x · Π_i` exactly; returns the point per sample and its tube's radius
+    /// per axis under `shape` (eq. 8–10 on those rows).
+    pub fn point_tube<F>(
+        &self,
+        uncertainty: &crate::tube::Uncertainty<NP>,
+        shape: crate::tube::TubeShape,
+        point: F,
+    ) -> (Vec<[f64; 3]>, Vec<[f64; 3]>)
+    where
+        F: Fn(&[Dual<NP>]) -> [Dual<NP>; 3],
+    {
+        (0..self.len())
+            .map(|i| {
+                let x: Vec<Dual<NP>> = self
+                    .x_at(i)
+                    .iter()
+                    .zip(self.pi_at(i))
+                    .map(|(&v, row)| Dual::new(v, *row))
+                    .collect();
+                let c = point(&x);
+                (
+                    std::array::from_fn(|a| c[a].re),
+                    std::array::from_fn(|a| uncertainty.radius(shape, &c[a].eps)),
+                )
+            })
+            .unzip()
+    }
     /// `x_i`.
     pub fn x_at(&self, i: usize) -> &[f64] {
         let nx = self.dims.nx;

@@ -138,6 +138,22 @@ pub struct Frame<S> {
     pub translation: [S; 3],
 }
 
+impl Frame<f64> {
+    /// The frame as (position, orientation), for drawing ([`crate::record::Recorder::arm`]).
+    pub fn pose(&self) -> (glam::DVec3, glam::DQuat) {
+        let r = self.rotation;
+        let m = glam::DMat3::from_cols(
+            glam::DVec3::new(r[0][0], r[1][0], r[2][0]),
+            glam::DVec3::new(r[0][1], r[1][1], r[2][1]),
+            glam::DVec3::new(r[0][2], r[1][2], r[2][2]),
+        );
+        (
+            glam::DVec3::from_array(self.translation),
+            glam::DQuat::from_mat3(&m),
+        )
+    }
+}
+
 /// Workspace and results of the algorithms for a chain of `N` joints on scalar `S`.
 ///
 /// Fixed-size arrays only, so it lives on the stack and the algorithms never allocate. A data

@@ -1604,50 +1604,6 @@ pub fn tip_pose<S: Real>(model: &Model, q: &[S]) -> Frame<S> {
     forward_kinematics(model, q)[model.dof()]
 }
 
-/// The root, every link frame and the tip at configuration `q` as (position, orientation), for
-/// drawing the arm ([`crate::record::Recorder::arm`]).
-pub fn link_poses(model: &Model, q: &[f64]) -> Vec<(glam::DVec3, glam::DQuat)> {
-    std::iter::once((glam::DVec3::ZERO, glam::DQuat::IDENTITY))
-        .chain(forward_kinematics(model, q).iter().map(|f| {
-            let r = f.rotation;
-            let m = glam::DMat3::from_cols(
-                glam::DVec3::new(r[0][0], r[1][0], r[2][0]),
-                glam::DVec3::new(r[0][1], r[1][1], r[2][1]),
-                glam::DVec3::new(r[0][2], r[1][2], r[2][2]),
-            );
-            (
-                glam::DVec3::from_array(f.translation),
-                glam::DQuat::from_mat3(&m),
-            )
-        }))
-        .collect()
-}
-
-/// The tip position along a rollout and its hyperbox tube half-extents per axis: the tip's
-/// sensitivity is `J(q) Π_q`, obtained exactly by the forward kinematics on dual numbers
-/// whose tangents are the rows of `Π_q`.
-pub fn tip_tube<const NP: usize>(
-    model: &Model,
-    traj: &crate::closed_loop::Trajectory<NP>,
-    uncertainty: &crate::tube::Uncertainty<NP>,
-) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
-    use crate::ad::dual::Dual;
-    (0..traj.len())
-        .map(|i| {
-            let x = traj.x_at(i);
-            let pi = traj.pi_at(i);
-            let q: Vec<Dual<NP>> = (0..model.dof()).map(|j| Dual::new(x[j], pi[j])).collect();
-            let p = tip_pose(model, &q).translation;
-            (
-                [p[0].re, p[1].re, p[2].re],
-                std::array::from_fn(|a| {
-                    uncertainty.radius(crate::tube::TubeShape::Hyperbox, &p[a].eps)
-                }),
-            )
-        })
-        .unzip()
-}
-
 // ---------------------------------------------------------------------------------------------
 // Used by the closed loop's hand-written tangent.
 

@@ -20,7 +20,7 @@
 //! The joint count is the model's, read at run time: the dynamics run over the first
 //! [`Model::dof`] entries of fixed-size workspaces of capacity [`MAX_DOF`]. The number of
 //! uncertain parameters is the width `NP` of the sensitivity, a compile-time constant of the
-//! hot kernels; the front door [`ArmProblem`](crate::dynamic::ArmProblem) takes any set of 1
+//! hot kernels; the front door [`AnyProblem`](crate::dynamic::AnyProblem) takes any set of 1
 //! to 16 parameters at run time and runs at the smallest width of [`PARAMETER_CAPACITIES`]
 //! that holds it, padding with zero columns that leave every number unchanged bit for bit.
 //! Code that knows its parameters when it is written names the exact width,
@@ -31,7 +31,8 @@ use crate::closed_loop::{ClosedLoop, Dims, RefPoint, TangentScratch};
 use crate::error::{Error, Result};
 use crate::rbd::{
     Data, Inertia, MAX_DOF, Model, ParameterJacobian, Parameters, Placement, forward_dynamics,
-    forward_dynamics_parameter_derivative, is_physically_consistent, rnea_nominal,
+    forward_dynamics_parameter_derivative, forward_kinematics, is_physically_consistent,
+    rnea_nominal, tip_pose,
 };
 
 /// One uncertain parameter of an arm (joint and body indices from the root, 0-based).
@@ -151,11 +152,23 @@ impl Payload {
     }
 }
 
+/// What an [`ArmLoop`] of any width is made of: its model, payload and uncertain parameters
+/// (for a caller that holds the loop behind the front door, [`AnyProblem::arm`](crate::dynamic::AnyProblem::arm)).
+#[derive(Debug, Clone, Copy)]
+pub struct ArmView<'a> {
+    /// The arm's model.
+    pub model: &'a Model,
+    /// The payload at the tip, if any.
+    pub payload: Option<&'a Payload>,
+    /// The uncertain parameters, in the order of the sensitivity columns.
+    pub uncertain: &'a [Parameter],
+}
+
 /// A serial arm under computed torque (see the module docs) with up to [`MAX_DOF`] joints
 /// and up to `NP` uncertain parameters, both counts chosen at run time: the joint count is
 /// the model's, and `NP` is the number of sensitivity columns, of which the first
 /// [`n_uncertain`](Self::n_uncertain) are the chosen parameters and the rest, if any, are
-/// padding that no parameter moves (zero columns; [`ArmProblem`](crate::dynamic::ArmProblem) picks the capacity).
+/// padding that no parameter moves (zero columns; [`AnyProblem`](crate::dynamic::AnyProblem) picks the capacity).
 #[derive(Debug, Clone)]
 pub struct ArmLoop<const NP: usize> {
     model: Model,
@@ -282,6 +295,14 @@ impl<const NP: usize> ArmLoop<NP> {
         Ok(arm)
     }
 
+    /// Its model, payload and uncertain parameters at once.
+    pub fn view(&self) -> ArmView<'_> {
+        ArmView {
+            model: &self.model,
+            payload: self.payload.as_ref(),
+            uncertain: &self.uncertain,
+        }
+    }
     /// The rigid-body model (without the payload).
     pub fn model(&self) -> &Model {
         &self.model
@@ -617,7 +638,7 @@ impl<const NP: usize> ClosedLoop<NP> for ArmLoop<NP> {
     }
 }
 
-/// The sensitivity widths that [`ArmProblem`](crate::dynamic::ArmProblem) compiles. A run-time count of uncertain parameters
+/// The sensitivity widths that [`AnyProblem`](crate::dynamic::AnyProblem) compiles. A run-time count of uncertain parameters
 /// runs at the smallest that holds it, padded with zero columns
 /// ([`Uncertainty::boxed_padded`](crate::tube::Uncertainty::boxed_padded): the same numbers
 /// bit for bit as at the exact width, at the cost of the padding's arithmetic). Four and six
@@ -640,4 +661,25 @@ pub(crate) fn padded<const NP: usize>(
     let unc = arm.uncertainty(&deltas)?;
     arm.check_uncertainty(&unc)?;
     Ok((arm, unc))
+}
+
+/// The root, every link frame and the tip at configuration `q` as (position, orientation), for
+/// drawing the arm ([`crate::record::Recorder::arm`]).
+pub fn link_poses(model: &Model, q: &[f64]) -> Vec<(glam::DVec3, glam::DQuat)> {
+    std::iter::once((glam::DVec3::ZERO, glam::DQuat::IDENTITY))
+        .chain(forward_kinematics(model, q).iter().map(|f| f.pose()))
+        .collect()
+}
+
+/// The tip position along a rollout and its hyperbox tube half-extents per axis
+/// ([`Trajectory::point_tube`](crate::closed_loop::Trajectory::point_tube) of the forward
+/// kinematics: the tip's sensitivity `J(q) Π_q`, exact).
+pub fn tip_tube<const NP: usize>(
+    model: &Model,
+    traj: &crate::closed_loop::Trajectory<NP>,
+    uncertainty: &crate::tube::Uncertainty<NP>,
+) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    traj.point_tube(uncertainty, crate::tube::TubeShape::Hyperbox, |x| {
+        tip_pose(model, &x[..model.dof()]).translation
+    })
 }

@@ -297,30 +297,18 @@ impl ClosedLoop<6> for UrArm {
     }
 }
 
-/// The flange position along a rollout and its hyperbox tube half-extents per axis: the
-/// flange position's sensitivity is `J(q) Π_q`, obtained exactly by evaluating the forward
-/// kinematics on dual numbers whose tangents are the rows of `Π_q`.
+/// The flange position along a rollout and its hyperbox tube half-extents per axis
+/// ([`Trajectory::point_tube`](crate::closed_loop::Trajectory::point_tube) of the DH forward
+/// kinematics: the flange's sensitivity `J(q) Π_q`, exact).
 pub fn flange_tube(
     arm: &UrArm,
     traj: &crate::closed_loop::Trajectory<6>,
     uncertainty: &Uncertainty<6>,
 ) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
-    (0..traj.len())
-        .map(|i| {
-            let x = traj.x_at(i);
-            let pi = traj.pi_at(i);
-            let q: [crate::ad::dual::Dual<6>; 6] =
-                std::array::from_fn(|j| crate::ad::dual::Dual::new(x[j], pi[j]));
-            let frames = crate::rbd::dh::forward_kinematics(arm.model(), &q);
-            let p = frames[5].translation;
-            (
-                std::array::from_fn(|a| p[a].re),
-                std::array::from_fn(|a| {
-                    uncertainty.radius(crate::tube::TubeShape::Hyperbox, &p[a].eps)
-                }),
-            )
-        })
-        .unzip()
+    traj.point_tube(uncertainty, crate::tube::TubeShape::Hyperbox, |x| {
+        let q: [Dual<6>; 6] = std::array::from_fn(|j| x[j]);
+        crate::rbd::dh::forward_kinematics(arm.model(), &q)[5].translation
+    })
 }
 
 /// The base and the six DH frames at configuration `q` as (position, orientation), for
@@ -328,17 +316,6 @@ pub fn flange_tube(
 pub fn link_poses(arm: &UrArm, q: &[f64; 6]) -> Vec<(glam::DVec3, glam::DQuat)> {
     let frames = crate::rbd::dh::forward_kinematics(arm.model(), q);
     std::iter::once((glam::DVec3::ZERO, glam::DQuat::IDENTITY))
-        .chain(frames.iter().map(|f| {
-            let r = f.rotation;
-            let m = glam::DMat3::from_cols(
-                glam::DVec3::new(r[0][0], r[1][0], r[2][0]),
-                glam::DVec3::new(r[0][1], r[1][1], r[2][1]),
-                glam::DVec3::new(r[0][2], r[1][2], r[2][2]),
-            );
-            (
-                glam::DVec3::from_array(f.translation),
-                glam::DQuat::from_mat3(&m),
-            )
-        }))
+        .chain(frames.iter().map(|f| f.pose()))
         .collect()
 }
