@@ -7,7 +7,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use rand::{RngExt, SeedableRng};
-use sensitivity_tubes::closed_loop::{Workspace, simulate_perturbed};
+use sensitivity_tubes::closed_loop::{Rollout, Workspace, simulate_perturbed};
 use sensitivity_tubes::paper::arm::{PointToPoint, point_to_point};
 use sensitivity_tubes::paper::ur::{UR_Q0, UR_QF};
 use sensitivity_tubes::rbd::dh::{self, ChainData};
@@ -197,27 +197,10 @@ fn sensitivity_matches_finite_differences_of_the_perturbed_loop() {
         pm[j] -= h;
         let dims = pb.system().dims();
         let mut ws = Workspace::<f64>::new(dims);
-        let (mut xp, mut up, mut xm, mut um) = (vec![], vec![], vec![], vec![]);
-        simulate_perturbed(
-            pb.system(),
-            &r,
-            &pp,
-            pb.grid(),
-            None,
-            &mut ws,
-            &mut xp,
-            &mut up,
-        );
-        simulate_perturbed(
-            pb.system(),
-            &r,
-            &pm,
-            pb.grid(),
-            None,
-            &mut ws,
-            &mut xm,
-            &mut um,
-        );
+        let (mut plus, mut minus) = (Rollout::default(), Rollout::default());
+        simulate_perturbed(pb.system(), &r, &pp, pb.grid(), None, &mut ws, &mut plus);
+        simulate_perturbed(pb.system(), &r, &pm, pb.grid(), None, &mut ws, &mut minus);
+        let (up, um) = (&plus.u[..], &minus.u[..]);
         for i in [last / 2, last] {
             for k in 0..6 {
                 let fd = (up[i * 6 + k] - um[i * 6 + k]) / (2.0 * h);

@@ -12,7 +12,7 @@ mod common;
 
 use common::{PidPendulum, pendulum_grid, pendulum_reference, rel_err};
 use sensitivity_tubes::closed_loop::second_order::{SecondOrderTrajectory, rollout_second_order};
-use sensitivity_tubes::closed_loop::{Outcome, Workspace, simulate, simulate_perturbed};
+use sensitivity_tubes::closed_loop::{Outcome, Rollout, Workspace, simulate, simulate_perturbed};
 use sensitivity_tubes::eval::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::paper::mass::{self, RES_BOX, RES_SQ};
 use sensitivity_tubes::paper::ur::ur10e_problem;
@@ -166,8 +166,9 @@ fn residuals<const NP: usize, Sys: ClosedLoop<NP>, R: Reference>(
     let pn = sys.nominal();
     let p: [f64; NP] = std::array::from_fn(|j| pn[j] + delta[j]);
     let mut ws = Workspace::new(sys.dims());
-    let (mut x, mut u) = (vec![], vec![]);
-    let out = simulate_perturbed(sys, r, &p, grid, None, &mut ws, &mut x, &mut u);
+    let mut run = Rollout::default();
+    let out = simulate_perturbed(sys, r, &p, grid, None, &mut ws, &mut run);
+    let u = run.u;
     assert_eq!(out, Outcome::Completed);
     let (mut r1, mut r2) = (0.0f64, 0.0f64);
     for k in 0..u.len() {

@@ -3,7 +3,7 @@
 mod common;
 
 use common::{PidPendulum, pendulum_grid, pendulum_reference, rel_err};
-use sensitivity_tubes::closed_loop::{Outcome, Workspace, simulate, simulate_perturbed};
+use sensitivity_tubes::closed_loop::{Outcome, Rollout, Workspace, simulate, simulate_perturbed};
 use sensitivity_tubes::paper::mass;
 use sensitivity_tubes::{ClosedLoop, Grid, Integrator, Reference, rollout};
 
@@ -124,20 +124,20 @@ fn perturbed_simulation_at_nominal_equals_the_nominal_rollout() {
         .unwrap();
     let tr = rollout(pb.system(), &r, pb.grid()).unwrap();
     let mut ws = Workspace::new(pb.system().dims());
-    let (mut x, mut u) = (vec![], vec![]);
+    let mut run = Rollout::default();
+    let nominal = pb.system().nominal();
     let out = simulate_perturbed(
         pb.system(),
         &r,
-        &pb.system().nominal(),
+        &nominal,
         pb.grid(),
         None,
         &mut ws,
-        &mut x,
-        &mut u,
+        &mut run,
     );
     assert_eq!(out, Outcome::Completed);
-    assert_eq!(x, tr.x);
-    assert_eq!(u, tr.u);
+    assert_eq!(run.x, tr.x);
+    assert_eq!(run.u, tr.u);
 }
 
 #[test]

@@ -2,7 +2,7 @@
 //! closed-loop sensitivity against finite differences, and the paper's golden numbers.
 
 use nalgebra::{SMatrix, SymmetricEigen};
-use sensitivity_tubes::closed_loop::{Workspace, simulate_perturbed};
+use sensitivity_tubes::closed_loop::{Rollout, Workspace, simulate_perturbed};
 use sensitivity_tubes::paper::ur::{
     UR_SUPERQUADRIC_ORDER, paper_torque_limit, ur5e_paper_problem, ur10e_problem,
 };
@@ -325,23 +325,24 @@ fn closed_loop_sensitivity_matches_finite_differences() {
         let dims = sys.dims();
         let pn = sys.nominal();
         let mut ws = Workspace::<f64>::new(dims);
-        let (mut xp, mut up, mut xm, mut um) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let (mut plus, mut minus) = (Rollout::default(), Rollout::default());
         let mut worst = 0.0f64;
         for j in 0..6 {
             let h = 1e-4 * pn[j];
             let mut p = pn;
             p[j] = pn[j] + h;
-            simulate_perturbed(sys, &reference, &p, &grid, None, &mut ws, &mut xp, &mut up);
+            simulate_perturbed(sys, &reference, &p, &grid, None, &mut ws, &mut plus);
             p[j] = pn[j] - h;
-            simulate_perturbed(sys, &reference, &p, &grid, None, &mut ws, &mut xm, &mut um);
+            simulate_perturbed(sys, &reference, &p, &grid, None, &mut ws, &mut minus);
+            let (xp, up, xm, um) = (&plus.x, &plus.u, &minus.x, &minus.u);
             let fd_x: Vec<f64> = xp
                 .iter()
-                .zip(&xm)
+                .zip(xm)
                 .map(|(a, b)| (a - b) / (2.0 * h))
                 .collect();
             let fd_u: Vec<f64> = up
                 .iter()
-                .zip(&um)
+                .zip(um)
                 .map(|(a, b)| (a - b) / (2.0 * h))
                 .collect();
             let ad_x: Vec<f64> = tr.pi.iter().map(|r| r[j]).collect();

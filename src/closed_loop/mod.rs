@@ -334,24 +334,25 @@ fn saturate<S: Scalar>(u: &mut [S], sat: Saturation<'_>) {
     }
 }
 
-#[inline]
-fn rhs<const NP: usize, S: Scalar, Sys: ClosedLoop<NP> + ?Sized>(
-    sys: &Sys,
-    t: f64,
-    z: &[S],
-    p: &[S; NP],
-    r: &RefPoint<'_>,
-    sat: Saturation<'_>,
-    u: &mut [S],
-    dz: &mut [S],
-) {
-    let nx = sys.dims().nx;
-    let (x, xi) = z.split_at(nx);
-    sys.control(t, xi, x, r, u);
-    saturate(u, sat);
-    let (dx, dxi) = dz.split_at_mut(nx);
-    sys.plant(x, u, p, dx);
-    sys.controller_state(t, xi, x, r, dxi);
+/// The closed loop with the plant on the parameters `p` (the controller nominal) and the input
+/// saturated as `sat` says: [`rhs`](Self::rhs) writes the input and the right-hand side.
+struct Perturbed<'a, Sys: ?Sized, S, const NP: usize> {
+    sys: &'a Sys,
+    p: &'a [S; NP],
+    sat: Saturation<'a>,
+}
+
+impl<Sys: ClosedLoop<NP> + ?Sized, S: Scalar, const NP: usize> Perturbed<'_, Sys, S, NP> {
+    #[inline]
+    fn rhs(&self, t: f64, z: &[S], r: &RefPoint<'_>, u: &mut [S], dz: &mut [S]) {
+        let nx = self.sys.dims().nx;
+        let (x, xi) = z.split_at(nx);
+        self.sys.control(t, xi, x, r, u);
+        saturate(u, self.sat);
+        let (dx, dxi) = dz.split_at_mut(nx);
+        self.sys.plant(x, u, self.p, dx);
+        self.sys.controller_state(t, xi, x, r, dxi);
+    }
 }
 
 /// The integrator loop shared by every rollout: `eval(t, y, ẏ, ÿ)` evaluates the reference,
@@ -491,7 +492,14 @@ where
         grid,
         ws,
         true,
-        |t, z, r, u, dz, _| rhs(sys, t, z, p, r, saturation, u, dz),
+        {
+            let closed = Perturbed {
+                sys,
+                p,
+                sat: saturation,
+            };
+            move |t, z, r, u, dz, _| closed.rhs(t, z, r, u, dz)
+        },
         visit,
     )
 }
@@ -783,8 +791,18 @@ where
     Ok(tr)
 }
 
+/// A simulated run's states and inputs, flat (`N × n_x`, `N × n_u`): the buffers
+/// [`simulate_perturbed`] fills, reused from run to run.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Rollout {
+    /// `x_i`, row-major.
+    pub x: Vec<f64>,
+    /// `u_i`, row-major.
+    pub u: Vec<f64>,
+}
+
 /// Simulate the closed loop on `f64` with true parameters `p` (controller still nominal),
-/// storing `x_i` and `u_i` flat; returns `(x, u)`. Used by the Monte Carlo validation.
+/// storing `x_i` and `u_i` in `out` (cleared first). Used by the Monte Carlo validation.
 pub fn simulate_perturbed<const NP: usize, Sys, R>(
     sys: &Sys,
     reference: &R,
@@ -792,18 +810,17 @@ pub fn simulate_perturbed<const NP: usize, Sys, R>(
     grid: &Grid,
     saturation: Saturation<'_>,
     ws: &mut Workspace<f64>,
-    x_out: &mut Vec<f64>,
-    u_out: &mut Vec<f64>,
+    out: &mut Rollout,
 ) -> Outcome
 where
     Sys: ClosedLoop<NP> + ?Sized,
     R: Reference + ?Sized,
 {
-    x_out.clear();
-    u_out.clear();
+    out.x.clear();
+    out.u.clear();
     simulate(sys, reference, p, grid, saturation, ws, |s| {
-        x_out.extend_from_slice(s.x);
-        u_out.extend_from_slice(s.u);
+        out.x.extend_from_slice(s.x);
+        out.u.extend_from_slice(s.u);
         true
     })
 }

@@ -20,7 +20,9 @@
 //! Every draw `s` has its own generator seeded from `(seed, s)`, and results are reduced in
 //! draw order, so the report is identical for any number of threads.
 
-use crate::closed_loop::{ClosedLoop, Grid, Outcome, Trajectory, Workspace, simulate_perturbed};
+use crate::closed_loop::{
+    ClosedLoop, Grid, Outcome, Rollout, Trajectory, Workspace, simulate_perturbed,
+};
 use crate::error::{Error, Result, check_len};
 use crate::reference::Reference;
 use crate::seed::mix;
@@ -441,14 +443,15 @@ where
     let results: Vec<DrawResult> = (0..total)
         .into_par_iter()
         .map_init(
-            || (Workspace::<f64>::new(dims), Vec::new(), Vec::new()),
-            |(ws, xs, us), s| {
+            || (Workspace::<f64>::new(dims), Rollout::default()),
+            |(ws, run), s| {
                 let p = if s < cfg.samples {
                     draw(unc, cfg.seed, s as u64)
                 } else {
                     vertices[s - cfg.samples]
                 };
-                let out = simulate_perturbed(sys, reference, &p, grid, sat, ws, xs, us);
+                let out = simulate_perturbed(sys, reference, &p, grid, sat, ws, run);
+                let (xs, us) = (&run.x, &run.u);
                 let diverged = !matches!(out, Outcome::Completed);
                 let mut max_abs_u = 0.0f64;
                 let mut max_per_input = vec![0.0f64; nu];
