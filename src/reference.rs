@@ -293,7 +293,7 @@ impl SplineReference {
     }
     /// Use a precomputed basis table for evaluations at its grid times (others are computed
     /// directly); the values agree with direct evaluation up to round-off in `τ`.
-    pub fn with_table(mut self, table: Arc<BasisTable>) -> Self {
+    pub(crate) fn with_table(mut self, table: Arc<BasisTable>) -> Self {
         self.table = Some(table);
         self
     }
@@ -310,7 +310,7 @@ impl SplineReference {
         &self.ctrl
     }
     /// Mutable control points (the planner overwrites the free ones in place).
-    pub fn control_points_mut(&mut self) -> &mut [f64] {
+    pub(crate) fn control_points_mut(&mut self) -> &mut [f64] {
         &mut self.ctrl
     }
 
@@ -568,7 +568,7 @@ impl LaneReference {
     }
     /// Set lane `lane` to the control points `ctrl` (output-major, as
     /// [`SplineReference::control_points`]). Panics if `lane ≥ LANES` or on a length mismatch.
-    pub fn set_lane(&mut self, lane: usize, ctrl: &[f64]) {
+    pub(crate) fn set_lane(&mut self, lane: usize, ctrl: &[f64]) {
         assert_eq!(ctrl.len(), self.ctrl.len(), "control points of a lane");
         for (c, &v) in self.ctrl.iter_mut().zip(ctrl) {
             c.0[lane] = v;

@@ -510,7 +510,7 @@ where
 /// to round-off (checked in the tests to 1e-12).
 ///
 /// Errors: [`Error::Unsupported`] when [`Tangent::Hand`] is asked of a system without one.
-pub fn simulate_nominal<const NP: usize, Sys, R, V>(
+pub(crate) fn simulate_nominal<const NP: usize, Sys, R, V>(
     sys: &Sys,
     reference: &R,
     grid: &Grid,
@@ -591,7 +591,7 @@ pub fn has_hand_tangent<const NP: usize, Sys: ClosedLoop<NP> + ?Sized>(sys: &Sys
 /// The nominal rollout with sensitivity of [`LANES`](crate::ad::dual::LANES) candidates at once,
 /// one per lane of `reference`, on the system's hand-written tangent
 /// ([`ClosedLoop::closed_loop_tangent`] with `T = Lanes`): every lane computes what
-/// [`simulate_nominal`] with [`Tangent::Hand`] computes for its candidate, bit for bit, with
+/// the nominal rollout with [`Tangent::Hand`] ([`rollout_with`]) computes for its candidate, bit for bit, with
 /// the arithmetic running across candidates in SIMD registers.
 ///
 /// A non-finite lane does not stop the batch (nor touch the other lanes): the rollout always
@@ -735,7 +735,8 @@ where
     rollout_with(sys, reference, grid, Tangent::Automatic)
 }
 
-/// [`rollout`] with the tangents obtained as `tangent` says (see [`simulate_nominal`]).
+/// [`rollout`] with the tangents obtained as `tangent` says: by AD, or by the system's hand-written
+/// tangent ([`ClosedLoop::closed_loop_tangent`], docs/DESIGN.md §9.5), bit for bit the same rollout.
 pub fn rollout_with<const NP: usize, Sys, R>(
     sys: &Sys,
     reference: &R,

@@ -639,7 +639,7 @@ pub fn forward_dynamics_mass_derivative<const N: usize>(
 ///
 /// # Panics
 /// If the model has fewer than `N` links.
-pub fn forward_dynamics_mass_derivative_after_rnea<S: Real, const N: usize>(
+pub(crate) fn forward_dynamics_mass_derivative_after_rnea<S: Real, const N: usize>(
     model: &SerialChain,
     data: &ChainData<S, N>,
     values: &mut ChainData<S::Re, N>,
@@ -858,7 +858,7 @@ pub fn ldlt_factor<S: Real, const N: usize>(a: &mut [[S; N]; N]) -> bool {
 /// [`ldlt_factor`] of the leading `n × n` block of `a` (`n ≤ N`; the rest is not read): the
 /// same operations in the same order as on an `n × n` matrix.
 #[inline(always)]
-pub fn ldlt_factor_n<S: Real, const N: usize>(a: &mut [[S; N]; N], n: usize) -> bool {
+pub(crate) fn ldlt_factor_n<S: Real, const N: usize>(a: &mut [[S; N]; N], n: usize) -> bool {
     for j in 0..n {
         // t_k = L_jk D_k, d = A_jj − Σ_k L_jk² D_k, L_ij = (A_ij − Σ_k L_ik t_k) / d.
         let mut t = [S::zero(); N];
@@ -891,7 +891,11 @@ pub fn ldlt_substitute<S: Real, const N: usize>(a: &[[S; N]; N], b: &mut [S; N])
 
 /// [`ldlt_substitute`] on the leading `n` entries (the factors of [`ldlt_factor_n`]).
 #[inline(always)]
-pub fn ldlt_substitute_n<S: Real, const N: usize>(a: &[[S; N]; N], b: &mut [S; N], n: usize) {
+pub(crate) fn ldlt_substitute_n<S: Real, const N: usize>(
+    a: &[[S; N]; N],
+    b: &mut [S; N],
+    n: usize,
+) {
     for i in 0..n {
         for k in 0..i {
             let t = a[i][k] * b[k];

@@ -1225,7 +1225,7 @@ fn rnea_placed<S: Real, const N: usize>(
 
 /// [`rnea`] with constant (`f64`) parameters on any scalar: the computed-torque controller's
 /// inverse dynamics on the nominal model, without lifting every parameter to a dual number.
-pub fn rnea_nominal<S: Real, const N: usize>(
+pub(crate) fn rnea_nominal<S: Real, const N: usize>(
     model: &Model,
     data: &mut Data<S, N>,
     params: &Parameters<f64, N>,

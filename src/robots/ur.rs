@@ -263,7 +263,7 @@ impl ClosedLoop<6> for UrArm {
     /// docs/DESIGN.md §9.5: at `p = p_n` the computed torque cancels the plant, so `q̈ = v =
     /// q̈_d + K_p q̃ + K_d q̃̇` for every state, `∂q̈/∂x = (−K_p, −K_d)` is constant and only
     /// `∂q̈/∂p = −M⁻¹ Y(q, q̇, v)` needs the model (on `f64`,
-    /// [`forward_dynamics_mass_derivative_after_rnea`], reusing the controller's RNEA). The input `τ` and `Θ` come from the controller's
+    /// `dh::forward_dynamics_mass_derivative_after_rnea`, reusing the controller's RNEA). The input `τ` and `Θ` come from the controller's
     /// RNEA on duals, as on the generic path; the dual forward dynamics of the plant is gone.
     #[inline]
     fn closed_loop_tangent<T: Real<Re = T>>(
