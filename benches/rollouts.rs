@@ -2,9 +2,12 @@
 //! supports, and the per-step work of each path.
 //!
 //! * Mass, paper discretisation (Euler, 1001 samples): one stored rollout; one scored
-//!   candidate on one thread per path (the affine path scores a block of 8 at once); a batch
-//!   of 1024 on all threads per path; one planner iteration with K = 1024; one closed-loop
-//!   right-hand side with its tangent (AD vs hand).
+//!   candidate on one thread per path (the lanes and affine paths score a block of 8 at once);
+//!   a batch of 1024 on all threads per path; one planner iteration with K = 1024; one
+//!   closed-loop right-hand side with its tangent (AD vs hand).
+//!
+//! Every score goes through the public `Scorer::score_batch`, which prepares each worker's
+//! scratch from the scorer's once per call (a copy, as for the planner's batches).
 //! * UR10e (Euler, 201 samples): one scored candidate on one thread and a batch of 256 on all
 //!   threads per path; the per-step right-hand side (AD vs hand), and its pieces: the dual
 //!   forward dynamics the hand path removes and the f64 `∂q̈/∂m = −M⁻¹Y` it uses instead.
@@ -21,10 +24,10 @@ use sensitivity_tubes::paper::ur as paper;
 use sensitivity_tubes::planner::{NoObserver, Planner, PlannerConfig};
 use sensitivity_tubes::rbd::dh::{ChainData, forward_dynamics, forward_dynamics_mass_derivative};
 use sensitivity_tubes::robots::ur::ur10e;
-use sensitivity_tubes::scoring::{self, Path, Score, Scorer, Scratch};
+use sensitivity_tubes::scoring::{Path, Score, Scorer};
 use sensitivity_tubes::task::InputLimits;
 use sensitivity_tubes::{
-    ClosedLoop, Dual, Integrator, Problem, Real, Reference, Tangent, TubeShape, rollout,
+    ClosedLoop, Dual, Integrator, Problem, Real, Reference, TubeShape, rollout,
 };
 use std::hint::black_box;
 use std::time::Duration;
@@ -55,36 +58,28 @@ fn score_benches<Sys: ClosedLoop<NP>, const NP: usize>(
         let Ok(scorer) = Scorer::new(pb, path) else {
             continue;
         };
-        if matches!(path, Path::Affine | Path::Lanes) {
-            let (cands, mut scores) = batch(guess, 8);
-            let one = rayon::ThreadPoolBuilder::new()
-                .num_threads(1)
-                .build()
-                .unwrap();
-            g.throughput(Throughput::Elements(8));
-            g.bench_function(format!("{name}/score_block8_1thread"), |b| {
-                b.iter(|| {
-                    one.install(|| {
-                        scorer
-                            .score_batch(TubeShape::Hyperbox, 1e3, black_box(&cands), &mut scores)
-                            .unwrap()
-                    })
-                })
-            });
+        // one thread, through the same `Scorer::score_batch` as the batches: a block of 8 on
+        // the paths that score blocks, one candidate on the others
+        let (block, what) = if matches!(path, Path::Affine | Path::Lanes) {
+            (8, "score_block8_1thread")
         } else {
-            let tangent = if path == Path::Hand {
-                Tangent::Hand
-            } else {
-                Tangent::Automatic
-            };
-            let mut scratch = Scratch::with_tangent(pb, tangent).unwrap();
-            g.throughput(Throughput::Elements(1));
-            g.bench_function(format!("{name}/score_1thread"), |b| {
-                b.iter(|| {
-                    scoring::evaluate(pb, TubeShape::Hyperbox, 1e3, black_box(guess), &mut scratch)
+            (1, "score_1thread")
+        };
+        let (cands, mut scores) = batch(guess, block);
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        g.throughput(Throughput::Elements(block as u64));
+        g.bench_function(format!("{name}/{what}"), |b| {
+            b.iter(|| {
+                one.install(|| {
+                    scorer
+                        .score_batch(TubeShape::Hyperbox, 1e3, black_box(&cands), &mut scores)
+                        .unwrap()
                 })
-            });
-        }
+            })
+        });
         let (cands, mut scores) = batch(guess, k);
         g.throughput(Throughput::Elements(k as u64));
         g.bench_function(format!("{name}/score_batch{k}_all_threads"), |b| {

@@ -326,7 +326,7 @@ fn an_input_back_off_moves_the_limits_inwards() {
 /// afresh, and a rebase onto a problem the columns do not fit is refused.
 #[test]
 fn a_rebased_affine_model_scores_as_a_fresh_one() {
-    use sensitivity_tubes::scoring::{AffineModel, Score};
+    use sensitivity_tubes::scoring::{AffineModel, Path, Score, Scorer};
     use sensitivity_tubes::task::Goal;
     use sensitivity_tubes::{ClosedLoop, Error, Uncertainty};
     let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
@@ -353,8 +353,10 @@ fn a_rebased_affine_model_scores_as_a_fresh_one() {
     };
     let (first, second) = (cycle(200, 0.0), cycle(300, 0.01));
     let m1 = AffineModel::new(&first).unwrap();
-    let rebased = m1.rebase(&second).unwrap();
-    let fresh = AffineModel::new(&second).unwrap();
+    // the rebase that `Scorer::reusing` scores with (it builds afresh only when this fails)
+    assert!(m1.rebase(&second).is_ok());
+    let rebased = Scorer::reusing(&second, Path::Affine, Some(&m1)).unwrap();
+    let fresh = Scorer::new(&second, Path::Affine).unwrap();
     let n = second.family().n_free();
     let base = second.family().min_norm_guess().unwrap();
     let cand: Vec<f64> = (0..24)
@@ -368,10 +370,10 @@ fn a_rebased_affine_model_scores_as_a_fresh_one() {
     let mut a = vec![Score::DIVERGED; cand.len() / n];
     let mut b = a.clone();
     rebased
-        .score(TubeShape::Hyperbox, 1e3, &cand, &mut a)
+        .score_batch(TubeShape::Hyperbox, 1e3, &cand, &mut a)
         .unwrap();
     fresh
-        .score(TubeShape::Hyperbox, 1e3, &cand, &mut b)
+        .score_batch(TubeShape::Hyperbox, 1e3, &cand, &mut b)
         .unwrap();
     for (x, y) in a.iter().zip(&b) {
         assert!(rel(x.objective, y.objective) < 1e-10, "{x:?} vs {y:?}");

@@ -7,7 +7,7 @@ use sensitivity_tubes::eval::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::paper::mass;
 use sensitivity_tubes::planner::{self, IterationView, NoObserver, Planner, PlannerConfig};
 use sensitivity_tubes::robots::point_mass::PointMass;
-use sensitivity_tubes::scoring::{self, Path, Score};
+use sensitivity_tubes::scoring::{Path, Score, Scorer};
 use sensitivity_tubes::task::{InputLimits, TerminalKernel};
 use sensitivity_tubes::{Error, Integrator, KernelNorm, Problem, Scalar, TubeShape, Uncertainty};
 
@@ -271,7 +271,10 @@ fn batch_evaluation_matches_single_evaluation() {
         };
         10
     ];
-    scoring::evaluate_batch(&pb, TubeShape::Hyperbox, 1e3, &cands, &mut scores).unwrap();
+    Scorer::new(&pb, Path::Generic)
+        .unwrap()
+        .score_batch(TubeShape::Hyperbox, 1e3, &cands, &mut scores)
+        .unwrap();
     for k in 0..10 {
         let r = pb.family().curve(&cands[k * 9..(k + 1) * 9]).unwrap();
         let ev = pb.evaluate(&r, &[TubeShape::Hyperbox]).unwrap();

@@ -1,21 +1,20 @@
 //! The task layer: every built-in term scored on every fast path that supports it agrees
 //! with the generic path; the obstacle distance agrees with brute force; a user's closure
-//! term works like a built-in; the planner's step loop gives what optimise gives; a goal keeps
-//! the one-pass input fold; the switch guard's score on the hand tangent is the AD one.
+//! term works like a built-in; the planner's step loop gives what optimise gives; a goal
+//! scores as its closure bit for bit. (That the goal keeps the one-pass input fold, and that
+//! the switch guard's score on the hand tangent is the AD one, are unit tests of the crate's
+//! `scoring` module: both are internal.)
 
 use sensitivity_tubes::paper::mass;
 use sensitivity_tubes::planner::{
     IterationView, NoObserver, Observer, PlanResult, Planner, PlannerConfig,
 };
-use sensitivity_tubes::robots::spring_chain;
-use sensitivity_tubes::scoring::{Path, Score, Scorer, evaluate_reference};
+use sensitivity_tubes::scoring::{Path, Score, Scorer};
 use sensitivity_tubes::task::{
     Channels, Effort, Goal, InputLimits, Obstacle, Obstacles, Smoothness, StateLimits, TaskTerm,
     TerminalView, TubePeak, ViaPoint, at_end, per_sample,
 };
-use sensitivity_tubes::{
-    Error, Integrator, Problem, Tangent, TubeShape, robots::point_mass::PointMass,
-};
+use sensitivity_tubes::{Integrator, Problem, TubeShape, robots::point_mass::PointMass};
 
 fn candidates(pb: &Problem<PointMass, 2>, k: usize) -> Vec<f64> {
     let g = pb.family().min_norm_guess().unwrap();
@@ -184,8 +183,9 @@ fn every_fast_path_agrees_with_generic_on_every_builtin_it_supports() {
 }
 
 /// A goal beside the paper's input limits keeps the one-pass input fold (it adds nothing per
-/// sample): the same scores, bit for bit, as the same cost written as a user's terminal
-/// closure, which sends every sample through the per-term tally.
+/// sample; the unit test `scoring::tally::tests` checks that the fold applies): the same
+/// scores, bit for bit, as the same cost written as a user's terminal closure, which sends
+/// every sample through the per-term tally.
 #[test]
 fn a_goal_keeps_the_input_fold_and_scores_as_its_closure() {
     let base = mass::paper_problem(Integrator::Euler, 9).unwrap();
@@ -199,7 +199,6 @@ fn a_goal_keeps_the_input_fold_and_scores_as_its_closure() {
         })
         .build()
         .unwrap();
-    assert!(folded.task().input_bound_only().is_some());
     let closure = base
         .to_builder()
         .term(TaskTerm::custom(at_end(
@@ -215,7 +214,6 @@ fn a_goal_keeps_the_input_fold_and_scores_as_its_closure() {
         )))
         .build()
         .unwrap();
-    assert!(closure.task().input_bound_only().is_none());
     let cand = candidates(&base, 19);
     for path in [Path::Generic, Path::Hand, Path::Lanes] {
         let (a, used, _) = scores(&folded, path, &cand, TubeShape::Hyperbox);
@@ -226,31 +224,6 @@ fn a_goal_keeps_the_input_fold_and_scores_as_its_closure() {
             assert_eq!(a.violation.to_bits(), b.violation.to_bits(), "{path:?}");
         }
     }
-}
-
-/// `evaluate_reference` (the receding-horizon switch guard's score) on the hand tangent gives
-/// the AD score up to round-off, and a typed error for a system without a hand tangent.
-#[test]
-fn evaluate_reference_on_the_hand_tangent_matches_ad() {
-    let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
-    let cand = candidates(&pb, 3);
-    let n = pb.family().n_free();
-    for free in cand.chunks(n) {
-        let curve = pb.family().curve(free).unwrap();
-        let score = |t| evaluate_reference(&pb, TubeShape::Hyperbox, 1e3, &curve, t).unwrap();
-        let (ad, hand) = (score(Tangent::Automatic), score(Tangent::Hand));
-        assert!(close(ad.objective, hand.objective), "{ad:?} {hand:?}");
-        assert!(close(ad.violation, hand.violation), "{ad:?} {hand:?}");
-    }
-    let chain = spring_chain::problem::<3>(Integrator::Euler, 0.01, 1.0).unwrap();
-    let curve = chain
-        .family()
-        .curve(&chain.family().min_norm_guess().unwrap())
-        .unwrap();
-    assert!(matches!(
-        evaluate_reference(&chain, TubeShape::Hyperbox, 1e3, &curve, Tangent::Hand),
-        Err(Error::Unsupported { .. })
-    ));
 }
 
 /// Brute force: the distance from the sphere's centre to the nearest point of the box, over a

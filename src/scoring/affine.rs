@@ -15,13 +15,19 @@
 //! points and refuses ([`Error::NotAffine`]) a system for which it does not hold, so the path
 //! can never silently score a nonlinear closed loop.
 //!
-//! The scoring kernel evaluates [`LANES`] candidates at once in structure-of-arrays form (one
-//! `[f64; LANES]` per coordinate), so every multiply-add runs across candidates in SIMD lanes;
-//! on x86-64 the kernel is compiled for AVX-512 and AVX2+FMA as well and picked at run time.
+//! The scoring kernel evaluates a block of `BLOCK` = 8 candidates at once in
+//! structure-of-arrays form (one `[f64; BLOCK]` per coordinate), so every multiply-add runs
+//! across candidates in SIMD lanes; on x86-64 the kernel is compiled for AVX-512 and AVX2+FMA
+//! as well and picked at run time. The block is this kernel's own size, private to it: the
+//! crate's one public lane count is [`LANES`](crate::ad::dual::LANES), the width of the
+//! batched duals of the lanes path.
+//!
+//! The terms it scores are the built-ins matched in [`Forms::of`] (the one list of them): a
+//! task with any other term is scored by the rollout paths ([`unsupported_term`]).
 
 use super::Score;
 use crate::ad::dual::Dual;
-use crate::closed_loop::{ClosedLoop, Outcome, Tangent, Workspace, simulate_nominal};
+use crate::closed_loop::{ClosedLoop, Dims, Outcome, Tangent, Workspace, simulate_nominal};
 use crate::error::{Error, Result};
 use crate::problem::Problem;
 use crate::task::{Goal, Obstacle, Obstacles, Task, TaskTerm, TerminalKernel, excess};
@@ -30,8 +36,9 @@ use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 
-/// Candidates scored together by the kernel (one AVX-512 register of `f64`).
-pub const LANES: usize = 8;
+/// Candidates scored together by the kernel (one AVX-512 register of `f64`; not the lanes
+/// path's [`LANES`](crate::ad::dual::LANES)).
+pub(super) const BLOCK: usize = 8;
 
 /// Relative deviation from superposition above which [`AffineModel::new`] refuses a system.
 pub const AFFINE_TOLERANCE: f64 = 1e-10;
@@ -55,11 +62,11 @@ struct Channel {
 /// Per-thread scratch of [`AffineModel::score_with`]: one block of candidates' coordinates
 /// (all, and per channel), tube rows and terminal sensitivity.
 #[derive(Debug, Clone)]
-pub struct AffineScratch<const NP: usize> {
-    d: Vec<[f64; LANES]>,
-    a: Vec<[f64; LANES]>,
+pub(super) struct AffineScratch<const NP: usize> {
+    d: Vec<[f64; BLOCK]>,
+    a: Vec<[f64; BLOCK]>,
     term: Vec<[f64; NP]>,
-    dc: Vec<Vec<[f64; LANES]>>,
+    dc: Vec<Vec<[f64; BLOCK]>>,
 }
 
 /// The affine map from free coordinates to everything the planner's score needs.
@@ -108,34 +115,69 @@ pub struct AffineModel<const NP: usize> {
     uncertainty: crate::tube::Uncertainty<NP>,
 }
 
-/// The first term of `task` that the affine path does not score (`None`: it scores them
-/// all): it supports terminal kernels, one tube peak, one set each of symmetric input and
-/// state limits, obstacles, goals and the effort.
-pub(super) fn unsupported_term<const NP: usize>(task: &Task<NP>) -> Option<&str> {
-    let (mut peak, mut input, mut state) = (0, 0, 0);
-    for t in task.terms() {
-        let ok = match t {
-            TaskTerm::Kernel(_) => true,
-            TaskTerm::TubePeak(_) => {
-                peak += 1;
-                peak == 1
+/// A task as the affine path scores it: its terms gathered in task order (kernels, goals and
+/// the effort's weights enter the objective; the peak, the limits and the obstacles are read
+/// on the superposed channels).
+#[derive(Debug, Default)]
+struct Forms<'a> {
+    kernels: Vec<TerminalKernel>,
+    peak: bool,
+    input_limits: Option<&'a [f64]>,
+    state_limits: Option<&'a [f64]>,
+    obstacles: Vec<&'a Obstacles>,
+    goals: Vec<Goal>,
+    effort: Vec<f64>,
+}
+
+impl<'a> Forms<'a> {
+    /// The forms of `task`'s terms, or the name of the first term the path does not score.
+    /// The match is the one list of the built-ins this path scores: terminal kernels, one tube
+    /// peak, one set each of symmetric input and state limits, obstacles, goals and the
+    /// effort; any other term (`_`), asymmetric limits and a second peak or set of limits are
+    /// left to the rollout paths.
+    fn of<const NP: usize>(task: &'a Task<NP>) -> std::result::Result<Self, &'a str> {
+        let mut f = Forms::default();
+        for t in task.terms() {
+            let ok = match t {
+                TaskTerm::Kernel(k) => {
+                    f.kernels.push(*k);
+                    true
+                }
+                TaskTerm::TubePeak(_) => !std::mem::replace(&mut f.peak, true),
+                TaskTerm::InputLimits(l) => {
+                    l.0.symmetric_limits()
+                        .is_some_and(|l| f.input_limits.replace(l).is_none())
+                }
+                TaskTerm::StateLimits(l) => {
+                    l.0.symmetric_limits()
+                        .is_some_and(|l| f.state_limits.replace(l).is_none())
+                }
+                TaskTerm::Obstacles(o) => {
+                    f.obstacles.push(o);
+                    true
+                }
+                TaskTerm::Goal(g) => {
+                    f.goals.push(g.clone());
+                    true
+                }
+                TaskTerm::Effort(e) => {
+                    f.effort.push(e.weight);
+                    true
+                }
+                _ => false,
+            };
+            if !ok {
+                return Err(t.name());
             }
-            TaskTerm::InputLimits(l) => {
-                input += 1;
-                input == 1 && l.0.symmetric_limits().is_some()
-            }
-            TaskTerm::StateLimits(l) => {
-                state += 1;
-                state == 1 && l.0.symmetric_limits().is_some()
-            }
-            TaskTerm::Obstacles(_) | TaskTerm::Effort(_) | TaskTerm::Goal(_) => true,
-            _ => false,
-        };
-        if !ok {
-            return Some(t.name());
         }
+        Ok(f)
     }
-    None
+}
+
+/// The first term of `task` that the affine path does not score (`None`: it scores them
+/// all; see [`Forms::of`]).
+pub(super) fn unsupported_term<const NP: usize>(task: &Task<NP>) -> Option<&str> {
+    Forms::of(task).err()
 }
 
 /// Everything one generic rollout gives the affine model, flattened in the model's row order.
@@ -198,20 +240,17 @@ fn probe<Sys: ClosedLoop<NP>, const NP: usize>(
     })
 }
 
-/// The model's channels for `problem`: the inputs, the limited states and the obstacle terms'
-/// position states (their own channels, with no limit), with their limits, and the obstacle
-/// terms with the channels of their three position states.
+/// The model's channels for a system of sizes `d` and a task of `forms`: the inputs, the
+/// limited states and the obstacle terms' position states (their own channels, with no
+/// limit), with their limits, and the obstacle terms with the channels of their three position
+/// states.
 #[allow(clippy::type_complexity)]
-fn layout<Sys: ClosedLoop<NP>, const NP: usize>(
-    problem: &Problem<Sys, NP>,
-) -> (Vec<usize>, Vec<f64>, Vec<(Obstacles, [usize; 3])>) {
-    let d = problem.system().dims();
+fn layout(d: Dims, forms: &Forms<'_>) -> (Vec<usize>, Vec<f64>, Vec<(Obstacles, [usize; 3])>) {
     let mut channel_ids: Vec<usize> = (0..d.nu).collect();
-    let mut limits = problem
-        .symmetric_input_limits()
+    let mut limits = forms
+        .input_limits
         .map_or(vec![f64::INFINITY; d.nu], <[f64]>::to_vec);
-    if let Some(xl) = problem.task().state_limits() {
-        let xl = xl.0.symmetric_limits().unwrap_or_default();
+    if let Some(xl) = forms.state_limits {
         for (i, &l) in xl.iter().enumerate() {
             if l.is_finite() {
                 channel_ids.push(d.nu + i);
@@ -220,7 +259,7 @@ fn layout<Sys: ClosedLoop<NP>, const NP: usize>(
         }
     }
     let mut obstacles = Vec::new();
-    for o in problem.task().obstacles() {
+    for &o in &forms.obstacles {
         let ch = o.position.map(|s| {
             channel_ids.push(d.nu + s);
             limits.push(f64::INFINITY);
@@ -229,6 +268,13 @@ fn layout<Sys: ClosedLoop<NP>, const NP: usize>(
         obstacles.push((o.clone(), ch));
     }
     (channel_ids, limits, obstacles)
+}
+
+/// The task's [`Forms`], or [`Error::Unsupported`] for a term the path does not score.
+fn forms_of<const NP: usize>(task: &Task<NP>) -> Result<Forms<'_>> {
+    Forms::of(task).map_err(|_| Error::Unsupported {
+        what: "a task term on the affine path",
+    })
 }
 
 impl<const NP: usize> AffineModel<NP> {
@@ -242,11 +288,7 @@ impl<const NP: usize> AffineModel<NP> {
     /// instead); problem validation errors.
     pub fn new<Sys: ClosedLoop<NP>>(problem: &Problem<Sys, NP>) -> Result<Self> {
         problem.validate()?;
-        if unsupported_term(problem.task()).is_some() {
-            return Err(Error::Unsupported {
-                what: "a task term on the affine path",
-            });
-        }
+        let forms = forms_of(problem.task())?;
         let n = problem.family().n_free();
         if n == 0 {
             return Err(Error::Zero {
@@ -254,7 +296,7 @@ impl<const NP: usize> AffineModel<NP> {
             });
         }
         let d = problem.system().dims();
-        let (channel_ids, limits, obstacles) = layout(problem);
+        let (channel_ids, limits, obstacles) = layout(d, &forms);
         let g = problem.grid();
         let mut reference = problem.scoring_reference()?;
         let mut ws = Workspace::new(d);
@@ -361,7 +403,7 @@ impl<const NP: usize> AffineModel<NP> {
             effort: 0.0,
             uncertainty: problem.uncertainty().clone(),
         };
-        model.set_terms(problem);
+        model.set_terms(&forms, g.ts);
         let base = model.base.clone();
         model.set_pivot(&base)?;
         model.verify(problem, &mut reference, &mut ws, &channel_ids, 2)?;
@@ -382,13 +424,9 @@ impl<const NP: usize> AffineModel<NP> {
     /// the model with [`new`](Self::new)); as [`new`](Self::new).
     pub fn rebase<Sys: ClosedLoop<NP>>(&self, problem: &Problem<Sys, NP>) -> Result<Self> {
         problem.validate()?;
-        if unsupported_term(problem.task()).is_some() {
-            return Err(Error::Unsupported {
-                what: "a task term on the affine path",
-            });
-        }
-        let (channel_ids, limits, obstacles) = layout(problem);
+        let forms = forms_of(problem.task())?;
         let d = problem.system().dims();
+        let (channel_ids, limits, obstacles) = layout(d, &forms);
         let n = problem.family().n_free();
         let same = n == self.n
             && problem.grid().samples == self.samples
@@ -428,39 +466,20 @@ impl<const NP: usize> AffineModel<NP> {
         m.skip = problem.tube_skip();
         m.obstacles = obstacles;
         m.uncertainty = problem.uncertainty().clone();
-        m.set_terms(problem);
+        m.set_terms(&forms, problem.grid().ts);
         let base = m.base.clone();
         m.set_pivot(&base)?;
         m.verify(problem, &mut reference, &mut ws, &channel_ids, 1)?;
         Ok(m)
     }
 
-    /// The objective terms of `problem`'s task: kernels, goals, the tube peak, the effort.
-    fn set_terms<Sys: ClosedLoop<NP>>(&mut self, problem: &Problem<Sys, NP>) {
-        let terms = problem.task().terms();
-        self.kernels = terms
-            .iter()
-            .filter_map(|t| match t {
-                TaskTerm::Kernel(k) => Some(*k),
-                _ => None,
-            })
-            .collect();
-        self.goals = terms
-            .iter()
-            .filter_map(|t| match t {
-                TaskTerm::Goal(g) => Some(g.clone()),
-                _ => None,
-            })
-            .collect();
-        self.peak = terms.iter().any(|t| matches!(t, TaskTerm::TubePeak(_)));
-        self.effort = problem.grid().ts
-            * terms
-                .iter()
-                .filter_map(|t| match t {
-                    TaskTerm::Effort(e) => Some(e.weight),
-                    _ => None,
-                })
-                .sum::<f64>();
+    /// The objective terms of a task of `forms` on time step `ts`: kernels, goals, the tube
+    /// peak, the effort.
+    fn set_terms(&mut self, forms: &Forms<'_>, ts: f64) {
+        self.kernels = forms.kernels.clone();
+        self.goals = forms.goals.clone();
+        self.peak = forms.peak;
+        self.effort = ts * forms.effort.iter().copied().sum::<f64>();
     }
 
     /// Check the model against the generic path at `points` random points (the same points
@@ -534,38 +553,27 @@ impl<const NP: usize> AffineModel<NP> {
         (rows, superpose(&self.terminal, free, &self.base))
     }
 
-    /// Score candidates (`K × n_free`, row-major) exactly as
-    /// [`evaluate`](super::evaluate) does, [`LANES`] at a time (any shape, the chance tube of
-    /// a Gaussian included: the radius is the shape's norm of the superposed `a`). Errors:
-    /// [`Error::DimensionMismatch`] for a wrongly sized candidate matrix,
-    /// [`crate::Uncertainty::check_shape`]'s errors.
-    pub fn score(
-        &self,
-        shape: TubeShape,
-        penalty: f64,
-        candidates: &[f64],
-        scores: &mut [Score],
-    ) -> Result<()> {
-        self.score_with(&mut self.scratch(), shape, penalty, candidates, scores)
-    }
-
     /// Scratch memory for [`score_with`](Self::score_with), reused across calls so scoring
     /// allocates nothing.
-    pub fn scratch(&self) -> AffineScratch<NP> {
+    pub(super) fn scratch(&self) -> AffineScratch<NP> {
         AffineScratch {
-            d: vec![[0.0; LANES]; self.n],
-            a: vec![[0.0; LANES]; self.ns],
+            d: vec![[0.0; BLOCK]; self.n],
+            a: vec![[0.0; BLOCK]; self.ns],
             term: vec![[0.0; NP]; self.nx],
             dc: self
                 .channels
                 .iter()
-                .map(|c| vec![[0.0; LANES]; c.cols.len()])
+                .map(|c| vec![[0.0; BLOCK]; c.cols.len()])
                 .collect(),
         }
     }
 
-    /// [`score`](Self::score) with caller-provided scratch (from [`scratch`](Self::scratch)).
-    pub fn score_with(
+    /// Score candidates (`K × n_free`, row-major) exactly as the generic path does, a block of
+    /// [`BLOCK`] at a time (any shape, the chance tube of a Gaussian included: the radius is the
+    /// shape's norm of the superposed `a`), with scratch from [`scratch`](Self::scratch).
+    /// Errors: [`Error::DimensionMismatch`] for a wrongly sized candidate matrix,
+    /// [`crate::Uncertainty::check_shape`]'s errors.
+    pub(super) fn score_with(
         &self,
         scratch: &mut AffineScratch<NP>,
         shape: TubeShape,
@@ -583,9 +591,9 @@ impl<const NP: usize> AffineModel<NP> {
             });
         }
         let AffineScratch { d, a, term, dc } = scratch;
-        for (block, out) in candidates.chunks(n * LANES).zip(scores.chunks_mut(LANES)) {
+        for (block, out) in candidates.chunks(n * BLOCK).zip(scores.chunks_mut(BLOCK)) {
             let k = out.len();
-            for l in 0..LANES {
+            for l in 0..BLOCK {
                 // pad a short block with copies of its last candidate
                 let c = &block[l.min(k - 1) * n..][..n];
                 for j in 0..n {
@@ -601,7 +609,7 @@ impl<const NP: usize> AffineModel<NP> {
             let effort = if self.effort > 0.0 {
                 self.effort_block(dc)
             } else {
-                [0.0; LANES]
+                [0.0; BLOCK]
             };
             for l in 0..k {
                 let c = &block[l * n..][..n];
@@ -650,9 +658,9 @@ impl<const NP: usize> AffineModel<NP> {
     fn block(
         &self,
         shape: TubeShape,
-        dc: &[Vec<[f64; LANES]>],
-        a: &mut [[f64; LANES]],
-    ) -> ([f64; LANES], [f64; LANES]) {
+        dc: &[Vec<[f64; BLOCK]>],
+        a: &mut [[f64; BLOCK]],
+    ) -> ([f64; BLOCK], [f64; BLOCK]) {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx512f") {
@@ -674,9 +682,9 @@ impl<const NP: usize> AffineModel<NP> {
     fn block_avx512(
         &self,
         shape: TubeShape,
-        dc: &[Vec<[f64; LANES]>],
-        a: &mut [[f64; LANES]],
-    ) -> ([f64; LANES], [f64; LANES]) {
+        dc: &[Vec<[f64; BLOCK]>],
+        a: &mut [[f64; BLOCK]],
+    ) -> ([f64; BLOCK], [f64; BLOCK]) {
         self.block_portable(shape, dc, a)
     }
 
@@ -685,9 +693,9 @@ impl<const NP: usize> AffineModel<NP> {
     fn block_avx2(
         &self,
         shape: TubeShape,
-        dc: &[Vec<[f64; LANES]>],
-        a: &mut [[f64; LANES]],
-    ) -> ([f64; LANES], [f64; LANES]) {
+        dc: &[Vec<[f64; BLOCK]>],
+        a: &mut [[f64; BLOCK]],
+    ) -> ([f64; BLOCK], [f64; BLOCK]) {
         self.block_portable(shape, dc, a)
     }
 
@@ -695,11 +703,11 @@ impl<const NP: usize> AffineModel<NP> {
     fn block_portable(
         &self,
         shape: TubeShape,
-        dc: &[Vec<[f64; LANES]>],
-        a: &mut [[f64; LANES]],
-    ) -> ([f64; LANES], [f64; LANES]) {
-        let mut peak = [0.0f64; LANES];
-        let mut viol = [0.0f64; LANES];
+        dc: &[Vec<[f64; BLOCK]>],
+        a: &mut [[f64; BLOCK]],
+    ) -> ([f64; BLOCK], [f64; BLOCK]) {
+        let mut peak = [0.0f64; BLOCK];
+        let mut viol = [0.0f64; BLOCK];
         let ns = self.ns;
         let hyperbox = shape == TubeShape::Hyperbox;
         let mut lane = if hyperbox && self.obstacles.is_empty() {
@@ -719,19 +727,19 @@ impl<const NP: usize> AffineModel<NP> {
             }
             // without a peak to find, samples provably within the limit add nothing
             let broad = hyperbox && !self.peak && !slack.is_empty();
-            let mut m = [0.0f64; LANES];
+            let mut m = [0.0f64; BLOCK];
             if broad {
                 for (dj, p) in dc.iter().zip(&self.pivot[ci]) {
-                    for l in 0..LANES {
+                    for l in 0..BLOCK {
                         m[l] = m[l].max((dj[l] - p).abs());
                     }
                 }
             }
             let w = 1 + dc.len();
-            let eval = |k: &[f64]| -> [f64; LANES] {
-                let mut acc = [k[0]; LANES];
+            let eval = |k: &[f64]| -> [f64; BLOCK] {
+                let mut acc = [k[0]; BLOCK];
                 for (g, dj) in k[1..w].iter().zip(dc) {
-                    for l in 0..LANES {
+                    for l in 0..BLOCK {
                         acc[l] += g * dj[l];
                     }
                 }
@@ -741,18 +749,18 @@ impl<const NP: usize> AffineModel<NP> {
             for i in 0..self.samples {
                 if broad {
                     let [s0, g] = slack[i];
-                    if (0..LANES).all(|l| s0 - m[l] * g * (1.0 + 1e-9) > 0.0) {
+                    if (0..BLOCK).all(|l| s0 - m[l] * g * (1.0 + 1e-9) > 0.0) {
                         continue;
                     }
                 }
                 let k = &self.coefs[i * self.stride + c.offset..][..w * (1 + ns)];
                 let v = eval(k);
-                let mut rad = [0.0; LANES];
+                let mut rad = [0.0; BLOCK];
                 if i >= self.skip {
                     if hyperbox {
                         for s in 0..ns {
                             let r = eval(&k[w * (1 + s)..]);
-                            for l in 0..LANES {
+                            for l in 0..BLOCK {
                                 rad[l] += r[l].abs();
                             }
                         }
@@ -760,7 +768,7 @@ impl<const NP: usize> AffineModel<NP> {
                         for s in 0..ns {
                             a[s] = eval(&k[w * (1 + s)..]);
                         }
-                        for l in 0..LANES {
+                        for l in 0..BLOCK {
                             for s in 0..ns {
                                 lane[s] = a[s][l];
                             }
@@ -768,7 +776,7 @@ impl<const NP: usize> AffineModel<NP> {
                         }
                     }
                 }
-                for l in 0..LANES {
+                for l in 0..BLOCK {
                     let b = v[l].abs() + rad[l];
                     if input {
                         peak[l] = peak[l].max(b);
@@ -785,19 +793,19 @@ impl<const NP: usize> AffineModel<NP> {
 
     /// `Σ_i ‖u_i‖²` of one block of candidates (for the effort terms).
     #[inline(never)]
-    fn effort_block(&self, dc: &[Vec<[f64; LANES]>]) -> [f64; LANES] {
-        let mut effort = [0.0f64; LANES];
+    fn effort_block(&self, dc: &[Vec<[f64; BLOCK]>]) -> [f64; BLOCK] {
+        let mut effort = [0.0f64; BLOCK];
         for (c, dc) in self.channels.iter().zip(dc).filter(|(c, _)| c.input) {
             let w = 1 + dc.len();
             for i in 0..self.samples {
                 let k = &self.coefs[i * self.stride + c.offset..][..w];
-                let mut v = [k[0]; LANES];
+                let mut v = [k[0]; BLOCK];
                 for (g, dj) in k[1..w].iter().zip(dc) {
-                    for l in 0..LANES {
+                    for l in 0..BLOCK {
                         v[l] += g * dj[l];
                     }
                 }
-                for l in 0..LANES {
+                for l in 0..BLOCK {
                     effort[l] += v[l] * v[l];
                 }
             }
@@ -808,7 +816,7 @@ impl<const NP: usize> AffineModel<NP> {
     /// Take the broad phases' slack tables at `free` (the planner sets its initial mean):
     /// candidates near it skip most samples. Scores do not depend on it: a sample is skipped
     /// only where it provably adds nothing. Errors: [`Error::DimensionMismatch`].
-    pub fn set_pivot(&mut self, free: &[f64]) -> Result<()> {
+    pub(super) fn set_pivot(&mut self, free: &[f64]) -> Result<()> {
         crate::error::check_len("pivot free coordinates", self.n, free.len())?;
         self.pivot = self
             .channels
@@ -902,17 +910,17 @@ impl<const NP: usize> AffineModel<NP> {
     fn obstacle_violation(
         &self,
         shape: TubeShape,
-        dc: &[Vec<[f64; LANES]>],
-        a: &mut [[f64; LANES]],
+        dc: &[Vec<[f64; BLOCK]>],
+        a: &mut [[f64; BLOCK]],
         lane: &mut [f64],
-        viol: &mut [f64; LANES],
+        viol: &mut [f64; BLOCK],
     ) {
         for ((obstacles, ch), slack) in self.obstacles.iter().zip(&self.obstacle_slack) {
             // ‖d‖_∞ per lane over the position channels' coordinates
-            let mut m = [0.0f64; LANES];
+            let mut m = [0.0f64; BLOCK];
             for &c in ch {
                 for (dj, p) in dc[c].iter().zip(&self.pivot[c]) {
-                    for l in 0..LANES {
+                    for l in 0..BLOCK {
                         m[l] = m[l].max((dj[l] - p).abs());
                     }
                 }
@@ -923,12 +931,12 @@ impl<const NP: usize> AffineModel<NP> {
                 // (with a relative safety margin for rounding) contributes nothing
                 if hyperbox {
                     let [s0, g] = slack[i];
-                    if (0..LANES).all(|l| s0 - m[l] * g * (1.0 + 1e-9) > 0.0) {
+                    if (0..BLOCK).all(|l| s0 - m[l] * g * (1.0 + 1e-9) > 0.0) {
                         continue;
                     }
                 }
-                let mut p = [[0.0; LANES]; 3];
-                let mut r = [[0.0; LANES]; 3];
+                let mut p = [[0.0; BLOCK]; 3];
+                let mut r = [[0.0; BLOCK]; 3];
                 for k in 0..3 {
                     let c = &self.channels[ch[k]];
                     (p[k], r[k]) = self.value_radius(shape, c, &dc[ch[k]], i, a, lane);
@@ -939,7 +947,7 @@ impl<const NP: usize> AffineModel<NP> {
                 for o in &obstacles.obstacles {
                     match *o {
                         Obstacle::Sphere { center, radius } => {
-                            for l in 0..LANES {
+                            for l in 0..BLOCK {
                                 let d2 = (p[0][l] - center[0]).powi(2)
                                     + (p[1][l] - center[1]).powi(2)
                                     + (p[2][l] - center[2]).powi(2);
@@ -958,7 +966,7 @@ impl<const NP: usize> AffineModel<NP> {
                 if far {
                     continue;
                 }
-                for l in 0..LANES {
+                for l in 0..BLOCK {
                     let pl = [p[0][l], p[1][l], p[2][l]];
                     let rl = [r[0][l], r[1][l], r[2][l]];
                     viol[l] += obstacles.violation(&pl, &rl);
@@ -974,17 +982,17 @@ impl<const NP: usize> AffineModel<NP> {
         &self,
         shape: TubeShape,
         c: &Channel,
-        dc: &[[f64; LANES]],
+        dc: &[[f64; BLOCK]],
         i: usize,
-        a: &mut [[f64; LANES]],
+        a: &mut [[f64; BLOCK]],
         lane: &mut [f64],
-    ) -> ([f64; LANES], [f64; LANES]) {
+    ) -> ([f64; BLOCK], [f64; BLOCK]) {
         let ns = self.ns;
         let w = 1 + dc.len();
-        let eval = |k: &[f64]| -> [f64; LANES] {
-            let mut acc = [k[0]; LANES];
+        let eval = |k: &[f64]| -> [f64; BLOCK] {
+            let mut acc = [k[0]; BLOCK];
             for (g, dj) in k[1..w].iter().zip(dc) {
-                for l in 0..LANES {
+                for l in 0..BLOCK {
                     acc[l] += g * dj[l];
                 }
             }
@@ -992,12 +1000,12 @@ impl<const NP: usize> AffineModel<NP> {
         };
         let k = &self.coefs[i * self.stride + c.offset..][..w * (1 + ns)];
         let v = eval(k);
-        let mut rad = [0.0; LANES];
+        let mut rad = [0.0; BLOCK];
         if i >= self.skip {
             if shape == TubeShape::Hyperbox {
                 for s in 0..ns {
                     let r = eval(&k[w * (1 + s)..]);
-                    for l in 0..LANES {
+                    for l in 0..BLOCK {
                         rad[l] += r[l].abs();
                     }
                 }
@@ -1005,7 +1013,7 @@ impl<const NP: usize> AffineModel<NP> {
                 for s in 0..ns {
                     a[s] = eval(&k[w * (1 + s)..]);
                 }
-                for l in 0..LANES {
+                for l in 0..BLOCK {
                     for s in 0..ns {
                         lane[s] = a[s][l];
                     }

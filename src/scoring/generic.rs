@@ -2,6 +2,7 @@
 //! or on the system's hand-written tangent ([`Path::Hand`](super::Path::Hand)).
 
 use super::Score;
+use super::tally::{Tally, input_bound_only};
 use crate::ad::dual::Dual;
 use crate::closed_loop::{
     ClosedLoop, Outcome, Sample, Tangent, Workspace, check_tangent, simulate_nominal,
@@ -9,13 +10,13 @@ use crate::closed_loop::{
 use crate::error::Result;
 use crate::problem::Problem;
 use crate::reference::{Reference, SplineReference};
-use crate::task::{Tally, Task, excess};
+use crate::task::{Task, excess};
 use crate::tube::{TubeShape, Uncertainty};
 
 /// Per-thread scratch of [`evaluate`]: the reference being scored, the rollout workspace,
 /// the task's tally and how the tangents are obtained.
 #[derive(Clone)]
-pub struct Scratch<const NP: usize> {
+pub(crate) struct Scratch<const NP: usize> {
     reference: SplineReference,
     ws: Workspace<Dual<NP>>,
     tally: Tally<NP>,
@@ -24,14 +25,14 @@ pub struct Scratch<const NP: usize> {
 
 impl<const NP: usize> Scratch<NP> {
     /// Scratch for `problem` with AD tangents.
-    pub fn new<Sys: ClosedLoop<NP>>(problem: &Problem<Sys, NP>) -> Result<Self> {
+    pub(crate) fn new<Sys: ClosedLoop<NP>>(problem: &Problem<Sys, NP>) -> Result<Self> {
         Self::with_tangent(problem, Tangent::Automatic)
     }
     /// Scratch for `problem` with the tangents obtained as `tangent` says.
     ///
     /// Errors: [`Error::Unsupported`](crate::Error::Unsupported) for [`Tangent::Hand`] on a
     /// system without one.
-    pub fn with_tangent<Sys: ClosedLoop<NP>>(
+    pub(crate) fn with_tangent<Sys: ClosedLoop<NP>>(
         problem: &Problem<Sys, NP>,
         tangent: Tangent,
     ) -> Result<Self> {
@@ -64,7 +65,7 @@ pub(super) fn new_tally<Sys: ClosedLoop<NP>, const NP: usize>(
 /// Score one candidate (free coordinates `free`): one rollout with sensitivity, the tube
 /// radii every term asks for at every sample, the task's costs and violations, the penalty.
 /// Allocation-free given the scratch.
-pub fn evaluate<Sys: ClosedLoop<NP>, const NP: usize>(
+pub(crate) fn evaluate<Sys: ClosedLoop<NP>, const NP: usize>(
     problem: &Problem<Sys, NP>,
     shape: TubeShape,
     penalty: f64,
@@ -94,7 +95,7 @@ pub fn evaluate<Sys: ClosedLoop<NP>, const NP: usize>(
 /// Errors: problem validation, [`Uncertainty::check_shape`], a reference of the wrong size,
 /// [`Error::Unsupported`](crate::Error::Unsupported) for [`Tangent::Hand`] on a system without
 /// a hand tangent.
-pub fn evaluate_reference<Sys: ClosedLoop<NP>, const NP: usize, R: Reference + ?Sized>(
+pub(crate) fn evaluate_reference<Sys: ClosedLoop<NP>, const NP: usize, R: Reference + ?Sized>(
     problem: &Problem<Sys, NP>,
     shape: TubeShape,
     penalty: f64,
@@ -148,7 +149,7 @@ fn score_rollout<Sys: ClosedLoop<NP>, const NP: usize, R: Reference + ?Sized>(
     let nx = problem.system().dims().nx;
     tally.reset(shape);
     // the paper's tasks in one pass over the inputs, the same operations as their terms
-    let bound_only = task.input_bound_only();
+    let bound_only = input_bound_only(task);
     let skip = problem.tube_skip();
     let (mut peak, mut integral) = (0.0f64, 0.0f64);
     let out = simulate_nominal(
@@ -188,4 +189,45 @@ fn score_rollout<Sys: ClosedLoop<NP>, const NP: usize, R: Reference + ?Sized>(
         ws.state()[..nx].iter().copied(),
     );
     Score::from_parts(objective, violation, penalty)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::closed_loop::Integrator;
+    use crate::error::Error;
+    use crate::paper::mass;
+    use crate::robots::spring_chain;
+
+    /// `evaluate_reference` (the receding-horizon switch guard's score) on the hand tangent
+    /// gives the AD score up to round-off, and a typed error for a system without a hand
+    /// tangent.
+    #[test]
+    fn evaluate_reference_on_the_hand_tangent_matches_ad() {
+        let close =
+            |a: f64, b: f64| a == b || (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1e-300);
+        let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
+        let g = pb.family().min_norm_guess().unwrap();
+        for c in 0..3 {
+            let free: Vec<f64> = g
+                .iter()
+                .enumerate()
+                .map(|(j, v)| v + 0.15 * (((c * 7 + j * 3) % 11) as f64 - 5.0) / 5.0)
+                .collect();
+            let curve = pb.family().curve(&free).unwrap();
+            let score = |t| evaluate_reference(&pb, TubeShape::Hyperbox, 1e3, &curve, t).unwrap();
+            let (ad, hand) = (score(Tangent::Automatic), score(Tangent::Hand));
+            assert!(close(ad.objective, hand.objective), "{ad:?} {hand:?}");
+            assert!(close(ad.violation, hand.violation), "{ad:?} {hand:?}");
+        }
+        let chain = spring_chain::problem::<3>(Integrator::Euler, 0.01, 1.0).unwrap();
+        let curve = chain
+            .family()
+            .curve(&chain.family().min_norm_guess().unwrap())
+            .unwrap();
+        assert!(matches!(
+            evaluate_reference(&chain, TubeShape::Hyperbox, 1e3, &curve, Tangent::Hand),
+            Err(Error::Unsupported { .. })
+        ));
+    }
 }

@@ -3,18 +3,19 @@
 
 use super::Score;
 use super::generic::new_tally;
+use super::tally::{Tally, input_bound_only};
 use crate::ad::dual::{Dual, LANES, Lanes};
 use crate::closed_loop::{ClosedLoop, Sample, Workspace, simulate_nominal_lanes};
 use crate::error::{Error, Result};
 use crate::problem::Problem;
 use crate::reference::LaneReference;
-use crate::task::{Tally, Task, excess};
+use crate::task::{Task, excess};
 use crate::tube::{TubeShape, Uncertainty};
 
 /// Per-thread scratch of [`evaluate_lanes`]: the [`LANES`] references, the rollout workspace,
 /// one candidate's control points and one tally per lane.
 #[derive(Clone)]
-pub struct LaneScratch<const NP: usize> {
+pub(super) struct LaneScratch<const NP: usize> {
     reference: LaneReference,
     ws: Workspace<Dual<NP, Lanes>>,
     ctrl: Vec<f64>,
@@ -23,7 +24,7 @@ pub struct LaneScratch<const NP: usize> {
 
 impl<const NP: usize> LaneScratch<NP> {
     /// Scratch for `problem`.
-    pub fn new<Sys: ClosedLoop<NP>>(problem: &Problem<Sys, NP>) -> Result<Self> {
+    pub(super) fn new<Sys: ClosedLoop<NP>>(problem: &Problem<Sys, NP>) -> Result<Self> {
         let curve = problem.scoring_reference()?;
         let ctrl = curve.control_points().to_vec();
         let d = problem.system().dims();
@@ -59,7 +60,7 @@ fn poison<const NP: usize>(acc: &mut Lanes, vs: &[Dual<NP, Lanes>]) {
 }
 
 /// The common case scored on whole lanes: the hyperbox over an axis-aligned box and a task
-/// of [`Task::input_bound_only`]. Returns the box half widths and the input limits (if any).
+/// of [`input_bound_only`]. Returns the box half widths and the input limits (if any).
 fn whole_lanes<Sys: ClosedLoop<NP>, const NP: usize>(
     problem: &Problem<Sys, NP>,
     shape: TubeShape,
@@ -68,7 +69,7 @@ fn whole_lanes<Sys: ClosedLoop<NP>, const NP: usize>(
         TubeShape::Hyperbox => problem.uncertainty().box_half_widths()?,
         _ => return None,
     };
-    Some((hw, problem.task().input_bound_only()?))
+    Some((hw, input_bound_only(problem.task())?))
 }
 
 /// The general case: every lane's sample through its own tally (out of line, so the common
@@ -102,7 +103,7 @@ fn sample_per_lane<const NP: usize>(
 /// [`Error::DimensionMismatch`] for a bad candidate matrix, and
 /// [`Uncertainty::check_shape`]'s errors.
 #[inline]
-pub fn evaluate_lanes<Sys: ClosedLoop<NP>, const NP: usize>(
+pub(super) fn evaluate_lanes<Sys: ClosedLoop<NP>, const NP: usize>(
     problem: &Problem<Sys, NP>,
     shape: TubeShape,
     penalty: f64,

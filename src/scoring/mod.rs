@@ -1,6 +1,10 @@
 //! Scoring candidates: one reference's [`Score`] on a [`Problem`], and many candidates at
 //! once on one of four exact paths ([`Scorer`]), below the planner.
 //!
+//! A user evaluates one reference with [`Problem::evaluate`] (its rollout, score and tube
+//! margins) and scores many candidates with [`Scorer::score_batch`] on the [`Path`] the
+//! [`Scorer`] was made for; everything else here serves those two.
+//!
 //! A candidate is the vector `θ` of free control points of the problem's
 //! [`CurveFamily`](crate::CurveFamily). Its score is the task's (see [`crate::task`]):
 //!
@@ -12,21 +16,27 @@
 //!
 //! | path | needs | supports |
 //! |---|---|---|
-//! | [`Path::Generic`] ([`evaluate`]) | nothing: AD through plant and controller | every term |
+//! | [`Path::Generic`] | nothing: AD through plant and controller | every term |
 //! | [`Path::Hand`] | a hand-written tangent ([`ClosedLoop::closed_loop_tangent`]) | every term |
-//! | [`Path::Lanes`] ([`evaluate_lanes`]) | the same, run on SIMD lanes | every term |
+//! | [`Path::Lanes`] | the same, run on [`LANES`] SIMD lanes | every term |
 //! | [`Path::Affine`] ([`AffineModel`]) | a closed loop affine in the reference | the kernel, the tube peak, symmetric input and state limits, obstacles, goals, the effort |
 //!
 //! When the requested (or automatically chosen) path does not support a term of the task,
 //! the [`Scorer`] falls back to the fastest path that does and says why ([`Scorer::fallback`]).
+//!
+//! One lane count is public, [`LANES`]: the candidates of one batched rollout of the lanes
+//! path (the SIMD width of [`Lanes`](crate::ad::dual::Lanes)). The affine path scores blocks
+//! of 8 candidates (one AVX-512 register of `f64`), a size private to its kernel.
 
 mod affine;
+mod evaluation;
 mod generic;
 mod lanes;
+mod tally;
 
-pub use affine::{AFFINE_TOLERANCE, AffineModel, AffineScratch, LANES as AFFINE_LANES};
-pub use generic::{Scratch, evaluate, evaluate_reference};
-pub use lanes::{LaneScratch, evaluate_lanes};
+pub use affine::{AFFINE_TOLERANCE, AffineModel};
+pub(crate) use generic::{Scratch, evaluate, evaluate_reference};
+use lanes::{LaneScratch, evaluate_lanes};
 
 use crate::ad::dual::LANES;
 use crate::closed_loop::{ClosedLoop, Tangent, has_hand_tangent};
@@ -109,8 +119,9 @@ pub enum Path {
     /// ([`crate::closed_loop::simulate_nominal_lanes`]); the same numbers as [`Path::Hand`],
     /// bit for bit.
     Lanes,
-    /// Superposition of precomputed responses, [`AFFINE_LANES`] candidates per SIMD register
-    /// ([`AffineModel`]); only for closed loops affine in the reference.
+    /// Superposition of precomputed responses ([`AffineModel`]), in blocks of 8 candidates
+    /// (one AVX-512 register of `f64`, the affine kernel's own size, not [`LANES`]); only for
+    /// closed loops affine in the reference.
     Affine,
 }
 
@@ -150,19 +161,6 @@ impl std::str::FromStr for Path {
             }
         })
     }
-}
-
-/// Score many candidates in parallel on the generic (AD) path; see [`Scorer`] for the others.
-/// `candidates` is `K × n_free`, row-major; the scores are written in candidate order and do
-/// not depend on the number of threads.
-pub fn evaluate_batch<Sys: ClosedLoop<NP>, const NP: usize>(
-    problem: &Problem<Sys, NP>,
-    shape: TubeShape,
-    penalty: f64,
-    candidates: &[f64],
-    scores: &mut [Score],
-) -> Result<()> {
-    Scorer::new(problem, Path::Generic)?.score_batch(shape, penalty, candidates, scores)
 }
 
 /// "Evaluate many candidates" as a first-class, parallel operation, on one of the exact
@@ -305,7 +303,7 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Scorer<'p, Sys, NP> {
         self.problem.uncertainty().check_shape(shape)?;
         if let Some(model) = &self.affine {
             // one block per task: K = 64 keeps both cores busy
-            let per_task = AFFINE_LANES;
+            let per_task = affine::BLOCK;
             return scores
                 .par_chunks_mut(per_task)
                 .zip(candidates.par_chunks(n * per_task))

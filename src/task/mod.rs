@@ -31,9 +31,37 @@
 //! [`per_sample`] / [`at_end`]; it goes into the task as [`TaskTerm::Custom`]. Costs must be
 //! non-negative (their logarithm is taken); a NaN or infinite score makes the candidate
 //! infeasible with zero update weight, as a diverged rollout.
+//!
+//! # Adding a built-in term
+//!
+//! A built-in term is plain data that every scoring path recognises; it is added in one
+//! place, this module, or in two when the affine fast path is to score it too:
+//!
+//! 1. Write the term: a struct implementing [`Term`] (its `sample` and `terminal`, its
+//!    `validate`), here or in a file of its own under `src/task/` (as [`Obstacles`] in
+//!    `obstacles.rs`), re-exported from this module, with its row in the table above.
+//! 2. Add its line `Variant(Type) reads [..]` to the table `builtin_terms!` in this file,
+//!    naming in the brackets what its `sample` reads of the [`SampleView`] besides `u` and
+//!    its radii (`states` for `x`, `previous_input` for `u_prev`). The table makes the
+//!    [`TaskTerm`] and [`TermKind`] variants, `From<Type> for TaskTerm`, the dispatch of every
+//!    [`Term`] method and what the scorer's tally copies per sample. The generic, hand and
+//!    lanes paths and [`Problem::evaluate`](crate::Problem::evaluate) then score it, and the
+//!    affine path falls back for a task that has it, saying why
+//!    ([`Scorer::fallback`](crate::scoring::Scorer::fallback)).
+//! 3. Only for the affine path: match the term in `Forms::of` in `src/scoring/affine.rs` (the
+//!    one list of what that path scores) and score it in the affine kernel there.
+//!
+//! `tests/fast_paths.rs` then does not compile until the new kind has examples in its
+//! exhaustive `examples`, each saying whether the affine path scores it; with them, it checks
+//! the term on every path against the generic (AD) path, the affine path exactly where
+//! expected, and [`Problem::evaluate`](crate::Problem::evaluate). A state or previous input
+//! that `sample` reads without step 2 naming it is NaN, which that test catches.
 
-use crate::ad::dual::Dual;
-use crate::closed_loop::{Dims, Trajectory};
+mod obstacles;
+
+pub use obstacles::{Obstacle, Obstacles, position_tube};
+
+use crate::closed_loop::Dims;
 use crate::error::{Error, Result, check_len};
 use crate::tube::{KernelNorm, TubeShape, Uncertainty};
 use std::sync::Arc;
@@ -390,257 +418,6 @@ impl<const NP: usize> Term<NP> for StateLimits {
     }
 }
 
-/// An obstacle in the space of a position output.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Obstacle {
-    /// A ball.
-    Sphere {
-        /// Centre.
-        center: [f64; 3],
-        /// Radius (> 0).
-        radius: f64,
-    },
-    /// An axis-aligned box `[min, max]`.
-    Aabb {
-        /// Lower corner.
-        min: [f64; 3],
-        /// Upper corner.
-        max: [f64; 3],
-    },
-}
-
-impl Obstacle {
-    /// Signed distance between the box `p ± a` (the hyperbox tube of a position) and the
-    /// obstacle: the Euclidean gap when they are apart, minus the depth of the shallowest
-    /// way out when they overlap (0 when they touch).
-    ///
-    /// * Sphere: with `q = clamp(c, p − a, p + a)` the box's point nearest to the centre,
-    ///   `d = |c − q| − r` when `c` is outside the box, else `−(r + min_k (a_k − |c_k − p_k|))`.
-    /// * Box: the gaps `g_k = max(lo_k − (p_k + a_k), (p_k − a_k) − hi_k)` per axis give
-    ///   `d = |g₊|` when some `g_k > 0`, else `max_k g_k ≤ 0`.
-    #[inline]
-    pub fn signed_distance(&self, p: &[f64; 3], a: &[f64; 3]) -> f64 {
-        match *self {
-            Obstacle::Sphere { center, radius } => {
-                let mut outside = 0.0f64;
-                let mut inside = f64::INFINITY;
-                for k in 0..3 {
-                    let (lo, hi) = (p[k] - a[k], p[k] + a[k]);
-                    let c = center[k];
-                    let g = if c < lo {
-                        lo - c
-                    } else if c > hi {
-                        c - hi
-                    } else {
-                        0.0
-                    };
-                    outside += g * g;
-                    inside = inside.min(a[k] - (c - p[k]).abs());
-                }
-                if outside > 0.0 {
-                    outside.sqrt() - radius
-                } else {
-                    -(radius + inside)
-                }
-            }
-            Obstacle::Aabb { min, max } => {
-                let mut outside = 0.0f64;
-                let mut deepest = f64::NEG_INFINITY;
-                for k in 0..3 {
-                    let g = (min[k] - (p[k] + a[k])).max((p[k] - a[k]) - max[k]);
-                    if g > 0.0 {
-                        outside += g * g;
-                    }
-                    deepest = deepest.max(g);
-                }
-                if outside > 0.0 {
-                    outside.sqrt()
-                } else {
-                    deepest
-                }
-            }
-        }
-    }
-    /// A cheap test that the box `p ± a` is more than `clearance` away from the obstacle
-    /// (true only when [`signed_distance`](Self::signed_distance) `> clearance`, with a
-    /// relative slack of 1e-9 against round-off; false says nothing). Sphere: the box lies
-    /// within `‖a‖₁` of `p`, so `|p − c| ≥ r + clearance + ‖a‖₁` suffices; box: one axis gap
-    /// `g_k > clearance` suffices.
-    #[inline]
-    pub fn clearly_apart(&self, p: &[f64; 3], a: &[f64; 3], clearance: f64) -> bool {
-        match *self {
-            Obstacle::Sphere { center, radius } => {
-                let d2 = (p[0] - center[0]).powi(2)
-                    + (p[1] - center[1]).powi(2)
-                    + (p[2] - center[2]).powi(2);
-                let reach =
-                    (radius + clearance + a[0].abs() + a[1].abs() + a[2].abs()) * (1.0 + 1e-9);
-                d2 > reach * reach
-            }
-            Obstacle::Aabb { min, max } => (0..3).any(|k| {
-                let g = (min[k] - (p[k] + a[k])).max((p[k] - a[k]) - max[k]);
-                g > clearance * (1.0 + 1e-9) + 1e-12 * (max[k] - min[k])
-            }),
-        }
-    }
-    /// The length that makes a penetration relative: the radius, or the smallest half extent.
-    pub fn size(&self) -> f64 {
-        match *self {
-            Obstacle::Sphere { radius, .. } => radius,
-            Obstacle::Aabb { min, max } => (0..3)
-                .map(|k| 0.5 * (max[k] - min[k]))
-                .fold(f64::INFINITY, f64::min),
-        }
-    }
-    pub(crate) fn validate(&self) -> Result<()> {
-        match *self {
-            Obstacle::Sphere { center, radius } => {
-                crate::error::check_finite("obstacle centre", &center)?;
-                if !(radius.is_finite() && radius > 0.0) {
-                    return Err(Error::OutOfRange {
-                        what: "obstacle radius (must be positive and finite)",
-                        value: radius,
-                    });
-                }
-            }
-            Obstacle::Aabb { min, max } => {
-                crate::error::check_finite("obstacle box corners", &min)?;
-                crate::error::check_finite("obstacle box corners", &max)?;
-                if let Some(k) = (0..3).find(|&k| min[k] >= max[k]) {
-                    return Err(Error::OutOfRange {
-                        what: "obstacle box extent (max must exceed min on every axis)",
-                        value: max[k] - min[k],
-                    });
-                }
-            }
-        }
-        Ok(())
-    }
-}
-
-/// Obstacle clearance of a position tube: the position `p = (x_{s0}, x_{s1}, x_{s2})` (three
-/// states) with its hyperbox tube `p ± α` must keep `clearance` away from every obstacle at
-/// every sample. Violation `Σ_t Σ_o (clearance − d_o)₊ / size_o` with `d_o` from
-/// [`Obstacle::signed_distance`].
-#[derive(Debug, Clone, PartialEq)]
-pub struct Obstacles {
-    /// The three state indices of the position.
-    pub position: [usize; 3],
-    /// The obstacles.
-    pub obstacles: Vec<Obstacle>,
-    /// Required distance between the tube and each obstacle (m, ≥ 0).
-    pub clearance: f64,
-}
-
-impl Obstacles {
-    /// Obstacles for the position states `position`, no extra clearance.
-    pub fn new(position: [usize; 3], obstacles: Vec<Obstacle>) -> Self {
-        Self {
-            position,
-            obstacles,
-            clearance: 0.0,
-        }
-    }
-    /// `min_o d_o` at position `p` with tube half-extents `a`.
-    #[inline]
-    pub fn distance(&self, p: &[f64; 3], a: &[f64; 3]) -> f64 {
-        self.obstacles
-            .iter()
-            .map(|o| o.signed_distance(p, a))
-            .fold(f64::INFINITY, f64::min)
-    }
-    /// The violation at position `p` with tube half-extents `a`.
-    #[inline]
-    pub fn violation(&self, p: &[f64; 3], a: &[f64; 3]) -> f64 {
-        let mut v = 0.0;
-        for o in &self.obstacles {
-            if o.clearly_apart(p, a, self.clearance) {
-                continue;
-            }
-            let e = (self.clearance - o.signed_distance(p, a)) / o.size();
-            if e > 0.0 {
-                v += e;
-            }
-        }
-        v
-    }
-}
-
-impl Obstacles {
-    /// `min_{t,o} d_o` along a rollout: the signed distance between the position tube of
-    /// shape `shape` (radii 0 on the first `tube_skip` samples) and the nearest obstacle
-    /// (negative: overlap), the obstacle margin of a plan.
-    pub fn margin<const NP: usize>(
-        &self,
-        traj: &Trajectory<NP>,
-        unc: &Uncertainty<NP>,
-        shape: TubeShape,
-        tube_skip: usize,
-    ) -> f64 {
-        let (p, a) = position_tube(traj, unc, self.position, shape, tube_skip);
-        p.iter()
-            .zip(&a)
-            .map(|(p, a)| self.distance(p, a))
-            .fold(f64::INFINITY, f64::min)
-    }
-}
-
-/// The position `(x_{s0}, x_{s1}, x_{s2})` at every sample of a rollout and its tube
-/// half-extents (the radii of shape `shape` of those states' sensitivity rows, 0 on the first
-/// `tube_skip` samples): the box `p ± α` that [`Obstacles`] keeps clear.
-pub fn position_tube<const NP: usize>(
-    traj: &Trajectory<NP>,
-    unc: &Uncertainty<NP>,
-    states: [usize; 3],
-    shape: TubeShape,
-    tube_skip: usize,
-) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
-    (0..traj.len())
-        .map(|i| {
-            let (x, pi) = (traj.x_at(i), traj.pi_at(i));
-            (
-                states.map(|k| x[k]),
-                states.map(|k| {
-                    if i < tube_skip {
-                        0.0
-                    } else {
-                        unc.radius(shape, &pi[k])
-                    }
-                }),
-            )
-        })
-        .unzip()
-}
-
-impl<const NP: usize> Term<NP> for Obstacles {
-    fn name(&self) -> &str {
-        "obstacles"
-    }
-    fn channels(&self, _dims: Dims) -> Channels {
-        Channels::states(self.position)
-    }
-    #[inline]
-    fn sample(&self, s: &SampleView<'_>, acc: &mut Accumulator) {
-        let [a, b, c] = self.position;
-        let p = [s.x[a], s.x[b], s.x[c]];
-        let r = [s.x_radius[a], s.x_radius[b], s.x_radius[c]];
-        acc.violation += self.violation(&p, &r);
-    }
-    fn validate(&self, dims: Dims) -> Result<()> {
-        check_states(&self.position, dims)?;
-        for o in &self.obstacles {
-            o.validate()?;
-        }
-        if !(self.clearance.is_finite() && self.clearance >= 0.0) {
-            return Err(Error::OutOfRange {
-                what: "obstacle clearance (must be >= 0 and finite)",
-                value: self.clearance,
-            });
-        }
-        Ok(())
-    }
-}
-
 /// Terminal goal cost `w Σ_k (x_{s_k}(t_f) − g_k)²`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Goal {
@@ -866,67 +643,142 @@ where
     }
 }
 
-/// One term of a [`Task`]: a built-in (plain data the fast scoring paths recognise) or a
-/// user's own [`Term`].
-#[derive(Clone)]
-pub enum TaskTerm<const NP: usize> {
-    /// [`TerminalKernel`].
-    Kernel(TerminalKernel),
-    /// [`TubePeak`].
-    TubePeak(TubePeak),
-    /// [`InputLimits`].
-    InputLimits(InputLimits),
-    /// [`StateLimits`].
-    StateLimits(StateLimits),
-    /// [`Obstacles`].
-    Obstacles(Obstacles),
-    /// [`Goal`].
-    Goal(Goal),
-    /// [`ViaPoint`].
-    ViaPoint(ViaPoint),
-    /// [`Effort`].
-    Effort(Effort),
-    /// [`Smoothness`].
-    Smoothness(Smoothness),
-    /// A user's term (scored on the generic, hand and lanes paths).
-    Custom(Arc<dyn Term<NP>>),
+/// What a built-in term's [`Term::sample`] reads of the [`SampleView`] besides the inputs
+/// `u` and the radii of its [`Channels`]: the scorer's tally copies the states and the
+/// previous input per sample only when some term of the task reads them. A user's term reads
+/// everything.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub(crate) struct Reads {
+    /// [`SampleView::x`].
+    pub(crate) states: bool,
+    /// [`SampleView::u_prev`].
+    pub(crate) previous_input: bool,
 }
 
-impl<const NP: usize> std::fmt::Debug for TaskTerm<NP> {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            TaskTerm::Kernel(t) => t.fmt(f),
-            TaskTerm::TubePeak(t) => t.fmt(f),
-            TaskTerm::InputLimits(t) => t.fmt(f),
-            TaskTerm::StateLimits(t) => t.fmt(f),
-            TaskTerm::Obstacles(t) => t.fmt(f),
-            TaskTerm::Goal(t) => t.fmt(f),
-            TaskTerm::ViaPoint(t) => t.fmt(f),
-            TaskTerm::Effort(t) => t.fmt(f),
-            TaskTerm::Smoothness(t) => t.fmt(f),
-            TaskTerm::Custom(t) => write!(f, "Custom({:?})", t.name()),
+/// The table of built-in terms (see [Adding a built-in term](self#adding-a-built-in-term)):
+/// each line `Variant(Type) reads [..]` makes the variant of [`TaskTerm`] and of [`TermKind`],
+/// the conversion `From<Type>`, the dispatch of every [`Term`] method and [`Reads`] (the
+/// fields of [`Reads`] named in the brackets are true).
+macro_rules! builtin_terms {
+    ($($(#[$doc:meta])* $variant:ident($ty:ident) reads [$($reads:ident),*],)*) => {
+        /// One term of a [`Task`]: a built-in (plain data the fast scoring paths recognise) or
+        /// a user's own [`Term`].
+        #[derive(Clone)]
+        pub enum TaskTerm<const NP: usize> {
+            $($(#[$doc])* $variant($ty),)*
+            /// A user's term (scored on the generic, hand and lanes paths).
+            Custom(Arc<dyn Term<NP>>),
         }
-    }
-}
 
-macro_rules! dispatch {
-    ($self:expr, $t:ident => $e:expr) => {
-        match $self {
-            TaskTerm::Kernel($t) => $e,
-            TaskTerm::TubePeak($t) => $e,
-            TaskTerm::InputLimits($t) => $e,
-            TaskTerm::StateLimits($t) => $e,
-            TaskTerm::Obstacles($t) => $e,
-            TaskTerm::Goal($t) => $e,
-            TaskTerm::ViaPoint($t) => $e,
-            TaskTerm::Effort($t) => $e,
-            TaskTerm::Smoothness($t) => $e,
-            TaskTerm::Custom($t) => {
-                let $t: &dyn Term<NP> = &**$t;
-                $e
+        /// The kind of a [`TaskTerm`]: its variant, without the data.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        pub enum TermKind {
+            $($(#[$doc])* $variant,)*
+            /// [`TaskTerm::Custom`].
+            Custom,
+        }
+
+        impl TermKind {
+            /// Every kind: the built-ins in the order of their table, then
+            /// [`TermKind::Custom`].
+            pub const ALL: &'static [TermKind] = &[$(TermKind::$variant,)* TermKind::Custom];
+        }
+
+        $(
+            impl<const NP: usize> From<$ty> for TaskTerm<NP> {
+                fn from(t: $ty) -> Self {
+                    TaskTerm::$variant(t)
+                }
+            }
+        )*
+
+        impl<const NP: usize> std::fmt::Debug for TaskTerm<NP> {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                match self {
+                    $(TaskTerm::$variant(t) => t.fmt(f),)*
+                    TaskTerm::Custom(t) => write!(f, "Custom({:?})", t.name()),
+                }
+            }
+        }
+
+        impl<const NP: usize> TaskTerm<NP> {
+            /// The term's kind.
+            pub fn kind(&self) -> TermKind {
+                match self {
+                    $(TaskTerm::$variant(_) => TermKind::$variant,)*
+                    TaskTerm::Custom(_) => TermKind::Custom,
+                }
+            }
+            /// The term's name.
+            pub fn name(&self) -> &str {
+                match self {
+                    $(TaskTerm::$variant(t) => Term::<NP>::name(t),)*
+                    TaskTerm::Custom(t) => t.name(),
+                }
+            }
+            /// The radii it reads.
+            pub fn channels(&self, dims: Dims) -> Channels {
+                match self {
+                    $(TaskTerm::$variant(t) => Term::<NP>::channels(t, dims),)*
+                    TaskTerm::Custom(t) => t.channels(dims),
+                }
+            }
+            /// Adds this sample's contribution.
+            #[inline]
+            pub fn sample(&self, s: &SampleView<'_>, acc: &mut Accumulator) {
+                match self {
+                    $(TaskTerm::$variant(t) => Term::<NP>::sample(t, s, acc),)*
+                    TaskTerm::Custom(t) => t.sample(s, acc),
+                }
+            }
+            /// Adds the terminal contribution.
+            #[inline]
+            pub fn terminal(&self, s: &TerminalView<'_, NP>, acc: &mut Accumulator) {
+                match self {
+                    $(TaskTerm::$variant(t) => Term::<NP>::terminal(t, s, acc),)*
+                    TaskTerm::Custom(t) => t.terminal(s, acc),
+                }
+            }
+            /// Checks the term against the system's sizes.
+            pub fn validate(&self, dims: Dims) -> Result<()> {
+                match self {
+                    $(TaskTerm::$variant(t) => Term::<NP>::validate(t, dims),)*
+                    TaskTerm::Custom(t) => t.validate(dims),
+                }
+            }
+            /// What its [`sample`](Self::sample) reads besides the inputs and its radii.
+            pub(crate) fn reads(&self) -> Reads {
+                match self {
+                    $(TaskTerm::$variant(_) => Reads { $($reads: true,)* ..Reads::default() },)*
+                    TaskTerm::Custom(_) => Reads {
+                        states: true,
+                        previous_input: true,
+                    },
+                }
             }
         }
     };
+}
+
+builtin_terms! {
+    /// [`TerminalKernel`].
+    Kernel(TerminalKernel) reads [],
+    /// [`TubePeak`].
+    TubePeak(TubePeak) reads [],
+    /// [`InputLimits`].
+    InputLimits(InputLimits) reads [],
+    /// [`StateLimits`].
+    StateLimits(StateLimits) reads [states],
+    /// [`Obstacles`].
+    Obstacles(Obstacles) reads [states],
+    /// [`Goal`].
+    Goal(Goal) reads [],
+    /// [`ViaPoint`].
+    ViaPoint(ViaPoint) reads [states],
+    /// [`Effort`].
+    Effort(Effort) reads [],
+    /// [`Smoothness`].
+    Smoothness(Smoothness) reads [previous_input],
 }
 
 impl<const NP: usize> TaskTerm<NP> {
@@ -934,57 +786,9 @@ impl<const NP: usize> TaskTerm<NP> {
     pub fn custom(term: impl Term<NP> + 'static) -> Self {
         TaskTerm::Custom(Arc::new(term))
     }
-    /// The term's name.
-    pub fn name(&self) -> &str {
-        dispatch!(self, t => Term::<NP>::name(t))
-    }
-    /// The radii it reads.
-    pub fn channels(&self, dims: Dims) -> Channels {
-        dispatch!(self, t => Term::<NP>::channels(t, dims))
-    }
-    /// Adds this sample's contribution.
-    #[inline]
-    pub fn sample(&self, s: &SampleView<'_>, acc: &mut Accumulator) {
-        dispatch!(self, t => Term::<NP>::sample(t, s, acc))
-    }
-    /// Adds the terminal contribution.
-    #[inline]
-    pub fn terminal(&self, s: &TerminalView<'_, NP>, acc: &mut Accumulator) {
-        dispatch!(self, t => Term::<NP>::terminal(t, s, acc))
-    }
-    /// Checks the term against the system's sizes.
-    pub fn validate(&self, dims: Dims) -> Result<()> {
-        dispatch!(self, t => Term::<NP>::validate(t, dims))
-    }
     /// True for two terms of the same kind (built-ins by variant; custom terms never).
     fn same_kind(&self, other: &Self) -> bool {
-        !matches!(self, TaskTerm::Custom(_))
-            && std::mem::discriminant(self) == std::mem::discriminant(other)
-    }
-}
-
-macro_rules! into_term {
-    ($($t:ident),*) => {$(
-        impl<const NP: usize> From<$t> for TaskTerm<NP> {
-            fn from(t: $t) -> Self {
-                TaskTerm::$t(t)
-            }
-        }
-    )*};
-}
-into_term!(
-    TubePeak,
-    InputLimits,
-    StateLimits,
-    Obstacles,
-    Goal,
-    ViaPoint,
-    Effort,
-    Smoothness
-);
-impl<const NP: usize> From<TerminalKernel> for TaskTerm<NP> {
-    fn from(t: TerminalKernel) -> Self {
-        TaskTerm::Kernel(t)
+        self.kind() != TermKind::Custom && self.kind() == other.kind()
     }
 }
 
@@ -1043,250 +847,11 @@ impl<const NP: usize> Task<NP> {
             _ => None,
         })
     }
-    /// For a task that reads only the inputs' bound `|u_i| + α_i` on its samples — terminal
-    /// kernels and goals (nothing per sample), at most one tube peak and at most one set of
-    /// *symmetric* input limits, as the paper's tasks and the receding-horizon cycles
-    /// ([`crate::mpc`]) — `Some(limits)` (`None` inside when there are no limits): the
-    /// scoring paths then fold the per-sample work into one pass over the inputs (the same
-    /// operations as the terms, so the same numbers bit for bit) and set the accumulators with
-    /// [`Tally::set_input_bound`]. `None` for any other task.
-    pub fn input_bound_only(&self) -> Option<Option<&[f64]>> {
-        let (mut peaks, mut limits) = (0, None);
-        for t in &self.terms {
-            match t {
-                TaskTerm::Kernel(_) | TaskTerm::Goal(_) => {}
-                TaskTerm::TubePeak(_) => peaks += 1,
-                TaskTerm::InputLimits(l) if limits.is_none() => {
-                    limits = Some(l.0.symmetric_limits()?)
-                }
-                _ => return None,
-            }
-        }
-        (peaks <= 1).then_some(limits)
-    }
     /// Checks every term against the system's sizes.
     ///
     /// Errors: [`Error::Zero`] for a task without any cost term is *not* raised: a pure
     /// feasibility task is allowed (its objective is 0).
     pub fn validate(&self, dims: Dims) -> Result<()> {
         self.terms.iter().try_for_each(|t| t.validate(dims))
-    }
-}
-
-/// A small buffer written on every sample, with a cache line of padding on both sides: the
-/// tallies of the rayon workers are made one after another, and unpadded their few-byte
-/// buffers shared cache lines across threads (measured: the mass's generic path on 2 threads
-/// at 0.64× of the unpadded-free layout before the task layer).
-#[derive(Debug, Clone)]
-struct Padded<T> {
-    v: Vec<T>,
-    pad: usize,
-    len: usize,
-}
-
-impl<T: Clone> Padded<T> {
-    fn new(value: T, len: usize) -> Self {
-        let pad = 64usize.div_ceil(std::mem::size_of::<T>().max(1));
-        Self {
-            v: vec![value; len + 2 * pad],
-            pad,
-            len,
-        }
-    }
-}
-
-impl<T> std::ops::Deref for Padded<T> {
-    type Target = [T];
-    #[inline(always)]
-    fn deref(&self) -> &[T] {
-        &self.v[self.pad..self.pad + self.len]
-    }
-}
-
-impl<T> std::ops::DerefMut for Padded<T> {
-    #[inline(always)]
-    fn deref_mut(&mut self) -> &mut [T] {
-        &mut self.v[self.pad..self.pad + self.len]
-    }
-}
-
-/// Scores one rollout sample by sample: the tube radii each term asks for, then every term's
-/// [`Accumulator`]. Shared by every scoring path that sees the rollout's dual numbers (the
-/// generic, hand and lanes paths) and by [`Problem::evaluate`](crate::Problem::evaluate).
-/// Allocates only when made.
-#[derive(Debug, Clone)]
-pub struct Tally<const NP: usize> {
-    /// Some term reads the state values (`false`: they are not copied per sample).
-    read_x: bool,
-    /// Some term reads the previous input.
-    read_prev: bool,
-    want_x: Vec<bool>,
-    want_u: Vec<bool>,
-    x: Padded<f64>,
-    u: Padded<f64>,
-    u_prev: Padded<f64>,
-    xr: Padded<f64>,
-    ur: Padded<f64>,
-    pi: Padded<[f64; NP]>,
-    acc: Padded<Accumulator>,
-    ts: f64,
-    skip: usize,
-    shape: TubeShape,
-}
-
-impl<const NP: usize> Tally<NP> {
-    /// A tally for `task` on a system of sizes `dims`, time step `ts`, radii of shape `shape`
-    /// forced to 0 on the first `tube_skip` samples.
-    pub fn new(task: &Task<NP>, dims: Dims, ts: f64, tube_skip: usize, shape: TubeShape) -> Self {
-        let (mut want_x, mut want_u) = (vec![false; dims.nx], vec![false; dims.nu]);
-        for t in task.terms() {
-            let c = t.channels(dims);
-            for k in c.states {
-                want_x[k] = true;
-            }
-            for k in c.inputs {
-                want_u[k] = true;
-            }
-        }
-        let any = |f: fn(&TaskTerm<NP>) -> bool| task.terms().iter().any(f);
-        Self {
-            read_x: any(|t| {
-                !matches!(
-                    t,
-                    TaskTerm::Kernel(_)
-                        | TaskTerm::TubePeak(_)
-                        | TaskTerm::InputLimits(_)
-                        | TaskTerm::Goal(_)
-                        | TaskTerm::Effort(_)
-                        | TaskTerm::Smoothness(_)
-                )
-            }),
-            read_prev: any(|t| matches!(t, TaskTerm::Smoothness(_) | TaskTerm::Custom(_))),
-            want_x,
-            want_u,
-            x: Padded::new(0.0, dims.nx),
-            u: Padded::new(0.0, dims.nu),
-            u_prev: Padded::new(0.0, dims.nu),
-            xr: Padded::new(f64::NAN, dims.nx),
-            ur: Padded::new(f64::NAN, dims.nu),
-            pi: Padded::new([0.0; NP], dims.nx),
-            acc: Padded::new(Accumulator::default(), task.terms().len()),
-            ts,
-            skip: tube_skip,
-            shape,
-        }
-    }
-    /// Start a new rollout, with radii of shape `shape`.
-    #[inline]
-    pub fn reset(&mut self, shape: TubeShape) {
-        self.shape = shape;
-        self.acc.fill(Accumulator::default());
-    }
-    /// Sample `i` at time `t` with states `x` and inputs `u` as dual numbers (tangents: the
-    /// rows of `Π_i` and `Θ_i`).
-    #[inline(always)]
-    pub fn sample_duals(
-        &mut self,
-        task: &Task<NP>,
-        unc: &Uncertainty<NP>,
-        i: usize,
-        t: f64,
-        x: impl Iterator<Item = Dual<NP>>,
-        u: impl Iterator<Item = Dual<NP>>,
-    ) {
-        let tube = i >= self.skip;
-        for (k, v) in x.enumerate() {
-            if !self.read_x {
-                break;
-            }
-            self.x[k] = v.re;
-            if self.want_x[k] {
-                self.xr[k] = if tube {
-                    unc.radius(self.shape, &v.eps)
-                } else {
-                    0.0
-                };
-            }
-        }
-        for (k, v) in u.enumerate() {
-            self.u[k] = v.re;
-            if self.want_u[k] {
-                self.ur[k] = if tube {
-                    unc.radius(self.shape, &v.eps)
-                } else {
-                    0.0
-                };
-            }
-        }
-        self.visit(task, i, t);
-    }
-    /// Run the terms on the values and radii in place.
-    #[inline(always)]
-    fn visit(&mut self, task: &Task<NP>, i: usize, t: f64) {
-        if i == 0 && self.read_prev {
-            self.u_prev.copy_from_slice(&self.u);
-        }
-        let view = SampleView {
-            i,
-            t,
-            ts: self.ts,
-            x: &self.x,
-            u: &self.u,
-            u_prev: &self.u_prev,
-            x_radius: &self.xr,
-            u_radius: &self.ur,
-        };
-        for (term, acc) in task.terms().iter().zip(self.acc.iter_mut()) {
-            term.sample(&view, acc);
-        }
-        if self.read_prev {
-            self.u_prev.copy_from_slice(&self.u);
-        }
-    }
-    /// For a task of [`Task::input_bound_only`], whose samples a scoring path folded itself:
-    /// the tube peak's cost is `peak = max_{t,i} (|u_i| + α_i)`, the input limits' violation
-    /// `integral = Σ_t Σ_i (|u_i| + α_i − u_max,i)₊ / u_max,i`.
-    #[inline]
-    pub fn set_input_bound(&mut self, task: &Task<NP>, peak: f64, integral: f64) {
-        for (term, acc) in task.terms().iter().zip(self.acc.iter_mut()) {
-            match term {
-                TaskTerm::TubePeak(_) => acc.cost = peak,
-                TaskTerm::InputLimits(_) => acc.violation = integral,
-                _ => {}
-            }
-        }
-    }
-    /// The terminal contributions with the final state `x` (duals: tangents = `Π(t_f)`) at
-    /// time `t`, then `(objective, violation)`: the sums over the terms.
-    #[inline]
-    pub fn finish(
-        &mut self,
-        task: &Task<NP>,
-        unc: &Uncertainty<NP>,
-        t: f64,
-        x: impl Iterator<Item = Dual<NP>>,
-    ) -> (f64, f64) {
-        for ((k, v), row) in x.enumerate().zip(self.pi.iter_mut()) {
-            self.x[k] = v.re;
-            *row = v.eps;
-        }
-        let view = TerminalView {
-            t,
-            x: &self.x,
-            pi: &self.pi,
-            uncertainty: unc,
-            shape: self.shape,
-        };
-        let (mut objective, mut violation) = (0.0, 0.0);
-        for (term, acc) in task.terms().iter().zip(self.acc.iter_mut()) {
-            term.terminal(&view, acc);
-            objective += acc.cost;
-            violation += acc.violation;
-        }
-        (objective, violation)
-    }
-    /// Per-term accumulators of the last rollout (in task order).
-    pub fn accumulators(&self) -> &[Accumulator] {
-        &self.acc
     }
 }
