@@ -1,6 +1,8 @@
 //! Every fast scoring path against the generic AD path (the oracle): Π, Θ, the tube radii and
 //! the score agree to 1e-12 relative, on the mass, the UR10e, the spring chain and a system
-//! without the docs/DESIGN.md §9.5 structure (the PID pendulum, for which the fast paths refuse).
+//! without the docs/DESIGN.md §9.5 structure (the PID pendulum, for which the fast paths refuse);
+//! and every kind of task term (each built-in and a user's) on every path that scores it, with
+//! one example per kind required by an exhaustive match (`examples`).
 
 #![allow(clippy::needless_range_loop)]
 
@@ -17,7 +19,10 @@ use sensitivity_tubes::rbd::dh::{
 use sensitivity_tubes::robots::spring_chain;
 use sensitivity_tubes::robots::ur::ur10e;
 use sensitivity_tubes::scoring::{AffineModel, Path, Score, Scorer};
-use sensitivity_tubes::task::{InputLimits, StateLimits, TerminalKernel, TubePeak};
+use sensitivity_tubes::task::{
+    Channels, Effort, Goal, InputLimits, Obstacle, Obstacles, Smoothness, StateLimits, TermKind,
+    TerminalKernel, TerminalView, TubePeak, ViaPoint, at_end, per_sample,
+};
 use sensitivity_tubes::{
     Boundary, ClosedLoop, CurveFamily, Dual, Error, Integrator, KernelNorm, Problem, Real,
     SplineBasis, Tangent, TaskTerm, Trajectory, TubeShape, Uncertainty, rollout, rollout_with,
@@ -462,4 +467,200 @@ fn a_non_finite_candidate_scores_as_diverged_and_leaves_its_block_alone() {
             assert!((x.objective - y.objective).abs() <= TOL * y.objective);
         }
     }
+}
+
+/// Examples of every kind of task term on the mass (3 inputs, 6 states), each with whether the
+/// affine path scores it. The match is exhaustive: a new kind of term does not compile here
+/// until it has examples, which
+/// [`every_kind_of_term_scores_alike_on_every_path_that_scores_it`] then checks.
+fn examples(kind: TermKind) -> Vec<(TaskTerm<2>, bool)> {
+    let obstacles = |obstacles| Obstacles::new([0, 1, 2], obstacles);
+    let sphere = |center, radius| Obstacle::Sphere { center, radius };
+    match kind {
+        TermKind::Kernel => vec![
+            (TerminalKernel::new(KernelNorm::Frobenius).into(), true),
+            (
+                TerminalKernel {
+                    norm: KernelNorm::Spectral,
+                    weight: 0.5,
+                }
+                .into(),
+                true,
+            ),
+        ],
+        TermKind::TubePeak => vec![(TubePeak.into(), true)],
+        TermKind::InputLimits => vec![
+            (
+                InputLimits::symmetric(vec![14.0, 15.0, 16.0])
+                    .unwrap()
+                    .into(),
+                true,
+            ),
+            (
+                InputLimits::new(vec![-10.0, -16.0, -12.0], vec![16.0, 14.0, 16.0])
+                    .unwrap()
+                    .into(),
+                false,
+            ),
+        ],
+        TermKind::StateLimits => vec![
+            (
+                StateLimits::symmetric(vec![1.2, 3.1, 1.1, 1.0, 1.5, 0.6])
+                    .unwrap()
+                    .into(),
+                true,
+            ),
+            (
+                StateLimits::new(
+                    vec![-0.1, -0.2, -1.1, -1.0, -1.5, -0.6],
+                    vec![1.2, 3.1, 0.1, f64::INFINITY, 1.5, 0.6],
+                )
+                .unwrap()
+                .into(),
+                false,
+            ),
+        ],
+        TermKind::Obstacles => vec![
+            (
+                obstacles(vec![
+                    sphere([0.33, 1.0, -0.33], 0.3),
+                    Obstacle::Aabb {
+                        min: [0.5, 1.8, -0.9],
+                        max: [0.9, 2.2, -0.5],
+                    },
+                ])
+                .into(),
+                true,
+            ),
+            (
+                Obstacles {
+                    clearance: 0.05,
+                    ..obstacles(vec![
+                        sphere([0.67, 2.0, -0.67], 0.2),
+                        sphere([3.0, 0.0, 2.0], 0.5),
+                    ])
+                }
+                .into(),
+                true,
+            ),
+        ],
+        TermKind::Goal => vec![(
+            Goal {
+                states: vec![0, 1],
+                target: vec![1.0, 3.0],
+                weight: 2.0,
+            }
+            .into(),
+            true,
+        )],
+        TermKind::ViaPoint => vec![(
+            ViaPoint {
+                time: 2.5,
+                states: vec![0, 2],
+                target: vec![0.5, -0.2],
+                weight: 1.0,
+            }
+            .into(),
+            false,
+        )],
+        TermKind::Effort => vec![(Effort { weight: 1e-3 }.into(), true)],
+        TermKind::Smoothness => vec![(Smoothness { weight: 1e-2 }.into(), false)],
+        TermKind::Custom => vec![
+            (
+                TaskTerm::custom(per_sample("floor", Channels::states([2]), |s| {
+                    (0.0, (s.x_radius[2] - s.x[2] - 1.05).max(0.0))
+                })),
+                false,
+            ),
+            (
+                TaskTerm::custom(at_end("end speed", |v: &TerminalView<'_, 2>| {
+                    (v.x[3] * v.x[3] + v.x[4] * v.x[4], 0.0)
+                })),
+                false,
+            ),
+        ],
+    }
+}
+
+/// Scores of `pb` by a scorer made for `path`, and the path it used with its fallback reason.
+fn scores_by<Sys: ClosedLoop<NP>, const NP: usize>(
+    pb: &Problem<Sys, NP>,
+    path: Path,
+    shape: TubeShape,
+    cands: &[f64],
+) -> (Vec<Score>, Path, Option<String>) {
+    let scorer = Scorer::new(pb, path).unwrap();
+    let mut s = vec![Score::DIVERGED; cands.len() / pb.family().n_free()];
+    scorer.score_batch(shape, 1e3, cands, &mut s).unwrap();
+    (s, scorer.path(), scorer.fallback().map(str::to_owned))
+}
+
+/// Every kind of term ([`TermKind::ALL`], by the examples of [`examples`]) beside the paper's
+/// task with limits at the candidates' median peak, on every path that scores it, against the
+/// generic (AD) path, under the hyperbox and a superquadric: the hand path to 1e-12, lanes bit
+/// for bit as hand, the affine path to 1e-12 exactly where the example says it scores the term
+/// (and elsewhere it falls back to lanes, naming the term), and the user's way,
+/// `Problem::evaluate` (a stored rollout on the directly evaluated basis), to 1e-9. Every
+/// generic score is finite: a term that reads a state or previous input its line of the term
+/// table does not name reads NaN there.
+#[test]
+fn every_kind_of_term_scores_alike_on_every_path_that_scores_it() {
+    let mut base = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    let c = candidates(&base, 13, 0.6, 8); // not a multiple of either lane count
+    median_limits(&mut base, &c);
+    let n = base.family().n_free();
+    let samples = base.grid().samples as f64;
+    let close = |a: f64, b: f64, scale: f64, tol: f64| (a - b).abs() <= tol * (a.abs() + scale);
+    let mut checked = 0;
+    for &kind in TermKind::ALL {
+        let examples = examples(kind);
+        assert!(!examples.is_empty(), "{kind:?} has no example");
+        for (term, affine) in examples {
+            assert_eq!(term.kind(), kind);
+            let what = format!("{kind:?} {term:?}");
+            let pb = base.to_builder().set(term.clone()).build().unwrap();
+            for shape in [TubeShape::Hyperbox, TubeShape::superquadric(50.0).unwrap()] {
+                let (g, _, _) = scores_by(&pb, Path::Generic, shape, &c);
+                assert!(g.iter().all(|s| s.cost.is_finite()), "{what}: {g:?}");
+                let agree = |x: &[Score], path: &str| {
+                    for (i, (x, y)) in x.iter().zip(&g).enumerate() {
+                        assert!(
+                            close(x.objective, y.objective, 0.0, TOL)
+                                && close(x.violation, y.violation, samples, TOL)
+                                && x.feasible() == y.feasible(),
+                            "{what} {shape} {path} candidate {i}: {x:?} vs {y:?}"
+                        );
+                    }
+                };
+                let (h, _, _) = scores_by(&pb, Path::Hand, shape, &c);
+                agree(&h, "hand");
+                let (l, _, _) = scores_by(&pb, Path::Lanes, shape, &c);
+                assert_eq!(l, h, "{what} {shape}: lanes bit for bit as hand");
+                let (a, used, fallback) = scores_by(&pb, Path::Affine, shape, &c);
+                if affine {
+                    assert_eq!((used, &fallback), (Path::Affine, &None), "{what}");
+                    agree(&a, "affine");
+                } else {
+                    assert_eq!(used, Path::Lanes, "{what}");
+                    let why = fallback.unwrap_or_default();
+                    assert!(why.contains(term.name()), "{what}: {why}");
+                    assert_eq!(a, l, "{what} {shape}: the fallback is lanes");
+                }
+                for (i, free) in c.chunks(n).enumerate().take(3) {
+                    let curve = pb.family().curve(free).unwrap();
+                    let ev = pb.evaluate(&curve, &[shape]).unwrap();
+                    assert!(
+                        close(ev.cost, g[i].objective, 0.0, 1e-9)
+                            && close(ev.violation, g[i].violation, 1.0, 1e-9),
+                        "{what} {shape} Problem::evaluate candidate {i}: {} {} vs {:?}",
+                        ev.cost,
+                        ev.violation,
+                        g[i]
+                    );
+                }
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked >= 2 * TermKind::ALL.len());
 }
