@@ -252,7 +252,8 @@ impl Scalar for f64 {
 /// build targets AVX2 (this repository's `.cargo/config.toml` builds for the host CPU, AVX-512
 /// off), else 2 (one SSE2 register). Measured on the UR10e hand tangent (README): 8 lanes
 /// (AVX-512) are no faster than 4 (1,223 against 1,212 ns per candidate and step), and 4
-/// lanes without AVX2 are slower than one candidate at a time.
+/// lanes without AVX2 are slower than one candidate at a time. This is the crate's one public
+/// lane count; the affine scoring path's blocks of 8 candidates are private to its kernel.
 #[cfg(target_feature = "avx2")]
 pub const LANES: usize = 4;
 /// Candidates scored together in one batch of [`Lanes`] (see the AVX2 build's documentation).
