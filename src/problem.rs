@@ -110,7 +110,7 @@ impl<Sys: ClosedLoop<NP>, const NP: usize> ProblemBuilder<Sys, NP> {
     }
 }
 
-/// How one reference fares on a [`Problem`].
+/// How one reference fares on a [`Problem`]: what [`Problem::evaluate`] returns.
 #[derive(Debug, Clone)]
 pub struct Evaluation<const NP: usize> {
     /// The nominal rollout with its sensitivity.
