@@ -11,8 +11,11 @@
 mod common;
 
 use clap::Parser;
-use sensitivity_tubes::mpc::{Disturbance, PlantSet};
+use sensitivity_tubes::eval::harness::{
+    Comparison, Disturbance, HarnessConfig, PlantSet, offline_plans,
+};
 use sensitivity_tubes::paper::mass;
+use sensitivity_tubes::record::online::MpcDrawing;
 use sensitivity_tubes::task::{Effort, Obstacle, Obstacles};
 use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::json;
@@ -113,15 +116,15 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     };
     println!("pulse back-off on z: {pulse_back_off:.4} N");
     // the offline plans, robust and nominal, that every mode starts from
-    let plans = common::offline_plans(
+    let plans = offline_plans(
         &pb,
         &[0.0, 0.0, pulse_back_off],
         !args.first_order,
         args.offline_iterations,
         args.online.seed,
-        "N",
     )?;
-    let (robust, nominal) = (&plans.robust, &plans.nominal);
+    common::print_offline(&plans, "N");
+    let robust = &plans.robust;
 
     let cycle = common::CycleArgs {
         period: args.period,
@@ -131,11 +134,9 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         sigma: args.sigma,
         min_horizon: args.min_horizon,
     };
-    let cfg = args.online.config(
-        &cycle,
-        vec![0, 1, 2],
-        vec![obstacles.clone()],
-        Disturbance {
+    let cfg = HarnessConfig {
+        obstacles: vec![obstacles.clone()],
+        disturbance: Disturbance {
             pulse: (args.pulse != 0.0).then(|| {
                 (
                     args.pulse_at[0],
@@ -145,26 +146,28 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             }),
             step: None,
         },
-        plans.back_off.clone(),
-    );
+        ..args
+            .online
+            .config(&cycle, vec![0, 1, 2], plans.back_off.clone())
+    };
     let plants = PlantSet::uniform(&pb, args.plants, args.online.seed)?;
     let mut rec = args.online.recorder(&args.out)?;
     let shown = args.plants; // the first vertex
     let limits = vec![limit; 3];
-    let (rows, modes) = common::run_modes(
-        &pb,
-        robust,
-        nominal,
-        &plants,
-        &cfg,
-        args.online.seed,
-        rec.as_mut(),
-        shown,
-        &limits,
-        true,
-        |x: &[f64]| [x[0], x[1], x[2]],
-        |tr: &sensitivity_tubes::Trajectory<2>| mass::position_tube(tr, pb.uncertainty()),
-    )?;
+    let comparison = Comparison {
+        problem: &pb,
+        plans: &plans,
+        plants: &plants,
+        config: &cfg,
+        seed: args.online.seed,
+        shown: rec.is_some().then_some(shown),
+    };
+    let drawing = MpcDrawing {
+        limits: &limits,
+        point3d: &|x: &[f64]| [x[0], x[1], x[2]],
+        tube3d: &|tr: &sensitivity_tubes::Trajectory<2>| mass::position_tube(tr, pb.uncertainty()),
+    };
+    let rows = common::run_and_record(&comparison, rec.as_mut(), &drawing)?;
     println!();
     println!(
         "3D mass, +-25 %, |u| <= {limit} N, two spheres r = {} m, pulse {} N at {:?} s, T_r = {} s, {} plants",
@@ -174,7 +177,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         args.period,
         plants.len()
     );
-    common::print_modes(&rows, "N", true);
+    common::print_modes(&rows, "N");
     let extra = json!({
         "pulse": {"force_n": args.pulse, "start_s": args.pulse_at[0], "duration_s": args.pulse_at[1], "axis": "z"},
         "offline_plan": {"cost": robust.score.objective, "feasible": robust.feasible, "shape": TubeShape::Hyperbox.name()},
@@ -182,7 +185,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     });
     let summary = args
         .online
-        .summary(&cycle, limit, threads, &plans, &modes, extra);
+        .summary(&cycle, limit, threads, &plans, &rows.to_json(), extra);
     common::write_summary(&args.summary, &summary)?;
     println!("summary: {}", args.summary);
     args.online.finish(rec)

@@ -10,11 +10,12 @@
 mod common;
 
 use clap::Parser;
-use sensitivity_tubes::mpc::{Disturbance, PlantSet};
+use sensitivity_tubes::eval::harness::{Comparison, PlantSet, offline_plans};
 use sensitivity_tubes::paper::arm::{PointToPoint, point_to_point};
 use sensitivity_tubes::paper::ur::{self as paper, UR_Q0, UR_QF};
 use sensitivity_tubes::rbd::urdf;
 use sensitivity_tubes::rbd::{tip_pose, tip_tube};
+use sensitivity_tubes::record::online::MpcDrawing;
 use sensitivity_tubes::robots::serial_arm::{ArmLoop, Parameter, Payload};
 use sensitivity_tubes::{ClosedLoop, Integrator, Problem, TubeShape, Uncertainty};
 use serde_json::json;
@@ -125,15 +126,15 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     };
     let pb = problem(&args, limit)?;
 
-    let plans = common::offline_plans(
+    let plans = offline_plans(
         &pb,
         &[0.0; 6],
         !args.first_order,
         args.offline_iterations,
         args.online.seed,
-        "Nm",
     )?;
-    let (robust, nominal) = (&plans.robust, &plans.nominal);
+    common::print_offline(&plans, "Nm");
+    let robust = &plans.robust;
 
     let cycle = common::CycleArgs {
         period: args.period,
@@ -143,31 +144,29 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         sigma: args.sigma,
         min_horizon: args.min_horizon,
     };
-    let cfg = args.online.config(
-        &cycle,
-        (0..6).collect(),
-        vec![],
-        Disturbance::default(),
-        plans.back_off.clone(),
-    );
+    let cfg = args
+        .online
+        .config::<7>(&cycle, (0..6).collect(), plans.back_off.clone());
     let plants = PlantSet::uniform(&pb, args.plants, args.online.seed)?;
     let mut rec = args.online.recorder(&args.out)?;
     let shown = args.plants; // the first vertex
     let limits = vec![limit; pb.system().dims().nu];
-    let (rows, modes) = common::run_modes(
-        &pb,
-        robust,
-        nominal,
-        &plants,
-        &cfg,
-        args.online.seed,
-        rec.as_mut(),
-        shown,
-        &limits,
-        false,
-        |x: &[f64]| tip_pose(pb.system().model(), &x[..6]).translation,
-        |tr: &sensitivity_tubes::Trajectory<7>| tip_tube(pb.system().model(), tr, pb.uncertainty()),
-    )?;
+    let comparison = Comparison {
+        problem: &pb,
+        plans: &plans,
+        plants: &plants,
+        config: &cfg,
+        seed: args.online.seed,
+        shown: rec.is_some().then_some(shown),
+    };
+    let drawing = MpcDrawing {
+        limits: &limits,
+        point3d: &|x: &[f64]| tip_pose(pb.system().model(), &x[..6]).translation,
+        tube3d: &|tr: &sensitivity_tubes::Trajectory<7>| {
+            tip_tube(pb.system().model(), tr, pb.uncertainty())
+        },
+    };
+    let rows = common::run_and_record(&comparison, rec.as_mut(), &drawing)?;
     println!();
     println!(
         "UR10e, link masses +-20 %, payload {} +- {} kg, |tau| <= {limit:.2} Nm, T_r = {} s, {} plants",
@@ -176,7 +175,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         args.period,
         plants.len()
     );
-    common::print_modes(&rows, "Nm", false);
+    common::print_modes(&rows, "Nm");
     let extra = json!({
         "payload_kg": {"nominal": args.payload[0], "half_width": args.payload[1]},
         "offline_plan": {"cost": robust.score.objective, "feasible": robust.feasible},
@@ -184,7 +183,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     });
     let summary = args
         .online
-        .summary(&cycle, limit, threads, &plans, &modes, extra);
+        .summary(&cycle, limit, threads, &plans, &rows.to_json(), extra);
     common::write_summary(&args.summary, &summary)?;
     println!("summary: {}", args.summary);
     args.online.finish(rec)

@@ -18,6 +18,7 @@ use clap::Parser;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use sensitivity_tubes::dynamic::ArmProblem;
+use sensitivity_tubes::eval::stats::median;
 use sensitivity_tubes::paper::arm::PointToPoint;
 use sensitivity_tubes::paper::{mass, ur as paper};
 use sensitivity_tubes::rbd::urdf;
@@ -284,11 +285,6 @@ fn measure(
 /// the two are measured alternately and the medians reported.
 const ROUNDS: usize = 5;
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
 /// 1 thread against `all` threads in [`ROUNDS`] alternating rounds: the median rates and the
 /// median of the per-round speed-ups.
 fn measure_pair(
@@ -300,8 +296,8 @@ fn measure_pair(
 ) -> Result<(f64, f64, f64), Box<dyn std::error::Error>> {
     let rates = measure_rounds(problem, path, batch, &[1, all], seconds, ROUNDS)?;
     let col = |j: usize| rates.iter().map(|r| r[j]).collect::<Vec<_>>();
-    let ratio = rates.iter().map(|r| r[1] / r[0]).collect();
-    Ok((median(col(0)), median(col(1)), median(ratio)))
+    let ratio: Vec<f64> = rates.iter().map(|r| r[1] / r[0]).collect();
+    Ok((median(&col(0)), median(&col(1)), median(&ratio)))
 }
 
 /// Measure `problem` on every path it supports, 1 thread and all threads; one JSON object per

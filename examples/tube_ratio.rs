@@ -27,6 +27,7 @@ mod common;
 
 use clap::Parser;
 use common::ModelArg;
+use sensitivity_tubes::eval::stats::{QuantileRule, quantile_sorted};
 use sensitivity_tubes::problem::{RandomReferenceConfig, random_references};
 use sensitivity_tubes::tube::volume_ratio;
 use sensitivity_tubes::{Integrator, TubeShape};
@@ -71,14 +72,6 @@ struct Summary {
     mean: f64,
 }
 
-/// The `p`-quantile of sorted data by linear interpolation (R type 7).
-fn quantile(sorted: &[f64], p: f64) -> f64 {
-    let h = p * (sorted.len() - 1) as f64;
-    let lo = h.floor() as usize;
-    let hi = (lo + 1).min(sorted.len() - 1);
-    sorted[lo] + (h - lo as f64) * (sorted[hi] - sorted[lo])
-}
-
 fn summarise(mut v: Vec<f64>) -> Option<Summary> {
     if v.is_empty() {
         return None;
@@ -86,9 +79,9 @@ fn summarise(mut v: Vec<f64>) -> Option<Summary> {
     v.sort_by(f64::total_cmp);
     Some(Summary {
         min: v[0],
-        q1: quantile(&v, 0.25),
-        median: quantile(&v, 0.5),
-        q3: quantile(&v, 0.75),
+        q1: quantile_sorted(&v, 0.25, QuantileRule::Linear),
+        median: quantile_sorted(&v, 0.5, QuantileRule::Linear),
+        q3: quantile_sorted(&v, 0.75, QuantileRule::Linear),
         max: v[v.len() - 1],
         mean: v.iter().sum::<f64>() / v.len() as f64,
     })

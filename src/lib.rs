@@ -27,9 +27,10 @@
 //!   differentiation, a system's hand-written tangent (docs/DESIGN.md §9.5), or superposition
 //!   for closed loops affine in the reference;
 //! * [`planner`]: the gradient-free sampling planner (MPPI with covariance adaptation);
-//! * [`eval`]: Monte Carlo validation of the tubes and certification on fresh draws;
-//! * [`mpc`]: the planner online, replanning in a receding horizon, and a harness that runs
-//!   many true plants through it;
+//! * [`online`]: the controller a robot runs, [`online::Mpc`]: the planner online,
+//!   replanning in a receding horizon from the measured state;
+//! * [`eval`]: Monte Carlo validation of the tubes, certification on fresh draws, and the
+//!   closed-loop harness that runs many true plants through the online controller;
 //! * [`record`]: MCAP logs for Foxglove, and a plan sampled on the controller's clock with its
 //!   tubes, as CSV or JSON;
 //! * [`dynamic`]: the front door for sizes known at run time only: a URDF arm's problem
@@ -51,7 +52,7 @@ pub mod dynamic;
 pub mod error;
 pub mod eval;
 mod linalg;
-pub mod mpc;
+pub mod online;
 pub mod paper;
 pub mod planner;
 pub mod problem;

@@ -217,7 +217,7 @@ impl BasisTable {
     /// [`BasisTable::new`], shared: the last [`SHARED_TABLES`] tables made on this thread are
     /// kept and handed out again for the same basis, horizon and step. A table is a pure
     /// function of those, so this only saves time (the receding-horizon cycles of one window
-    /// length, [`crate::mpc`], tabulate their basis once instead of twice per cycle).
+    /// length, [`crate::online`], tabulate their basis once instead of twice per cycle).
     pub fn shared(basis: &SplineBasis, tf: f64, step: f64) -> Result<Arc<Self>> {
         type Key = (usize, usize, u64, u64);
         thread_local! {

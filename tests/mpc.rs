@@ -1,8 +1,10 @@
 //! The receding-horizon loop and its harness, checked against the full-horizon rollout they
 //! cut into pieces.
 
-use sensitivity_tubes::mpc::{
-    self, Disturbance, Mode, MpcConfig, PlantSet, Schedule, StartAt, cycle_problem,
+use sensitivity_tubes::eval::harness::{self, Disturbance, HarnessConfig, Mode, PlantSet};
+use sensitivity_tubes::eval::stats;
+use sensitivity_tubes::online::{
+    self, Constraints, CycleStart, MpcSettings, Schedule, StartAt, cycle_problem,
 };
 use sensitivity_tubes::paper::mass;
 use sensitivity_tubes::planner::PlannerConfig;
@@ -23,7 +25,19 @@ fn a_started_rollout_is_the_tail_of_the_full_one_and_carries_its_sensitivity() {
     let x0 = full.x_at(k).to_vec();
     // carried sensitivity: the same Π from t0 on
     let pi0: Vec<f64> = full.pi_at(k).iter().flatten().copied().collect();
-    let cp = cycle_problem(&pb, Mode::Tube, &schedule, t0, 5.0, &x0, &[], pi0).unwrap();
+    let cp = cycle_problem(
+        &pb,
+        Constraints::Tube,
+        &schedule,
+        CycleStart {
+            t_switch: t0,
+            t_end: 5.0,
+            x0: &x0,
+            xi0: &[],
+            pi0,
+        },
+    )
+    .unwrap();
     let tail = reference.tail(t0).unwrap();
     let free = cp.family().free_of(&tail).unwrap();
     let curve = cp.family().curve(&free).unwrap();
@@ -46,7 +60,19 @@ fn a_started_rollout_is_the_tail_of_the_full_one_and_carries_its_sensitivity() {
         }
     }
     // Π = 0 at the switch (the default): the states are the same, Π starts from zero
-    let cp0 = cycle_problem(&pb, Mode::Tube, &schedule, t0, 5.0, &x0, &[], Vec::new()).unwrap();
+    let cp0 = cycle_problem(
+        &pb,
+        Constraints::Tube,
+        &schedule,
+        CycleStart {
+            t_switch: t0,
+            t_end: 5.0,
+            x0: &x0,
+            xi0: &[],
+            pi0: Vec::new(),
+        },
+    )
+    .unwrap();
     let part0 = rollout(cp0.system(), &curve, cp0.grid()).unwrap();
     assert!(part0.pi_at(0).iter().flatten().all(|v| *v == 0.0));
     for (a, b) in part0.x.iter().zip(&part.x) {
@@ -62,13 +88,15 @@ fn a_cycle_continues_the_reference_in_force() {
     let t0 = 1.25;
     let cp = cycle_problem(
         &pb,
-        Mode::Tube,
+        Constraints::Tube,
         &schedule,
-        t0,
-        5.0,
-        &[0.0; 6],
-        &[],
-        Vec::new(),
+        CycleStart {
+            t_switch: t0,
+            t_end: 5.0,
+            x0: &[0.0; 6],
+            xi0: &[],
+            pi0: Vec::new(),
+        },
     )
     .unwrap();
     let tail = reference.tail(t0).unwrap();
@@ -103,13 +131,15 @@ fn a_cycle_continues_the_reference_in_force() {
     let mut sched = Schedule::new(reference.clone());
     let w = cycle_problem(
         &pb,
-        Mode::Tube,
+        Constraints::Tube,
         &sched,
-        1.0,
-        2.5,
-        &[0.0; 6],
-        &[],
-        Vec::new(),
+        CycleStart {
+            t_switch: 1.0,
+            t_end: 2.5,
+            x0: &[0.0; 6],
+            xi0: &[],
+            pi0: Vec::new(),
+        },
     )
     .unwrap();
     assert!((w.grid().tf - 1.5).abs() < 1e-12);
@@ -146,7 +176,7 @@ fn a_cycle_continues_the_reference_in_force() {
 #[test]
 fn the_nominal_mode_has_no_tube() {
     let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
-    let nominal = mpc::nominal_problem(&pb).unwrap();
+    let nominal = online::nominal_problem(&pb).unwrap();
     let reference = mass::paper_solution(&mass::RES_SQ).unwrap();
     let ev = nominal
         .evaluate(&reference, &[TubeShape::Hyperbox])
@@ -163,16 +193,24 @@ fn the_harness_is_deterministic_for_any_number_of_plant_threads() {
     let initial = mass::paper_solution(&mass::RES_SQ).unwrap();
     let plants = PlantSet::uniform(&pb, 2, 7).unwrap();
     assert_eq!(plants.len(), 2 + 4);
-    let mut cfg = MpcConfig {
-        period: 1.0,
-        planner: PlannerConfig {
-            samples: 16,
-            max_iterations: 2,
-            sigma0: 0.05,
-            ..PlannerConfig::default()
+    let mut cfg = HarnessConfig {
+        controller: MpcSettings {
+            period: 1.0,
+            planner: PlannerConfig {
+                samples: 16,
+                max_iterations: 2,
+                sigma0: 0.05,
+                ..PlannerConfig::default()
+            },
+            min_horizon: 1.0,
+            window: None,
+            constraints: Constraints::Tube,
+            carry_sensitivity: false,
+            back_off: vec![],
+            goal_states: vec![0, 1, 2],
+            goal_weight: 0.0,
+            guard_switch: false,
         },
-        min_horizon: 1.0,
-        window: None,
         output_states: vec![0, 1, 2],
         obstacles: vec![],
         disturbance: Disturbance {
@@ -181,15 +219,11 @@ fn the_harness_is_deterministic_for_any_number_of_plant_threads() {
         },
         saturate: false,
         plant_threads: 1,
-        carry_sensitivity: false,
-        back_off: vec![],
-        goal_weight: 0.0,
-        guard_switch: false,
         keep_plans: false,
     };
-    let one = mpc::run_plants(&pb, Mode::Tube, &initial, &plants, &cfg, 3).unwrap();
+    let one = harness::run_plants(&pb, Mode::Tube, &initial, &plants, &cfg, 3).unwrap();
     cfg.plant_threads = 2;
-    let two = mpc::run_plants(&pb, Mode::Tube, &initial, &plants, &cfg, 3).unwrap();
+    let two = harness::run_plants(&pb, Mode::Tube, &initial, &plants, &cfg, 3).unwrap();
     for (a, b) in one.iter().zip(&two) {
         assert_eq!(a.parameters, b.parameters);
         assert_eq!(a.u, b.u);
@@ -203,16 +237,16 @@ fn the_harness_is_deterministic_for_any_number_of_plant_threads() {
         }
     }
     assert!(one[2].vertex && !one[1].vertex);
-    let s = mpc::summarise(&one, cfg.period, 0.0);
+    let s = stats::summarise(&one, cfg.controller.period, 0.0);
     assert_eq!(s.plants, 6);
     assert_eq!(s.cycles, 24);
     assert!(s.final_error.1 < 1e-2);
     // the offline mode replans never
-    let off = mpc::run_plants(&pb, Mode::Offline, &initial, &plants, &cfg, 3).unwrap();
+    let off = harness::run_plants(&pb, Mode::Offline, &initial, &plants, &cfg, 3).unwrap();
     assert!(off.iter().all(|o| o.cycles.is_empty()));
     // a period that is not a multiple of the grid step is refused
-    cfg.period = 0.0123;
-    assert!(mpc::run_plants(&pb, Mode::Tube, &initial, &plants, &cfg, 3).is_err());
+    cfg.controller.period = 0.0123;
+    assert!(harness::run_plants(&pb, Mode::Tube, &initial, &plants, &cfg, 3).is_err());
 }
 
 #[test]
@@ -244,23 +278,28 @@ fn the_pulse_back_off_is_the_worst_response_of_the_full_closed_loop() {
     let reference = mass::paper_solution(&mass::RES_SQ).unwrap();
     let ts = pb.grid().ts;
     let p = [7.5, 6.25]; // a vertex of the paper's box
-    let cfg = |pulse: Option<(f64, f64, Vec<f64>)>| MpcConfig {
-        period: 1.0,
-        planner: PlannerConfig::default(),
-        min_horizon: 1.0,
-        window: None,
+    let cfg = |pulse: Option<(f64, f64, Vec<f64>)>| HarnessConfig {
+        controller: MpcSettings {
+            period: 1.0,
+            planner: PlannerConfig::default(),
+            min_horizon: 1.0,
+            window: None,
+            constraints: Constraints::Tube,
+            carry_sensitivity: false,
+            back_off: vec![],
+            goal_states: vec![0, 1, 2],
+            goal_weight: 0.0,
+            guard_switch: false,
+        },
         output_states: vec![0, 1, 2],
         obstacles: vec![],
         disturbance: Disturbance { pulse, step: None },
         saturate: false,
         plant_threads: 1,
-        carry_sensitivity: false,
-        back_off: vec![],
-        goal_weight: 0.0,
-        guard_switch: false,
         keep_plans: false,
     };
-    let run = |pulse| mpc::run_plant(&pb, Mode::Offline, &reference, p, &cfg(pulse), 0).unwrap();
+    let run =
+        |pulse| harness::run_plant(&pb, Mode::Offline, &reference, p, &cfg(pulse), 0).unwrap();
     let free = run(None);
     let start = 0.5 - 0.25 * ts;
     let one = run(Some((start, ts, vec![0.0, 0.0, 1.0])));
@@ -349,7 +388,21 @@ fn a_rebased_affine_model_scores_as_a_fresh_one() {
         let mut x0 = full.x_at(k).to_vec();
         x0[2] += dx;
         let pi0: Vec<f64> = full.pi_at(k).iter().flatten().copied().collect();
-        goal(cycle_problem(&pb, Mode::Tube, &schedule, t0, t0 + 1.5, &x0, &[], pi0).unwrap())
+        goal(
+            cycle_problem(
+                &pb,
+                Constraints::Tube,
+                &schedule,
+                CycleStart {
+                    t_switch: t0,
+                    t_end: t0 + 1.5,
+                    x0: &x0,
+                    xi0: &[],
+                    pi0,
+                },
+            )
+            .unwrap(),
+        )
     };
     let (first, second) = (cycle(200, 0.0), cycle(300, 0.01));
     let m1 = AffineModel::new(&first).unwrap();
@@ -385,13 +438,15 @@ fn a_rebased_affine_model_scores_as_a_fresh_one() {
     let t0 = pb.grid().time(300);
     let short = cycle_problem(
         &pb,
-        Mode::Tube,
+        Constraints::Tube,
         &schedule,
-        t0,
-        t0 + 1.0,
-        full.x_at(300),
-        &[],
-        vec![],
+        CycleStart {
+            t_switch: t0,
+            t_end: t0 + 1.0,
+            x0: full.x_at(300),
+            xi0: &[],
+            pi0: vec![],
+        },
     )
     .unwrap();
     assert!(matches!(

@@ -60,7 +60,7 @@ pub trait ClosedLoop<const NP: usize>: Sync {
     /// (`n_z` rows of `NP`), written into `pi0` (zeros on entry); returns `true` when it wrote
     /// one. The default is the paper's `Π_z(0) = 0` (the initial state does not depend on
     /// `p`) and returns `false`. A receding-horizon cycle that carries the previous plan's
-    /// sensitivity over sets it ([`crate::mpc::StartAt`]).
+    /// sensitivity over sets it ([`crate::online::StartAt`]).
     fn initial_sensitivity(&self, pi0: &mut [f64]) -> bool {
         let _ = pi0;
         false

@@ -285,7 +285,7 @@ struct DrawResult {
 
 /// Draw `index` of the parameters from the stream `mix(seed, index)`: uniform in the box or
 /// zonotope (`s ∈ [−1, 1]^{n_s}`), or `p̄ + L z`, `z ~ N(0, I)`, for a Gaussian. The Monte
-/// Carlo's draws, and the true plants of [`crate::mpc::PlantSet`].
+/// Carlo's draws, and the true plants of [`crate::eval::harness::PlantSet`].
 pub fn draw<const NP: usize>(unc: &Uncertainty<NP>, seed: u64, index: u64) -> [f64; NP] {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(mix(seed, index));
     let ns = unc.n_scaled();

@@ -138,7 +138,7 @@ pub fn position_tube(
 /// acting for at most `duration` seconds (`None`: for ever) and unknown to the planner, can
 /// cause on [`PointMass`] with parameters anywhere in `uncertainty`: the back-off of the
 /// input limits that keeps them under such a disturbance
-/// ([`MpcConfig::back_off`](crate::mpc::MpcConfig::back_off)).
+/// ([`MpcSettings::back_off`](crate::online::MpcSettings::back_off)).
 ///
 /// Plant (47) and controller (48) are linear in the state, so the disturbance's effect adds
 /// to the undisturbed closed loop exactly. Per axis its deviation `δ` obeys

@@ -59,9 +59,11 @@
 //! field can be plotted over time, e.g. `/plan/inputs.box_upper[0]`. All geometry is in the
 //! fixed frame `world`.
 //!
-//! [`export`] writes a plan sampled on the controller's clock, with its tubes, as CSV or JSON.
+//! [`export`] writes a plan sampled on the controller's clock, with its tubes, as CSV or JSON;
+//! [`online`] records a true plant of the closed-loop harness on the `/mpc/<mode>/…` topics.
 
 pub mod export;
+pub mod online;
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -267,7 +269,7 @@ pub struct MpcTrace<'a> {
     /// The cycles, by measurement time.
     pub cycles: &'a [CycleTrace<'a>],
     /// Obstacles drawn in every scene of the mode (entity `obstacles`), in the frame of
-    /// `path`, e.g. those of [`MpcConfig::obstacles`](crate::mpc::MpcConfig::obstacles);
+    /// `path`, e.g. those of [`HarnessConfig::obstacles`](crate::eval::harness::HarnessConfig::obstacles);
     /// empty: none.
     pub obstacles: &'a [crate::task::Obstacle],
 }

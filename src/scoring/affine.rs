@@ -374,7 +374,7 @@ impl<const NP: usize> AffineModel<NP> {
     /// affine in the reference and time-invariant (the point mass), the columns depend on the
     /// grid, the reference family's free coordinates (basis and horizon) and the uncertainty,
     /// not on the initial state, its sensitivity or the boundary values: the cycles of a
-    /// receding horizon with a fixed window ([`crate::mpc`]) rebase one model for 2 rollouts
+    /// receding horizon with a fixed window ([`crate::online`]) rebase one model for 2 rollouts
     /// instead of the `n + 3` of [`new`](Self::new).
     ///
     /// Errors: [`Error::DimensionMismatch`] when the problem's free coordinates, samples or

@@ -1046,7 +1046,7 @@ impl<const NP: usize> Task<NP> {
     /// For a task that reads only the inputs' bound `|u_i| + α_i` on its samples — terminal
     /// kernels and goals (nothing per sample), at most one tube peak and at most one set of
     /// *symmetric* input limits, as the paper's tasks and the receding-horizon cycles
-    /// ([`crate::mpc`]) — `Some(limits)` (`None` inside when there are no limits): the
+    /// ([`crate::online`]) — `Some(limits)` (`None` inside when there are no limits): the
     /// scoring paths then fold the per-sample work into one pass over the inputs (the same
     /// operations as the terms, so the same numbers bit for bit) and set the accumulators with
     /// [`Tally::set_input_bound`]. `None` for any other task.
