@@ -461,3 +461,69 @@ fn a_rebased_affine_model_scores_as_a_fresh_one() {
         .unwrap();
     assert!(matches!(m1.rebase(&narrow), Err(Error::NotAffine { .. })));
 }
+
+/// The controller on its own, as a robot calls it: bad measurements are refused with typed
+/// errors, and no cycle starts once less than the minimum horizon remains.
+#[test]
+fn the_controller_refuses_bad_measurements_and_stops_near_the_end() {
+    use sensitivity_tubes::Error;
+    use sensitivity_tubes::online::Mpc;
+    let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    let initial = mass::paper_solution(&mass::RES_SQ).unwrap();
+    let settings = MpcSettings {
+        period: 0.1,
+        planner: MpcSettings::cycle_planner(8, 1, 0.05),
+        min_horizon: 1.0,
+        window: Some(1.5),
+        constraints: Constraints::Tube,
+        carry_sensitivity: true,
+        back_off: vec![],
+        goal_states: vec![0, 1, 2],
+        goal_weight: 1.0,
+        guard_switch: true,
+    };
+    let mut mpc = Mpc::new(&pb, settings.clone(), &initial, 0).unwrap();
+    let x = vec![0.0; 6];
+    assert!(matches!(
+        mpc.replan(0.0, &x[..5], &[]),
+        Err(Error::DimensionMismatch { .. })
+    ));
+    assert!(matches!(
+        mpc.replan(0.0012, &x, &[]),
+        Err(Error::OutOfRange { .. })
+    ));
+    // carrying the sensitivity, cycles run every period from t = 0
+    assert!(matches!(
+        mpc.replan(0.5, &x, &[]),
+        Err(Error::OutOfRange { .. })
+    ));
+    assert_eq!(mpc.cycles(), 0);
+    // less than min_horizon after the switch: nothing to plan
+    let mut late = Mpc::new(
+        &pb,
+        MpcSettings {
+            carry_sensitivity: false,
+            ..settings.clone()
+        },
+        &initial,
+        0,
+    )
+    .unwrap();
+    let tf = pb.grid().tf;
+    assert!(late.replan(tf - 1.0, &x, &[]).unwrap().is_none());
+    assert_eq!(late.reference().segments().len(), 1);
+    // settings the problem refuses
+    let bad = |s: MpcSettings| Mpc::new(&pb, s, &initial, 0).is_err();
+    assert!(bad(MpcSettings {
+        period: 0.0123,
+        ..settings.clone()
+    }));
+    assert!(bad(MpcSettings {
+        goal_states: vec![0, 1, 9],
+        ..settings.clone()
+    }));
+    assert!(bad(MpcSettings {
+        goal_weight: -1.0,
+        ..settings
+    }));
+}

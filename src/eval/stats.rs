@@ -163,3 +163,27 @@ pub fn summarise<const NP: usize>(
         guard_rejected: cyc.iter().filter(|c| c.guard_rejected).count(),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantiles_follow_their_rules() {
+        let v = [4.0, 1.0, 3.0, 2.0];
+        // nearest rank: ⌈q n⌉-th smallest
+        assert_eq!(quantile(&v, 0.5), 2.0);
+        assert_eq!(quantile(&v, 0.51), 3.0);
+        assert_eq!(quantile(&v, 0.0), 1.0);
+        assert_eq!(quantile(&v, 1.0), 4.0);
+        assert_eq!(median(&v), 2.0);
+        assert_eq!(median(&[5.0, 1.0, 3.0]), 3.0);
+        assert!(quantile(&[], 0.5).is_nan() && median(&[]).is_nan());
+        // linear: R's type 7
+        let s = [1.0, 2.0, 3.0, 4.0];
+        assert_eq!(quantile_sorted(&s, 0.5, QuantileRule::Linear), 2.5);
+        assert_eq!(quantile_sorted(&s, 0.25, QuantileRule::Linear), 1.75);
+        assert_eq!(quantile_sorted(&s, 1.0, QuantileRule::Linear), 4.0);
+        assert_eq!(quantile_sorted(&[7.0], 0.3, QuantileRule::Linear), 7.0);
+    }
+}
