@@ -117,7 +117,9 @@ pub fn serve_live(
 /// Print what [`offline_plans`](sensitivity_tubes::eval::harness::offline_plans) made, with its
 /// wall times; `unit`: the inputs' unit.
 pub fn print_offline(plans: &OfflinePlans, unit: &str) {
-    let (robust, nominal) = (&plans.robust, &plans.nominal);
+    // the robust plan as planned, before any certification
+    let robust = plans.first_order.as_ref().unwrap_or(&plans.robust);
+    let nominal = &plans.nominal;
     println!(
         "offline plans ({:.1} s): robust cost {:.4e} feasible {}, nominal cost {:.4e} feasible {}",
         plans.planning_wall.as_secs_f64(),

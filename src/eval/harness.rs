@@ -582,6 +582,8 @@ pub struct OfflinePlans {
     pub back_off: Vec<f64>,
     /// The certification of the robust plan.
     pub certification: Option<Certification>,
+    /// With a certification: the robust plan before it, on the first-order tubes.
+    pub first_order: Option<PlanResult>,
     /// Wall time of the two plans.
     pub planning_wall: Duration,
     /// Wall time of the certification.
@@ -632,7 +634,7 @@ pub fn offline_plans<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
     let nominal = Planner::new(&nominal_pb, cfg)?.optimise(&mut NoObserver)?;
     let planning_wall = t0.elapsed();
     let mut back_off = disturbance.to_vec();
-    let (mut certification, mut certification_wall) = (None, None);
+    let (mut certification, mut certification_wall, mut first_order) = (None, None, None);
     if certify_plan {
         let t0 = Instant::now();
         let limits = robust_pb
@@ -650,7 +652,7 @@ pub fn offline_plans<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
         for (b, t) in back_off.iter_mut().zip(&c.tightening) {
             *b += t;
         }
-        robust = certified;
+        first_order = Some(std::mem::replace(&mut robust, certified));
         certification = Some(c);
     }
     Ok(OfflinePlans {
@@ -658,6 +660,7 @@ pub fn offline_plans<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
         nominal,
         back_off,
         certification,
+        first_order,
         planning_wall,
         certification_wall,
     })
