@@ -126,8 +126,8 @@ fn step_benches<Sys: ClosedLoop<NP>, const NP: usize>(
             dz[d.nx - 1]
         })
     });
-    if sensitivity_tubes::has_hand_tangent(pb.system()) {
-        let mut scratch = sensitivity_tubes::TangentScratch::default();
+    if sensitivity_tubes::closed_loop::has_hand_tangent(pb.system()) {
+        let mut scratch = sensitivity_tubes::closed_loop::TangentScratch::default();
         g.bench_function("step_rhs/hand", |b| {
             b.iter(|| {
                 pb.system().closed_loop_tangent(

@@ -8,15 +8,14 @@
 
 use rand::{RngExt, SeedableRng};
 use sensitivity_tubes::closed_loop::{Rollout, Workspace, simulate_perturbed};
+use sensitivity_tubes::closed_loop::{Tangent, rollout_with};
 use sensitivity_tubes::paper::arm::{PointToPoint, point_to_point};
 use sensitivity_tubes::paper::ur::{UR_Q0, UR_QF};
 use sensitivity_tubes::rbd::dh::{self, ChainData};
 use sensitivity_tubes::rbd::{self, Model};
 use sensitivity_tubes::robots::serial_arm::{ArmLoop, Parameter, Payload};
 use sensitivity_tubes::robots::ur::{UrArm, ur10e};
-use sensitivity_tubes::{
-    ClosedLoop, Error, Integrator, Tangent, Trajectory, TubeShape, Uncertainty, rollout_with,
-};
+use sensitivity_tubes::{ClosedLoop, Error, Integrator, Trajectory, TubeShape, Uncertainty};
 
 fn rel(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len());

@@ -2,7 +2,8 @@
 //! differences of the `f64` function, `Dual<N, Lanes>` against `Dual<N>` lane by lane bit for
 //! bit, and small plants with friction written once over the scalar type.
 
-use sensitivity_tubes::{Dual, LANES, Lanes, Real, Scalar};
+use sensitivity_tubes::ad::{LANES, Lanes};
+use sensitivity_tubes::{Dual, Real, Scalar};
 
 /// One function of [`Real`], applied to `y` (and to `x` for `atan2`, the only binary one).
 #[derive(Clone, Copy, Debug)]

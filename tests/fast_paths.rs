@@ -11,6 +11,7 @@ mod common;
 use common::{PidPendulum, pendulum_grid, pendulum_reference, rel_err};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
+use sensitivity_tubes::closed_loop::{Tangent, rollout_with};
 use sensitivity_tubes::paper::mass;
 use sensitivity_tubes::paper::ur::ur10e_problem;
 use sensitivity_tubes::rbd::dh::{
@@ -25,7 +26,7 @@ use sensitivity_tubes::task::{
 };
 use sensitivity_tubes::{
     Boundary, ClosedLoop, CurveFamily, Dual, Error, Integrator, KernelNorm, Problem, Real,
-    SplineBasis, Tangent, TaskTerm, Trajectory, TubeShape, Uncertainty, rollout, rollout_with,
+    SplineBasis, TaskTerm, Trajectory, TubeShape, Uncertainty, rollout,
 };
 
 const TOL: f64 = 1e-12;

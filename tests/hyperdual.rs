@@ -3,7 +3,8 @@
 //! gradient (Hessian), with inner functions whose gradient and Hessian are both non-zero, so
 //! that the `f'(a) H_a` and the `f''(a) ∇a ∇aᵀ` terms are both exercised.
 
-use sensitivity_tubes::{Dual, HyperDual, Real, Scalar};
+use sensitivity_tubes::ad::HyperDual;
+use sensitivity_tubes::{Dual, Real, Scalar};
 
 const N: usize = 3;
 const P0: [f64; N] = [0.7, -0.4, 1.3];

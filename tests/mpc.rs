@@ -262,7 +262,7 @@ fn start_at_forwards_the_inner_system() {
     };
     assert_eq!(s.dims(), pb.system().dims());
     assert!(s.affine_in_reference());
-    assert!(sensitivity_tubes::has_hand_tangent(&s));
+    assert!(sensitivity_tubes::closed_loop::has_hand_tangent(&s));
     let (mut x0, mut xi0) = (vec![0.0; 6], vec![]);
     s.initial_state(&mut x0, &mut xi0);
     assert_eq!(x0, vec![1.0; 6]);

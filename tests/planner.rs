@@ -168,7 +168,7 @@ fn an_impossible_limit_ends_infeasible_with_the_least_violation() {
     let m = ev.margin_of(TubeShape::Hyperbox).unwrap();
     assert!(m < 0.0);
     // the reported violation is the one of the returned plan, recomputed from its tube
-    let env = sensitivity_tubes::Envelope::new(
+    let env = sensitivity_tubes::tube::Envelope::new(
         pb.uncertainty(),
         TubeShape::Hyperbox,
         &ev.trajectory.u,

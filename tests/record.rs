@@ -550,7 +550,8 @@ fn mass_planning_run_reads_back() {
     use sensitivity_tubes::paper::mass;
     use sensitivity_tubes::planner::{Planner, PlannerConfig};
     use sensitivity_tubes::record::{PlannerLog, record_montecarlo, record_plan};
-    use sensitivity_tubes::{Envelope, Integrator, Reference, TubeShape};
+    use sensitivity_tubes::tube::Envelope;
+    use sensitivity_tubes::{Integrator, Reference, TubeShape};
 
     let dir = scratch("mass_run");
     let path = dir.join("mass.mcap");
