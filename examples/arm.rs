@@ -18,6 +18,7 @@ mod common;
 
 use clap::Parser;
 use sensitivity_tubes::dynamic::ArmProblem;
+use sensitivity_tubes::eval::certify::Certification;
 use sensitivity_tubes::eval::certify::CertifyConfig;
 use sensitivity_tubes::eval::montecarlo::MonteCarlo;
 use sensitivity_tubes::paper::arm::PointToPoint;
@@ -25,6 +26,8 @@ use sensitivity_tubes::paper::ur::{UR_Q0, UR_QF, UR_SUPERQUADRIC_ORDER, paper_to
 use sensitivity_tubes::planner::PlannerConfig;
 use sensitivity_tubes::rbd::urdf;
 use sensitivity_tubes::rbd::{self, Model};
+use sensitivity_tubes::record::export::ExportLabels;
+use sensitivity_tubes::record::summary::{PlanRun, PlanSummary};
 use sensitivity_tubes::robots::serial_arm::{Parameter, Payload};
 use sensitivity_tubes::scoring::Path;
 use sensitivity_tubes::{Integrator, TubeShape};
@@ -540,14 +543,9 @@ fn plan(
     let mut rec = common::recorder(&args.out, args.no_log)?;
     let model = pb.model();
     let (family, tf) = (pb.family(), pb.grid().tf);
-    let plan = common::optimise(
-        &mut planner,
-        family,
-        tf,
-        args.iterations,
-        rec.as_mut(),
-        |q| rbd::tip_pose(model, &q[..n]).translation,
-    )?;
+    let plan = common::optimise(&mut planner, family, args.iterations, rec.as_mut(), |q| {
+        rbd::tip_pose(model, &q[..n]).translation
+    })?;
     let shapes = [TubeShape::Hyperbox, sq10, TubeShape::Ellipsoid];
     let (plan, certification) = if args.certify {
         if min_bound {
@@ -565,7 +563,7 @@ fn plan(
     };
     let ev = check.evaluate(&plan.reference, &shapes)?;
     if let Some(path) = &args.export {
-        let labels = common::arm_labels(check.model());
+        let labels = ExportLabels::for_arm(check.model());
         let (r, shape, period) = (&plan.reference, TubeShape::Hyperbox, args.export_period);
         common::export_samples(path, check.sample(r, &ev, shape, period, labels)?, shape)?;
     }
@@ -621,7 +619,7 @@ fn plan(
     )?;
     let so = second.bound;
     println!();
-    common::print_montecarlo("Monte Carlo, no saturation", &rep, "Nm");
+    print!("{}", &rep.table("Monte Carlo, no saturation", "Nm"));
     common::print_second_order(&so, "Nm");
     println!(
         "  max |u| per joint: {:?} Nm",
@@ -631,22 +629,26 @@ fn plan(
             .collect::<Vec<_>>()
     );
 
-    let mut plan_json = common::plan_json(
+    let mut plan_json = PlanSummary::new(
         &plan,
-        &ev,
+        ev.cost(),
+        |s| ev.margin_of(s),
         &shapes,
-        TubeShape::Hyperbox,
-        threads,
-        args.integrator,
-        args.seed,
-    );
+        PlanRun {
+            shape: TubeShape::Hyperbox,
+            threads,
+            integrator: args.integrator,
+            seed: args.seed,
+        },
+    )
+    .to_json();
     plan_json["min_bound"] = json!(min_bound.then_some(bound));
     plan_json["max_abs_u_plus_alpha_box"] = json!(bound);
     plan_json["coefficients_convention"] = json!(format!(
         "per joint 1..{n}: monomials in absolute time t in [0, {}] s, highest power first",
         tf
     ));
-    let mut mc = common::montecarlo_json(&rep, args.seed, false);
+    let mut mc = rep.to_json(args.seed, false);
     mc["max_abs_u"] = json!(rep.max_abs_u_per_input);
     mc["max_abs_u_all"] = json!(rep.max_abs_u);
     let summary = json!({
@@ -679,8 +681,8 @@ fn plan(
         },
         "plan": plan_json,
         "montecarlo": mc,
-        "certification": certification.as_ref().map(common::certification_json),
-        "second_order": common::second_order_json(&so),
+        "certification": certification.as_ref().map(Certification::to_json),
+        "second_order": so.to_json(),
     });
     common::write_summary(&args.summary, &summary)?;
     println!();

@@ -3,12 +3,15 @@
 //! control on the nominal model, planned robustly, validated by Monte Carlo, summarised and
 //! recorded. Copy it and change the plant, the controller and the task.
 //!
+//! It uses only the crate's public API and its dependencies `serde_json` and `rayon` (no
+//! `examples/common`), so it builds as it is in a crate of yours that depends on
+//! `sensitivity_tubes`.
+//!
 //! `cargo run --release --example custom_system`
-
-mod common;
 
 use sensitivity_tubes::eval::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::planner::{Planner, PlannerConfig};
+use sensitivity_tubes::record::summary::{PlanRun, PlanSummary};
 use sensitivity_tubes::task::{Effort, InputLimits, TerminalKernel};
 use sensitivity_tubes::{
     Boundary, ClosedLoop, CurveFamily, Dims, Grid, Integrator, KernelNorm, Problem, RefPoint,
@@ -95,7 +98,13 @@ const Q0: [f64; 2] = [-1.2, 0.6];
 const QF: [f64; 2] = [0.6, -0.4];
 
 fn main() -> std::process::ExitCode {
-    common::main_with(run)
+    match run() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
 }
 
 fn run() -> Result<(), Box<dyn std::error::Error>> {
@@ -131,7 +140,8 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         },
     )?;
     println!("scoring path: {}", planner.path());
-    let mut rec = common::recorder("logs/custom_system.mcap", false)?;
+    std::fs::create_dir_all("logs")?;
+    let mut rec = record::Recorder::create("logs/custom_system.mcap")?;
     let tip = |q: &[f64]| {
         [
             L[0] * q[0].cos() + L[1] * (q[0] + q[1]).cos(),
@@ -139,14 +149,13 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             L[0] * q[0].sin() + L[1] * (q[0] + q[1]).sin(),
         ]
     };
-    let plan = common::optimise(
-        &mut planner,
+    // every iteration recorded: its statistics and its heaviest candidates' tip paths
+    let plan = planner.optimise(&mut record::PlannerLog::paths(
+        &mut rec,
         problem.family(),
-        problem.grid().tf,
         300,
-        rec.as_mut(),
         tip,
-    )?;
+    )?)?;
 
     // validate: 500 random draws and the 8 vertices of the box, on the true nonlinear loop
     let shapes = MonteCarlo::default().shapes; // hyperbox, superquadric k = 50, ellipsoid
@@ -167,23 +176,28 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         plan.rollouts,
         plan.wall.as_secs_f64()
     );
-    common::print_montecarlo("Monte Carlo", &rep, "Nm");
+    print!("{}", rep.table("Monte Carlo", "Nm"));
 
     let shapes = [shapes[0], shapes[1], shapes[2]];
     let threads = rayon::current_num_threads();
+    let run = PlanRun {
+        shape: shapes[0],
+        threads,
+        integrator: Integrator::Rk4,
+        seed: 0,
+    };
     let summary = json!({
-        "plan": common::plan_json(&plan, &ev, &shapes, shapes[0], threads, Integrator::Rk4, 0),
-        "montecarlo": common::montecarlo_json(&rep, 0, false),
+        "plan": PlanSummary::of(&plan, &ev, &shapes, run).to_json(),
+        "montecarlo": rep.to_json(0, false),
     });
-    common::write_summary("logs/custom_system.summary.json", &summary)?;
-    if let Some(mut r) = rec {
-        record::record_plan(&mut r, &problem, &ev.trajectory, 50.0)?;
-        let path: Vec<[f64; 3]> = (0..ev.trajectory.len())
-            .map(|i| tip(ev.trajectory.x_at(i)))
-            .collect();
-        r.scene(&ev.trajectory.t, &path, &vec![[0.0; 3]; path.len()])?;
-        record::record_montecarlo(&mut r, &ev.trajectory, &rep)?;
-        println!("log: {}", r.finish()?.path.display());
-    }
+    let text = serde_json::to_string_pretty(&summary)?;
+    std::fs::write("logs/custom_system.summary.json", text)?;
+    record::record_plan(&mut rec, &problem, &ev.trajectory, 50.0)?;
+    let path: Vec<[f64; 3]> = (0..ev.trajectory.len())
+        .map(|i| tip(ev.trajectory.x_at(i)))
+        .collect();
+    rec.scene(&ev.trajectory.t, &path, &vec![[0.0; 3]; path.len()])?;
+    record::record_montecarlo(&mut rec, &ev.trajectory, &rep)?;
+    println!("log: {}", rec.finish()?.path.display());
     Ok(())
 }

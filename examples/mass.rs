@@ -14,11 +14,13 @@ mod common;
 use clap::Parser;
 use sensitivity_tubes::check;
 use sensitivity_tubes::closed_loop::second_order::rollout_second_order;
+use sensitivity_tubes::eval::certify::Certification;
 use sensitivity_tubes::eval::certify::{CertifyConfig, certify};
 use sensitivity_tubes::eval::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::paper::mass;
 use sensitivity_tubes::planner::{Planner, PlannerConfig};
 use sensitivity_tubes::record::export::{self, ExportLabels, Format};
+use sensitivity_tubes::record::summary::{PlanRun, PlanSummary};
 use sensitivity_tubes::record::{record_montecarlo, record_plan};
 use sensitivity_tubes::scoring::Path;
 use sensitivity_tubes::{Error, Integrator, TubeShape, Uncertainty};
@@ -207,7 +209,6 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let plan = common::optimise(
         &mut planner,
         pb.family(),
-        pb.grid().tf,
         args.iterations,
         rec.as_mut(),
         |y| [y[0], y[1], y[2]],
@@ -253,7 +254,8 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(path) = &args.export {
         let labels = ExportLabels::cartesian(["x", "y", "z"]);
         let (r, period) = (&plan.reference, args.export_period);
-        common::export_plan(path, &pb, r, &ev, shape, period, labels)?;
+        let samples = export::sample_evaluation(&pb, r, &ev, shape, period, labels)?;
+        common::export_samples(path, samples, shape)?;
     }
     let limits = pb
         .symmetric_input_limits()
@@ -351,22 +353,25 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         );
     }
     println!();
-    common::print_montecarlo("Monte Carlo (no saturation)", &rep, "N");
+    print!("{}", &rep.table("Monte Carlo (no saturation)", "N"));
     let so = second
         .as_ref()
         .ok_or("box mode has a second-order rollout")?
         .input_bound(pb.uncertainty(), limits)?;
     common::print_second_order(&so, "N");
 
-    let mut plan_json = common::plan_json(
+    let mut plan_json = PlanSummary::of(
         &plan,
         &ev,
         &shapes,
-        shape,
-        threads,
-        args.integrator,
-        args.seed,
-    );
+        PlanRun {
+            shape,
+            threads,
+            integrator: args.integrator,
+            seed: args.seed,
+        },
+    )
+    .to_json();
     plan_json["control_points_per_axis"] = json!(args.control_points);
     plan_json["coefficients_convention"] = json!(
         "per axis x, y, z: monomials in absolute time t in [0, 5] s, highest power first (null for B-splines with interior knots)"
@@ -374,9 +379,9 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let summary = json!({
         "plan": plan_json,
         "paper": {"ipopt_superquadric_k50": 3.5481972e-08, "ipopt_hyperbox": 4.9003804e-05, "certified_optimum_hyperbox": 3.4265917e-09},
-        "montecarlo": common::montecarlo_json(&rep, args.seed, false),
-        "second_order": common::second_order_json(&so),
-        "certification": certification.as_ref().map(common::certification_json),
+        "montecarlo": rep.to_json( args.seed, false),
+        "second_order": so.to_json(),
+        "certification": certification.as_ref().map(Certification::to_json),
     });
     common::write_summary(&args.summary, &summary)?;
     println!();
@@ -449,7 +454,10 @@ fn report_gaussian(
         );
     }
     println!();
-    common::print_montecarlo("Monte Carlo (Gaussian draws, no saturation)", rep, "N");
+    print!(
+        "{}",
+        rep.table("Monte Carlo (Gaussian draws, no saturation)", "N")
+    );
     if let (true, Some(g)) = (args.joint && args.tube.is_none(), &rep.gaussian) {
         // the joint tube promises P(any violation) <= eps; per constraint it is conservative
         println!(
@@ -464,8 +472,18 @@ fn report_gaussian(
         );
     }
 
-    let mut plan_json =
-        common::plan_json(plan, ev, shapes, shape, threads, args.integrator, args.seed);
+    let mut plan_json = PlanSummary::of(
+        &plan,
+        &ev,
+        &shapes,
+        PlanRun {
+            shape,
+            threads,
+            integrator: args.integrator,
+            seed: args.seed,
+        },
+    )
+    .to_json();
     plan_json["control_points_per_axis"] = json!(args.control_points);
     plan_json["coefficients_convention"] = json!(
         "per axis x, y, z: monomials in absolute time t in [0, 5] s, highest power first (null for B-splines with interior knots)"
@@ -483,7 +501,7 @@ fn report_gaussian(
             "joint": args.joint,
             "tube": kind,
         },
-        "montecarlo": common::montecarlo_json(rep, args.seed, false),
+        "montecarlo": rep.to_json( args.seed, false),
     });
     common::write_summary(&args.summary, &summary)?;
     println!();

@@ -12,6 +12,7 @@ use clap::Parser;
 use sensitivity_tubes::eval::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::paper::mass;
 use sensitivity_tubes::planner::{Planner, PlannerConfig};
+use sensitivity_tubes::record::summary::{PlanRun, PlanSummary};
 use sensitivity_tubes::record::{record_montecarlo, record_plan};
 use sensitivity_tubes::scoring::Path;
 use sensitivity_tubes::task::{Obstacle, Obstacles};
@@ -96,7 +97,6 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let plan = common::optimise(
         &mut planner,
         pb.family(),
-        pb.grid().tf,
         args.iterations,
         rec.as_mut(),
         |y| [y[0], y[1], y[2]],
@@ -168,7 +168,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         plan.stop
     );
     println!();
-    common::print_montecarlo("Monte Carlo (no saturation)", &rep, "N");
+    print!("{}", &rep.table("Monte Carlo (no saturation)", "N"));
     // a perturbed run closer to an obstacle than the tube allows is linearisation error
     let inside_tube = (clearance(&ev) - rep.min_obstacle_distance).max(0.0);
     println!(
@@ -181,20 +181,23 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         inside_tube
     );
 
-    let mut plan_json = common::plan_json(
+    let mut plan_json = PlanSummary::of(
         &plan,
         &ev,
         &shapes,
-        TubeShape::Hyperbox,
-        threads,
-        Integrator::Euler,
-        args.seed,
-    );
+        PlanRun {
+            shape: TubeShape::Hyperbox,
+            threads,
+            integrator: Integrator::Euler,
+            seed: args.seed,
+        },
+    )
+    .to_json();
     plan_json["obstacle_margin"] = json!(clearance(&ev));
     plan_json["coefficients_convention"] = json!(
         "per axis x, y, z: monomials in absolute time t in [0, 5] s, highest power first (null for B-splines with interior knots)"
     );
-    let mut mc = common::montecarlo_json(&rep, args.seed, false);
+    let mut mc = rep.to_json(args.seed, false);
     mc["obstacle_hits"] = json!(rep.obstacle_hits);
     mc["worst_penetration"] = json!(rep.worst_penetration);
     mc["min_obstacle_distance"] = json!(rep.min_obstacle_distance);

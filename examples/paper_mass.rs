@@ -126,7 +126,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             rb[1],
             rb[2]
         );
-        let mc = common::montecarlo_json(&rep, args.seed, false);
+        let mc = rep.to_json(args.seed, false);
         let mut radius = serde_json::Map::new();
         for (s, r) in &ev.max_radius {
             radius.insert(s.name().to_string(), json!(r));

@@ -9,6 +9,7 @@ mod common;
 
 use clap::Parser;
 use sensitivity_tubes::dynamic::ArmProblem;
+use sensitivity_tubes::eval::certify::Certification;
 use sensitivity_tubes::eval::certify::CertifyConfig;
 use sensitivity_tubes::eval::montecarlo::MonteCarlo;
 use sensitivity_tubes::paper::arm::PointToPoint;
@@ -16,7 +17,9 @@ use sensitivity_tubes::paper::ur::{self as paper, UR_Q0, UR_QF, UR_SUPERQUADRIC_
 use sensitivity_tubes::planner::PlannerConfig;
 use sensitivity_tubes::rbd::urdf;
 use sensitivity_tubes::rbd::{self as arm_model, Model as ArmModel};
+use sensitivity_tubes::record::export::ExportLabels;
 use sensitivity_tubes::record::export::{self, Format};
+use sensitivity_tubes::record::summary::{PlanRun, PlanSummary};
 use sensitivity_tubes::robots::serial_arm::Parameter;
 use sensitivity_tubes::robots::ur;
 use sensitivity_tubes::scoring::Path;
@@ -241,15 +244,10 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let mut planner = pb.planner_with_warmup(&coarse, warmup, cfg)?;
     println!("scoring path: {}", planner.path());
     let mut rec = common::recorder(&args.out, args.no_log)?;
-    let (model, family, tf) = (pb.model(), pb.family(), pb.grid().tf);
-    let plan = common::optimise(
-        &mut planner,
-        family,
-        tf,
-        args.iterations,
-        rec.as_mut(),
-        |q| arm_model::tip_pose(model, &q[..6]).translation,
-    )?;
+    let (model, family) = (pb.model(), pb.family());
+    let plan = common::optimise(&mut planner, family, args.iterations, rec.as_mut(), |q| {
+        arm_model::tip_pose(model, &q[..6]).translation
+    })?;
 
     let shapes = [
         TubeShape::Hyperbox,
@@ -273,7 +271,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     };
     let ev = check.evaluate(&plan.reference, &shapes)?;
     if let Some(path) = &args.export {
-        let labels = common::arm_labels(check.model());
+        let labels = ExportLabels::for_arm(check.model());
         let (r, period) = (&plan.reference, args.export_period);
         common::export_samples(path, check.sample(r, &ev, shape, period, labels)?, shape)?;
     }
@@ -360,19 +358,26 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let rep = mc(false)?;
     let rep_sat = mc(true)?;
     println!();
-    common::print_montecarlo("Monte Carlo, no saturation", &rep, "Nm");
+    print!("{}", &rep.table("Monte Carlo, no saturation", "Nm"));
     common::print_second_order(&so, "Nm");
-    common::print_montecarlo("Monte Carlo, inputs saturated at the limit", &rep_sat, "Nm");
-
-    let mut plan_json = common::plan_json(
-        &plan,
-        &ev,
-        &shapes,
-        shape,
-        threads,
-        args.integrator,
-        args.seed,
+    print!(
+        "{}",
+        &rep_sat.table("Monte Carlo, inputs saturated at the limit", "Nm")
     );
+
+    let mut plan_json = PlanSummary::new(
+        &plan,
+        ev.cost(),
+        |s| ev.margin_of(s),
+        &shapes,
+        PlanRun {
+            shape,
+            threads,
+            integrator: args.integrator,
+            seed: args.seed,
+        },
+    )
+    .to_json();
     plan_json["min_bound"] = json!(if args.min_bound { Some(bound) } else { None });
     plan_json["max_abs_u_plus_alpha_box"] = json!(bound);
     plan_json["coefficients_convention"] =
@@ -384,10 +389,10 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         "initial_guess": {"cost": g.cost(), "max_abs_u_plus_alpha_q10": peak_sq},
         "plan": plan_json,
         "best_known": {"cost": best_known, "min_bound": best_bound, "gravity_floor": gravity_floor},
-        "montecarlo": common::montecarlo_json(&rep, args.seed, false),
-        "montecarlo_saturated": common::montecarlo_json(&rep_sat, args.seed, true),
-        "certification": certification.as_ref().map(common::certification_json),
-        "second_order": common::second_order_json(&so),
+        "montecarlo": rep.to_json( args.seed, false),
+        "montecarlo_saturated": rep_sat.to_json( args.seed, true),
+        "certification": certification.as_ref().map(Certification::to_json),
+        "second_order": so.to_json(),
     });
     common::write_summary(&args.summary, &summary)?;
     println!();

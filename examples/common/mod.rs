@@ -1,14 +1,19 @@
-//! Shared pieces of the examples: flag types, the progress bar, tables and summary JSON.
+//! Shared pieces of the examples: flag types, the progress bar and printing. What is not
+//! flag parsing or printing lives in the library (the summaries in
+//! `sensitivity_tubes::record::summary` and the `to_json` of the reports).
 #![allow(dead_code)]
 
 use indicatif::{ProgressBar, ProgressStyle};
-use sensitivity_tubes::dynamic::{ArmEvaluation, ArmPlanner};
-use sensitivity_tubes::eval::montecarlo::Report;
+use sensitivity_tubes::dynamic::ArmPlanner;
 use sensitivity_tubes::paper::ur::{self, UrProblem};
 use sensitivity_tubes::planner::{IterationView, Observer, PlanResult};
-use sensitivity_tubes::{Error, Integrator, TubeShape};
-use serde_json::{Value, json};
+use sensitivity_tubes::record::PlannerLog;
+use sensitivity_tubes::{Error, Integrator};
+use serde_json::Value;
+// read by online.rs through `use super::*`
 use std::process::ExitCode;
+#[allow(unused_imports)]
+use {sensitivity_tubes::TubeShape, serde_json::json};
 
 mod online;
 #[allow(unused_imports)] // the offline examples use none of it
@@ -87,231 +92,6 @@ impl Observer for Progress {
     }
 }
 
-/// What a summary reads of an evaluation: the typed [`Evaluation`](sensitivity_tubes::Evaluation)
-/// or the door's [`ArmEvaluation`].
-pub trait Evaluated {
-    /// The objective.
-    fn cost(&self) -> f64;
-    /// The margin to the limits under `shape`.
-    fn margin_of(&self, shape: TubeShape) -> Option<f64>;
-}
-
-impl<const NP: usize> Evaluated for sensitivity_tubes::Evaluation<NP> {
-    fn cost(&self) -> f64 {
-        self.cost
-    }
-    fn margin_of(&self, shape: TubeShape) -> Option<f64> {
-        self.margin_of(shape)
-    }
-}
-
-impl Evaluated for ArmEvaluation {
-    fn cost(&self) -> f64 {
-        self.cost()
-    }
-    fn margin_of(&self, shape: TubeShape) -> Option<f64> {
-        self.margin_of(shape)
-    }
-}
-
-/// The `"plan"` part of a summary shared by the planning examples: `cost` is the plan's
-/// objective re-evaluated in `ev` (the kernel norm), with margins (per evaluated shape, by
-/// name), budget spent and the plan as absolute-time monomials (highest power first; `null`
-/// for B-splines with interior knots) and the convergence curve (per iteration: rollouts, best
-/// feasible objective, wall time).
-#[allow(clippy::too_many_arguments)]
-pub fn plan_json(
-    plan: &PlanResult,
-    ev: &impl Evaluated,
-    shapes: &[TubeShape],
-    shape: TubeShape,
-    threads: usize,
-    integrator: Integrator,
-    seed: u64,
-) -> Value {
-    let hb = ev.margin_of(TubeShape::Hyperbox);
-    let margin: serde_json::Map<String, Value> = shapes
-        .iter()
-        .map(|&s| (s.name().to_string(), json!(ev.margin_of(s))))
-        .collect();
-    let mut v = json!({
-        "cost": ev.cost(),
-        "feasible": plan.feasible,
-        "violation": plan.score.violation,
-        "hyperbox_margin": hb,
-        "margin": margin,
-        "iterations": plan.iterations,
-        "rollouts": plan.rollouts,
-        "wall_s": plan.wall.as_secs_f64(),
-        "threads": threads,
-        "tube": shape.name(),
-        "k": match shape {
-            TubeShape::Superquadric { k } => Some(k),
-            _ => None,
-        },
-        "integrator": format!("{integrator:?}"),
-        "seed": seed,
-        "path": plan.path.name(),
-        "path_fallback": plan.fallback,
-        "stop": format!("{:?}", plan.stop),
-        "restarts": plan.restarts,
-        "coefficients": plan.reference.to_monomials(),
-        "control_points": plan.reference.control_points(),
-        "knots": plan.reference.basis().knots(),
-        // the convergence curve: [rollouts, best feasible objective (null: none yet), wall s]
-        "convergence": plan
-            .history
-            .iter()
-            .map(|h| json!([h.rollouts, h.best_objective.is_finite().then_some(h.best_objective), h.elapsed_s]))
-            .collect::<Vec<_>>(),
-    });
-    if let TubeShape::Gaussian { z } = shape {
-        v["z"] = json!(z);
-    }
-    v
-}
-
-/// The Monte Carlo part of a summary.
-pub fn montecarlo_json(rep: &Report, seed: u64, saturated: bool) -> Value {
-    let mut mc = json!({
-        "samples": rep.draws,
-        "vertices": rep.vertices,
-        "seed": seed,
-        "saturated": saturated,
-        "diverged": rep.diverged,
-        "max_abs_u": rep.max_abs_u,
-        "limit_violations": rep.limit_violations,
-        "worst_limit_excess": rep.worst_limit_excess,
-    });
-    let o = mc.as_object_mut().expect("object");
-    for st in &rep.shapes {
-        let mut v = json!({
-            "outside_strict": st.outside_strict,
-            "outside_2pct": st.outside_2pct,
-            "paper_invalid": st.paper_invalid,
-            "worst_excess_pct": st.worst_excess_pct,
-            "margin": st.margin,
-            "max_radius": st.max_radius,
-        });
-        match st.shape {
-            TubeShape::Superquadric { k } => v["k"] = json!(k),
-            TubeShape::Gaussian { z } => v["z"] = json!(z),
-            _ => {}
-        }
-        o.insert(st.shape.name().to_string(), v);
-    }
-    if let Some(st) = &rep.second_order {
-        o.insert(
-            "second_order_tube".to_string(),
-            json!({
-                "outside_strict": st.outside_strict,
-                "outside_2pct": st.outside_2pct,
-                "worst_excess_pct": st.worst_excess_pct,
-                "margin": st.margin,
-                "max_radius": st.max_radius,
-            }),
-        );
-    }
-    if let Some(g) = &rep.gaussian {
-        o.insert(
-            "gaussian".to_string(),
-            json!({
-                "target_rate": g.target_rate,
-                "empirical_rate": g.empirical_rate,
-                "violations": g.violations,
-                "ci_low": g.ci_low,
-                "ci_high": g.ci_high,
-                "ci_level": 0.99,
-                "as_expected": g.as_expected(),
-                "draws": g.draws,
-                "any_violation_rate": g.any_violation_rate,
-                "predicted_rate": g.predicted_rate,
-                "z": g.z,
-                "active_constraint": {
-                    "sample": g.active_sample,
-                    "input": g.active_input,
-                    "margin": g.active_margin,
-                    "sigma": g.active_sigma,
-                },
-            }),
-        );
-    }
-    mc
-}
-
-/// Print the Monte Carlo table.
-pub fn print_montecarlo(title: &str, rep: &Report, unit: &str) {
-    println!(
-        "{title}: {} draws ({} vertices), {} diverged; max |u| = {:.4} {unit}, {} draws beyond the limit (worst excess {:+.4} {unit})",
-        rep.draws,
-        rep.vertices,
-        rep.diverged,
-        rep.max_abs_u,
-        rep.limit_violations,
-        rep.worst_limit_excess
-    );
-    println!(
-        "  {:<14} {:>9} {:>9} {:>13} {:>14} {:>10}",
-        "tube", "outside", ">2% out", "paper rule", "worst excess", "margin"
-    );
-    for st in &rep.shapes {
-        let name = match st.shape {
-            TubeShape::Superquadric { k } => format!("superquad k={k}"),
-            TubeShape::Gaussian { z } => format!("chance z={z:.3}"),
-            s => s.name().to_string(),
-        };
-        let paper = if st.paper_invalid.is_nan() {
-            "-".to_string()
-        } else {
-            format!("{:.1}%", 100.0 * st.paper_invalid)
-        };
-        println!(
-            "  {:<14} {:>8.1}% {:>8.1}% {:>13} {:>13.2}% {:>10.4}",
-            name,
-            100.0 * st.outside_strict,
-            100.0 * st.outside_2pct,
-            paper,
-            st.worst_excess_pct,
-            st.margin
-        );
-    }
-    if let Some(g) = &rep.gaussian {
-        println!(
-            "  chance constraint, target eps = {:.4}: at the most active constraint (sample {}, input {}, sigma = {:.4} {unit}, margin {:+.2e} {unit})",
-            g.target_rate, g.active_sample, g.active_input, g.active_sigma, g.active_margin
-        );
-        println!(
-            "    {} of {} draws beyond the limit: empirical rate {:.4}, 99 % binomial interval of eps [{:.4}, {:.4}]: {}; linearised prediction {:.4}",
-            g.violations,
-            g.draws,
-            g.empirical_rate,
-            g.ci_low,
-            g.ci_high,
-            if g.as_expected() {
-                "as expected"
-            } else {
-                "OUTSIDE"
-            },
-            g.predicted_rate
-        );
-        println!(
-            "    any limit exceeded anywhere: {:.4} of the draws",
-            g.any_violation_rate
-        );
-    }
-    if let Some(st) = &rep.second_order {
-        println!(
-            "  {:<14} {:>8.1}% {:>8.1}% {:>13} {:>13.2}% {:>10.4}",
-            "2nd-order box",
-            100.0 * st.outside_strict,
-            100.0 * st.outside_2pct,
-            "",
-            st.worst_excess_pct,
-            st.margin
-        );
-    }
-}
-
 /// `--out` / `--no-log` handling: the recorder for this run, or `None`.
 pub fn recorder(
     out: &str,
@@ -356,13 +136,12 @@ impl Optimise for ArmPlanner<'_> {
     }
 }
 
-/// Run the planner with a progress bar and, when `rec` is given, record every iteration (the
-/// six heaviest candidates of `family` as 3D paths through `map`, the iterations spread over
-/// the plan's duration `tf` on the log's clock).
+/// Run the planner with a progress bar (Ctrl-C: stop at the next iteration) and, when `rec` is
+/// given, record every iteration ([`PlannerLog::paths`]: the heaviest candidates of `family` as
+/// 3D paths through `map`).
 pub fn optimise(
     planner: &mut impl Optimise,
     family: &sensitivity_tubes::CurveFamily,
-    tf: f64,
     iterations: usize,
     rec: Option<&mut sensitivity_tubes::record::Recorder>,
     map: impl Fn(&[f64]) -> [f64; 3],
@@ -384,14 +163,7 @@ pub fn optimise(
     let mut progress = Progress::new(iterations);
     match rec {
         Some(r) => {
-            r.set_iteration_step(((tf * 1e9) as u64 / iterations.max(1) as u64).max(1))?;
-            let mut log = sensitivity_tubes::record::PlannerLog::new(
-                r,
-                6,
-                |free: &[f64], out: &mut Vec<[f64; 3]>| {
-                    sensitivity_tubes::record::reference_path(family, free, 30, &map, out)
-                },
-            );
+            let mut log = PlannerLog::paths(r, family, iterations, map)?;
             planner.optimise(&mut (&mut progress, &mut log))
         }
         None => planner.optimise(&mut progress),
@@ -419,23 +191,6 @@ pub fn write_summary(path: &str, v: &Value) -> Result<(), Box<dyn std::error::Er
     Ok(())
 }
 
-/// The `"certification"` part of a summary.
-pub fn certification_json(c: &sensitivity_tubes::eval::certify::Certification) -> Value {
-    json!({
-        "rounds": c.rounds,
-        "validation_sets": c.validation_sets,
-        "validation_draws": c.validation_draws,
-        "validation_vertices": c.validation_vertices,
-        "validation_violations": c.validation_violations,
-        "validation_worst_excess": c.validation_worst_excess,
-        "cost_first_order": c.cost_first_order,
-        "cost_certified": c.cost_certified,
-        "cost_ratio": c.cost_certified / c.cost_first_order,
-        "tightening": c.tightening,
-        "certified": c.certified,
-    })
-}
-
 /// Print what the certification did.
 pub fn print_certification(c: &sensitivity_tubes::eval::certify::Certification, unit: &str) {
     println!(
@@ -459,19 +214,6 @@ pub fn print_certification(c: &sensitivity_tubes::eval::certify::Certification, 
     );
 }
 
-/// The `"second_order"` part of a summary: the first-order hyperbox tube's peak and margin
-/// beside the second-order bound's.
-pub fn second_order_json(b: &sensitivity_tubes::closed_loop::second_order::InputBound) -> Value {
-    json!({
-        "first_order_peak": b.first_order_peak,
-        "second_order_peak": b.second_order_peak,
-        "first_order_margin": b.first_order_margin,
-        "second_order_margin": b.second_order_margin,
-        "max_quadratic": b.max_quadratic,
-        "quadratic_at_first_order_min": b.quadratic_at_first_order_min,
-    })
-}
-
 /// Print the second-order bound beside the first-order tube.
 pub fn print_second_order(
     b: &sensitivity_tubes::closed_loop::second_order::InputBound,
@@ -485,28 +227,6 @@ pub fn print_second_order(
         b.second_order_margin,
         b.quadratic_at_first_order_min
     );
-}
-
-/// `--export`: samples the evaluated plan `ev` of `problem` every `period` (default: the
-/// control step) with its `shape` tube, writes it to `path` (CSV or JSON, by the extension)
-/// and says so.
-pub fn export_plan<Sys, const NP: usize, R>(
-    path: &str,
-    problem: &sensitivity_tubes::Problem<Sys, NP>,
-    reference: &R,
-    ev: &sensitivity_tubes::Evaluation<NP>,
-    shape: TubeShape,
-    period: Option<f64>,
-    labels: sensitivity_tubes::record::export::ExportLabels,
-) -> Result<(), Box<dyn std::error::Error>>
-where
-    Sys: sensitivity_tubes::ClosedLoop<NP>,
-    R: sensitivity_tubes::Reference + ?Sized,
-{
-    let samples = sensitivity_tubes::record::export::sample_evaluation(
-        problem, reference, ev, shape, period, labels,
-    )?;
-    export_samples(path, samples, shape)
 }
 
 /// `--export` of samples already taken with their `shape` tube (the door's [`ArmProblem::sample`](sensitivity_tubes::dynamic::ArmProblem::sample)):
@@ -523,13 +243,4 @@ pub fn export_samples(
         samples.period
     );
     Ok(())
-}
-
-/// The export labels of an arm: its joints' names (rad, Nm).
-pub fn arm_labels(
-    model: &sensitivity_tubes::rbd::Model,
-) -> sensitivity_tubes::record::export::ExportLabels {
-    sensitivity_tubes::record::export::ExportLabels::arm(
-        model.joints().iter().map(|j| j.name.clone()),
-    )
 }

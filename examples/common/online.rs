@@ -484,7 +484,7 @@ impl OnlineArgs {
             "sensitivity_at_switch": if self.carry_sensitivity { "carried over" } else { "zero" },
             "goal_weight": self.goal_weight,
             "guard_switch": !self.unguarded,
-            "certification": plans.certification.as_ref().map(certification_json),
+            "certification": plans.certification.as_ref().map(sensitivity_tubes::eval::certify::Certification::to_json),
             "offline": modes["offline"],
             "nominal": modes["nominal"],
             "tube": modes["tube"],

@@ -183,6 +183,20 @@ pub struct InputBound {
     pub quadratic_at_first_order_min: f64,
 }
 
+impl InputBound {
+    /// The bound as the examples' summaries write it (`"second_order"`): the fields by name.
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "first_order_peak": self.first_order_peak,
+            "second_order_peak": self.second_order_peak,
+            "first_order_margin": self.first_order_margin,
+            "second_order_margin": self.second_order_margin,
+            "max_quadratic": self.max_quadratic,
+            "quadratic_at_first_order_min": self.quadratic_at_first_order_min,
+        })
+    }
+}
+
 impl<const NP: usize> SecondOrderTrajectory<NP> {
     /// The [`InputBound`] of every input over `unc` against the symmetric `limits`
     /// (`f64::INFINITY` for an unconstrained input).

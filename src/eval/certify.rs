@@ -93,6 +93,26 @@ pub struct Certification {
     pub certified: bool,
 }
 
+impl Certification {
+    /// The certification as the examples' summaries write it (`"certification"`): the fields
+    /// by name and `cost_ratio`, the certified plan's objective over the first-order plan's.
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "rounds": self.rounds,
+            "validation_sets": self.validation_sets,
+            "validation_draws": self.validation_draws,
+            "validation_vertices": self.validation_vertices,
+            "validation_violations": self.validation_violations,
+            "validation_worst_excess": self.validation_worst_excess,
+            "cost_first_order": self.cost_first_order,
+            "cost_certified": self.cost_certified,
+            "cost_ratio": self.cost_certified / self.cost_first_order,
+            "tightening": self.tightening,
+            "certified": self.certified,
+        })
+    }
+}
+
 /// Certify `plan`, made for `problem` (whose input limits `limits` are the true ones), as
 /// the module docs say. `shape` is the tube the planner constrains.
 ///

@@ -30,6 +30,7 @@ use rand::SeedableRng;
 use rand::distr::{Distribution, Uniform};
 use rand_distr::StandardNormal;
 use rayon::prelude::*;
+use serde_json::{Value, json};
 use statrs::distribution::{Binomial, ContinuousCDF, DiscreteCDF, Normal};
 
 /// Settings of a Monte Carlo campaign.
@@ -267,6 +268,175 @@ pub struct Report {
     /// [`MonteCarlo::second_order`] was given: how much of the first-order tube's excess the
     /// curvature explains.
     pub second_order: Option<ShapeStats>,
+}
+
+impl ShapeStats {
+    /// The shape's statistics as JSON: `outside_strict`, `outside_2pct`, `worst_excess_pct`,
+    /// `margin` and `max_radius`, plus `paper_invalid` when `paper` is set (the second-order
+    /// tube has no paper rule).
+    fn to_json(&self, paper: bool) -> Value {
+        let mut v = json!({
+            "outside_strict": self.outside_strict,
+            "outside_2pct": self.outside_2pct,
+            "worst_excess_pct": self.worst_excess_pct,
+            "margin": self.margin,
+            "max_radius": self.max_radius,
+        });
+        if paper {
+            v["paper_invalid"] = json!(self.paper_invalid);
+        }
+        v
+    }
+}
+
+impl GaussianStats {
+    /// The chance-constraint test as JSON: the fields by name, `ci_level` (0.99),
+    /// `as_expected` and the most active constraint under `active_constraint`.
+    pub fn to_json(&self) -> Value {
+        json!({
+            "target_rate": self.target_rate,
+            "empirical_rate": self.empirical_rate,
+            "violations": self.violations,
+            "ci_low": self.ci_low,
+            "ci_high": self.ci_high,
+            "ci_level": 0.99,
+            "as_expected": self.as_expected(),
+            "draws": self.draws,
+            "any_violation_rate": self.any_violation_rate,
+            "predicted_rate": self.predicted_rate,
+            "z": self.z,
+            "active_constraint": {
+                "sample": self.active_sample,
+                "input": self.active_input,
+                "margin": self.active_margin,
+                "sigma": self.active_sigma,
+            },
+        })
+    }
+}
+
+impl Report {
+    /// The report as the examples' summaries write it (`"montecarlo"`): the counts and limit
+    /// statistics, the campaign's `seed` and whether the inputs were `saturated` (neither is
+    /// part of the report), one object per tested shape keyed by its
+    /// [`name`](TubeShape::name) (with its `k` or `z`), `second_order_tube` and `gaussian`
+    /// when present. The per-input maxima, the kept draws and the obstacle statistics are left
+    /// out (a caller adds what it needs).
+    pub fn to_json(&self, seed: u64, saturated: bool) -> Value {
+        let mut mc = json!({
+            "samples": self.draws,
+            "vertices": self.vertices,
+            "seed": seed,
+            "saturated": saturated,
+            "diverged": self.diverged,
+            "max_abs_u": self.max_abs_u,
+            "limit_violations": self.limit_violations,
+            "worst_limit_excess": self.worst_limit_excess,
+        });
+        for st in &self.shapes {
+            let mut v = st.to_json(true);
+            match st.shape {
+                TubeShape::Superquadric { k } => v["k"] = json!(k),
+                TubeShape::Gaussian { z } => v["z"] = json!(z),
+                _ => {}
+            }
+            mc[st.shape.name()] = v;
+        }
+        if let Some(st) = &self.second_order {
+            mc["second_order_tube"] = st.to_json(false);
+        }
+        if let Some(g) = &self.gaussian {
+            mc["gaussian"] = g.to_json();
+        }
+        mc
+    }
+
+    /// The report as a table for a terminal, headed by `title`, with inputs in `unit`: the
+    /// draws and limit statistics, a row per tested shape (strictly outside, outside by more
+    /// than 2 %, the paper's rule, worst excess, margin), the chance-constraint test for a
+    /// Gaussian and the second-order box when present. Each line ends with a newline.
+    pub fn table(&self, title: &str, unit: &str) -> String {
+        use std::fmt::Write as _;
+        let mut s = String::new();
+        // writing to a String cannot fail
+        let _ = writeln!(
+            s,
+            "{title}: {} draws ({} vertices), {} diverged; max |u| = {:.4} {unit}, {} draws beyond the limit (worst excess {:+.4} {unit})",
+            self.draws,
+            self.vertices,
+            self.diverged,
+            self.max_abs_u,
+            self.limit_violations,
+            self.worst_limit_excess
+        );
+        let _ = writeln!(
+            s,
+            "  {:<14} {:>9} {:>9} {:>13} {:>14} {:>10}",
+            "tube", "outside", ">2% out", "paper rule", "worst excess", "margin"
+        );
+        for st in &self.shapes {
+            let name = match st.shape {
+                TubeShape::Superquadric { k } => format!("superquad k={k}"),
+                TubeShape::Gaussian { z } => format!("chance z={z:.3}"),
+                s => s.name().to_string(),
+            };
+            let paper = if st.paper_invalid.is_nan() {
+                "-".to_string()
+            } else {
+                format!("{:.1}%", 100.0 * st.paper_invalid)
+            };
+            let _ = writeln!(
+                s,
+                "  {:<14} {:>8.1}% {:>8.1}% {:>13} {:>13.2}% {:>10.4}",
+                name,
+                100.0 * st.outside_strict,
+                100.0 * st.outside_2pct,
+                paper,
+                st.worst_excess_pct,
+                st.margin
+            );
+        }
+        if let Some(g) = &self.gaussian {
+            let _ = writeln!(
+                s,
+                "  chance constraint, target eps = {:.4}: at the most active constraint (sample {}, input {}, sigma = {:.4} {unit}, margin {:+.2e} {unit})",
+                g.target_rate, g.active_sample, g.active_input, g.active_sigma, g.active_margin
+            );
+            let _ = writeln!(
+                s,
+                "    {} of {} draws beyond the limit: empirical rate {:.4}, 99 % binomial interval of eps [{:.4}, {:.4}]: {}; linearised prediction {:.4}",
+                g.violations,
+                g.draws,
+                g.empirical_rate,
+                g.ci_low,
+                g.ci_high,
+                if g.as_expected() {
+                    "as expected"
+                } else {
+                    "OUTSIDE"
+                },
+                g.predicted_rate
+            );
+            let _ = writeln!(
+                s,
+                "    any limit exceeded anywhere: {:.4} of the draws",
+                g.any_violation_rate
+            );
+        }
+        if let Some(st) = &self.second_order {
+            let _ = writeln!(
+                s,
+                "  {:<14} {:>8.1}% {:>8.1}% {:>13} {:>13.2}% {:>10.4}",
+                "2nd-order box",
+                100.0 * st.outside_strict,
+                100.0 * st.outside_2pct,
+                "",
+                st.worst_excess_pct,
+                st.margin
+            );
+        }
+        s
+    }
 }
 
 struct DrawResult {

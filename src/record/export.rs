@@ -93,6 +93,10 @@ impl ExportLabels {
             ["q", "qd"],
         )
     }
+    /// The arm `model`'s joints by their names ([`arm`](Self::arm)).
+    pub fn for_arm(model: &crate::rbd::Model) -> Self {
+        Self::arm(model.joints().iter().map(|j| j.name.clone()))
+    }
     /// Coordinates named `axes` (inputs: forces along them): m, m/s, m/s², N; states `<axis>.y`,
     /// then `<axis>.dy`.
     pub fn cartesian<S: Into<String>>(axes: impl IntoIterator<Item = S>) -> Self {

@@ -59,9 +59,11 @@
 //! field can be plotted over time, e.g. `/plan/inputs.box_upper[0]`. All geometry is in the
 //! fixed frame `world`.
 //!
-//! [`export`] writes a plan sampled on the controller's clock, with its tubes, as CSV or JSON.
+//! [`export`] writes a plan sampled on the controller's clock, with its tubes, as CSV or JSON;
+//! [`summary`] holds the serialisable summaries of a run.
 
 pub mod export;
+pub mod summary;
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -1430,6 +1432,40 @@ impl<'r, F: FnMut(&[f64], &mut Vec<[f64; 3]>)> PlannerLog<'r, F> {
             max_paths,
             points: Vec::new(),
         }
+    }
+}
+
+/// Candidates drawn per iteration by [`PlannerLog::paths`].
+pub const LOGGED_PATHS: usize = 6;
+
+/// Points per candidate path drawn by [`PlannerLog::paths`].
+pub const LOGGED_PATH_POINTS: usize = 30;
+
+impl<'r> PlannerLog<'r, ()> {
+    /// The log of an optimisation of at most `iterations` iterations over `family`: its
+    /// iterations spread over the plan's duration (`rec`'s iteration step set to
+    /// `t_f / iterations`, at least 1 ns; see [`Recorder::set_iteration_step`]), each drawing
+    /// its [`LOGGED_PATHS`] heaviest candidates as [`reference_path`]s of
+    /// [`LOGGED_PATH_POINTS`] points mapped to 3D by `map` (the mass's position, an arm's
+    /// flange through [`tip_pose`](crate::rbd::tip_pose)).
+    ///
+    /// Errors: none in practice (the step is at least 1 ns), [`Error::OutOfRange`] from
+    /// [`Recorder::set_iteration_step`] otherwise.
+    pub fn paths<'f, M: Fn(&[f64]) -> [f64; 3] + 'f>(
+        rec: &'r mut Recorder,
+        family: &'f crate::CurveFamily,
+        iterations: usize,
+        map: M,
+    ) -> crate::Result<PlannerLog<'r, impl FnMut(&[f64], &mut Vec<[f64; 3]>) + 'f>> {
+        let tf = family.tf();
+        rec.set_iteration_step(((tf * 1e9) as u64 / iterations.max(1) as u64).max(1))?;
+        Ok(PlannerLog::new(
+            rec,
+            LOGGED_PATHS,
+            move |free: &[f64], out: &mut Vec<[f64; 3]>| {
+                reference_path(family, free, LOGGED_PATH_POINTS, &map, out)
+            },
+        ))
     }
 }
 

@@ -1,0 +1,130 @@
+//! The serialisable summaries the examples write (`--summary FILE`) and a binding would
+//! return: a plan with what it was planned under.
+//!
+//! The other parts of a summary are inherent `to_json` methods next to their types:
+//! [`Report::to_json`](crate::eval::montecarlo::Report::to_json) (`"montecarlo"`),
+//! [`Certification::to_json`](crate::eval::certify::Certification::to_json)
+//! (`"certification"`) and
+//! [`InputBound::to_json`](crate::closed_loop::second_order::InputBound::to_json)
+//! (`"second_order"`). Every value is JSON through `serde_json`; a number the summary cannot
+//! hold (NaN, ±∞) is written as `null`.
+
+use crate::closed_loop::Integrator;
+use crate::planner::PlanResult;
+use crate::problem::Evaluation;
+use crate::tube::TubeShape;
+use serde_json::{Map, Value, json};
+
+/// How a plan was made, for its summary: what [`PlanResult`] does not carry.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanRun {
+    /// The tube the constraint used.
+    pub shape: TubeShape,
+    /// Worker threads.
+    pub threads: usize,
+    /// The integrator of the grid.
+    pub integrator: Integrator,
+    /// The planner's seed.
+    pub seed: u64,
+}
+
+/// The `"plan"` part of a summary: a plan, its objective and margins re-evaluated on the
+/// generic path, and how it was made ([`PlanRun`]).
+#[derive(Debug, Clone)]
+pub struct PlanSummary<'a> {
+    /// The plan.
+    pub plan: &'a PlanResult,
+    /// Its objective re-evaluated (for the kernel objective, the kernel norm of paper eq. 46).
+    pub cost: f64,
+    /// Its margin `min(u_max − (|u| + α))` under the hyperbox tube, when evaluated.
+    pub hyperbox_margin: Option<f64>,
+    /// Its margin under each evaluated shape, in order (`None`: not evaluated).
+    pub margins: Vec<(TubeShape, Option<f64>)>,
+    /// How it was made.
+    pub run: PlanRun,
+}
+
+impl<'a> PlanSummary<'a> {
+    /// The summary of `plan`, whose evaluation has objective `cost` and margin
+    /// `margin_of(shape)` under each of `shapes` (and the hyperbox); for evaluations other than
+    /// [`Evaluation`] (the run-time door's, for one).
+    pub fn new(
+        plan: &'a PlanResult,
+        cost: f64,
+        margin_of: impl Fn(TubeShape) -> Option<f64>,
+        shapes: &[TubeShape],
+        run: PlanRun,
+    ) -> Self {
+        Self {
+            plan,
+            cost,
+            hyperbox_margin: margin_of(TubeShape::Hyperbox),
+            margins: shapes.iter().map(|&s| (s, margin_of(s))).collect(),
+            run,
+        }
+    }
+
+    /// The summary of `plan` evaluated as `ev` under `shapes`.
+    pub fn of<const NP: usize>(
+        plan: &'a PlanResult,
+        ev: &Evaluation<NP>,
+        shapes: &[TubeShape],
+        run: PlanRun,
+    ) -> Self {
+        Self::new(plan, ev.cost, |s| ev.margin_of(s), shapes, run)
+    }
+
+    /// The summary as JSON: `cost`, `feasible`, `violation`, `hyperbox_margin`, `margin` (per
+    /// evaluated shape, by [`name`](TubeShape::name)), the budget spent (`iterations`,
+    /// `rollouts`, `wall_s`), the run (`threads`, `tube`, `k` for a superquadric, `z` for a
+    /// chance tube, `integrator`, `seed`), the scoring `path` and its `path_fallback`, `stop`,
+    /// `restarts`, the plan as absolute-time monomials (`coefficients`, highest power first;
+    /// `null` for B-splines with interior knots), its `control_points` and `knots`, and the
+    /// `convergence` curve: per iteration `[rollouts, best feasible objective (null: none
+    /// yet), wall s]`.
+    pub fn to_json(&self) -> Value {
+        let (plan, run) = (self.plan, &self.run);
+        let margin: Map<String, Value> = self
+            .margins
+            .iter()
+            .map(|&(s, m)| (s.name().to_string(), json!(m)))
+            .collect();
+        let mut v = json!({
+            "cost": self.cost,
+            "feasible": plan.feasible,
+            "violation": plan.score.violation,
+            "hyperbox_margin": self.hyperbox_margin,
+            "margin": margin,
+            "iterations": plan.iterations,
+            "rollouts": plan.rollouts,
+            "wall_s": plan.wall.as_secs_f64(),
+            "threads": run.threads,
+            "tube": run.shape.name(),
+            "k": match run.shape {
+                TubeShape::Superquadric { k } => Some(k),
+                _ => None,
+            },
+            "integrator": format!("{:?}", run.integrator),
+            "seed": run.seed,
+            "path": plan.path.name(),
+            "path_fallback": plan.fallback,
+            "stop": format!("{:?}", plan.stop),
+            "restarts": plan.restarts,
+            "coefficients": plan.reference.to_monomials(),
+            "control_points": plan.reference.control_points(),
+            "knots": plan.reference.basis().knots(),
+            "convergence": plan
+                .history
+                .iter()
+                .map(|h| {
+                    let best = h.best_objective.is_finite().then_some(h.best_objective);
+                    json!([h.rollouts, best, h.elapsed_s])
+                })
+                .collect::<Vec<_>>(),
+        });
+        if let TubeShape::Gaussian { z } = run.shape {
+            v["z"] = json!(z);
+        }
+        v
+    }
+}
