@@ -21,39 +21,17 @@ use sensitivity_tubes::dynamic::ArmProblem;
 use sensitivity_tubes::eval::certify::Certification;
 use sensitivity_tubes::eval::certify::CertifyConfig;
 use sensitivity_tubes::eval::montecarlo::MonteCarlo;
-use sensitivity_tubes::paper::arm::PointToPoint;
-use sensitivity_tubes::paper::ur::{UR_Q0, UR_QF, UR_SUPERQUADRIC_ORDER, paper_torque_limit};
+use sensitivity_tubes::paper::arm::{PointToPoint, default_start, quarter_turn};
+use sensitivity_tubes::paper::ur::{UR_SUPERQUADRIC_ORDER, paper_torque_limit};
 use sensitivity_tubes::planner::PlannerConfig;
 use sensitivity_tubes::rbd::urdf;
 use sensitivity_tubes::rbd::{self, Model};
 use sensitivity_tubes::record::export::ExportLabels;
 use sensitivity_tubes::record::summary::{PlanRun, PlanSummary};
-use sensitivity_tubes::robots::serial_arm::{Parameter, Payload};
+use sensitivity_tubes::robots::serial_arm::{Parameter, Payload, UncertainChoice};
 use sensitivity_tubes::scoring::Path;
 use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::json;
-use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
-
-/// A start configuration for a 7-joint arm (the Panda's "ready" pose) and a goal with joint 1
-/// turned by π/2.
-const Q0_7: [f64; 7] = [
-    0.0,
-    -FRAC_PI_4,
-    0.0,
-    -3.0 * FRAC_PI_4,
-    0.0,
-    FRAC_PI_2,
-    FRAC_PI_4,
-];
-const QF_7: [f64; 7] = [
-    FRAC_PI_2,
-    -FRAC_PI_4,
-    0.0,
-    -3.0 * FRAC_PI_4,
-    0.0,
-    FRAC_PI_2,
-    FRAC_PI_4,
-];
 
 #[derive(Parser)]
 #[command(about = "Robust planning for a URDF arm under computed torque")]
@@ -180,12 +158,6 @@ struct Args {
     no_log: bool,
 }
 
-/// One uncertain parameter as the user chose it.
-struct Choice {
-    par: Parameter,
-    delta: f64,
-}
-
 fn main() -> std::process::ExitCode {
     common::main_with(run)
 }
@@ -278,33 +250,19 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     } else {
         None
     };
-    let choices = choices(&args, &model, payload.is_some())?;
+    let uncertain = choices(&args, &model, payload.is_some())?;
     println!(
         "{}: {} joints from {} to {}, {} uncertain parameters",
         model.name(),
         n,
         model.root(),
         model.tip(),
-        choices.len()
+        uncertain.len()
     );
     // the default motion: the paper's UR motion (its first joints on a shorter chain), the
-    // Panda's ready pose on seven joints
-    let (default_q0, default_qf): (Vec<f64>, Vec<f64>) = if n == 7 {
-        (Q0_7.to_vec(), QF_7.to_vec())
-    } else {
-        (
-            UR_Q0.iter().copied().take(n).collect(),
-            UR_QF.iter().copied().take(n).collect(),
-        )
-    };
-    let q0 = args.q0.clone().unwrap_or(default_q0);
-    let qf = args.qf.clone().unwrap_or(if args.q0.is_some() {
-        let mut q = q0.clone();
-        q[0] += std::f64::consts::FRAC_PI_2;
-        q
-    } else {
-        default_qf
-    });
+    // Panda's ready pose on seven joints; the goal: joint 1 turned by π/2
+    let q0 = args.q0.clone().unwrap_or_else(|| default_start(n));
+    let qf = args.qf.clone().unwrap_or_else(|| quarter_turn(&q0));
     if q0.len() != n || qf.len() != n {
         return Err(format!(
             "--q0 and --qf need {n} values each (the chain has {n} joints), got {} and {}",
@@ -313,9 +271,8 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         )
         .into());
     }
-    let uncertain: Vec<(Parameter, f64)> = choices.iter().map(|c| (c.par, c.delta)).collect();
-    let names: Vec<String> = choices.iter().map(|c| c.par.name(&model)).collect();
-    let deltas: Vec<f64> = choices.iter().map(|c| c.delta).collect();
+    let names: Vec<String> = uncertain.iter().map(|c| c.0.name(&model)).collect();
+    let deltas: Vec<f64> = uncertain.iter().map(|c| c.1).collect();
     let tf = args.tf.unwrap_or(if n == 7 { 1.5 } else { 1.0 });
     let motion = PointToPoint {
         q0,
@@ -329,15 +286,14 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     plan(&args, &free, &motion, &names, &deltas)
 }
 
-/// The uncertain parameters the flags ask for, in the order of the sensitivity columns: link
-/// masses, payload mass, payload centre of mass, viscous and Coulomb friction.
+/// The uncertain parameters the flags ask for (each half-width checked, naming its flag), in
+/// the order of the sensitivity columns ([`UncertainChoice::parameters`]).
 fn choices(
     args: &Args,
     model: &Model,
     payload: bool,
-) -> Result<Vec<Choice>, Box<dyn std::error::Error>> {
+) -> Result<Vec<(Parameter, f64)>, Box<dyn std::error::Error>> {
     use sensitivity_tubes::check;
-    let n = model.dof();
     let rel = parse_relative("--link-masses", &args.link_masses)?;
     if let Err(e) = check::relative_half_width("--link-masses", rel) {
         // at 100 % or more a link's mass (and its moments) reaches zero or below at a vertex
@@ -357,21 +313,6 @@ fn choices(
         )
         .into());
     }
-    let mut out = Vec::new();
-    if rel > 0.0 {
-        for (i, b) in model.bodies().iter().enumerate() {
-            out.push(Choice {
-                par: Parameter::LinkMass(i),
-                delta: rel * b.mass,
-            });
-        }
-    }
-    if payload && args.payload_mass_delta > 0.0 {
-        out.push(Choice {
-            par: Parameter::PayloadMass,
-            delta: args.payload_mass_delta,
-        });
-    }
     let com_delta = match args.payload_com_delta.as_slice() {
         [d] => [*d; 3],
         [x, y, z] => [*x, *y, *z],
@@ -382,16 +323,8 @@ fn choices(
     for &d in &com_delta {
         check::non_negative("--payload-com-delta (m)", d)?;
     }
-    for (a, &d) in com_delta.iter().enumerate() {
-        if d > 0.0 {
-            if !payload {
-                return Err("--payload-com-delta needs a payload (--payload-mass)".into());
-            }
-            out.push(Choice {
-                par: Parameter::PayloadCom(a),
-                delta: d,
-            });
-        }
+    if !payload && com_delta.iter().any(|&d| d > 0.0) {
+        return Err("--payload-com-delta needs a payload (--payload-mass)".into());
     }
     let [fv, fc] = args.friction_delta.as_slice() else {
         return Err("--friction-delta needs two values: viscous,Coulomb".into());
@@ -415,25 +348,15 @@ fn choices(
             }
         }
     }
-    for (delta, make, all) in [
-        (
-            *fv,
-            Parameter::Viscous as fn(usize) -> Parameter,
-            Parameter::ViscousAll,
-        ),
-        (*fc, Parameter::Coulomb, Parameter::CoulombAll),
-    ] {
-        if delta > 0.0 && args.friction_per_joint {
-            for j in 0..n {
-                out.push(Choice {
-                    par: make(j),
-                    delta,
-                });
-            }
-        } else if delta > 0.0 {
-            out.push(Choice { par: all, delta });
-        }
+    let out = UncertainChoice {
+        link_masses: rel,
+        payload_mass: args.payload_mass_delta,
+        payload_com: com_delta,
+        viscous: *fv,
+        coulomb: *fc,
+        friction_per_joint: args.friction_per_joint,
     }
+    .parameters(model, payload);
     if out.is_empty() {
         return Err(
             "no uncertain parameter: give --link-masses, --payload-*-delta or --friction-delta"

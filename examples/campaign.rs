@@ -58,17 +58,6 @@ struct Args {
 
 /// Order of the superquadric tested (the paper's arm problem).
 const K: f64 = 10.0;
-/// Aggregated statistics of one shape over all references.
-#[derive(Debug, Clone, Default)]
-struct Aggregate {
-    invalid: f64,
-    outside_strict: f64,
-    outside_2pct: f64,
-    worst_excess_pct: f64,
-    /// Per reference: the paper-rule fraction (for the spread).
-    per_reference: Vec<f64>,
-}
-
 fn main() -> std::process::ExitCode {
     common::main_with(run)
 }
@@ -91,62 +80,22 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             ..RandomReferenceConfig::new(args.references, args.seed)
         },
     )?;
-    let mut agg = vec![
-        Aggregate {
-            worst_excess_pct: f64::NEG_INFINITY,
-            ..Aggregate::default()
-        };
-        shapes.len()
-    ];
-    let mut draws = 0usize;
-    let mut diverged = 0usize;
-    let mut limit_violations = 0usize;
-    let mut max_abs_u = 0.0f64;
-    for (j, r) in refs.accepted.iter().enumerate() {
-        let cfg = MonteCarlo {
-            samples: args.samples,
-            vertices: false,
-            seed: sensitivity_tubes::seed::mix(args.seed, 1_000_000 + j as u64),
-            saturate: false,
-            shapes: shapes.clone(),
-            tube_skip: 0,
-            keep: 0,
-            per_channel: args.per_channel,
-            obstacles: Vec::new(),
-            ..MonteCarlo::default()
-        };
-        let rep = montecarlo::validate(
-            pb.system(),
-            &r.reference,
-            pb.grid(),
-            &r.evaluation.trajectory,
-            pb.uncertainty(),
-            pb.symmetric_input_limits()
-                .ok_or("symmetric input limits")?,
-            &cfg,
-        )?;
-        let n = rep.draws as f64;
-        draws += rep.draws;
-        diverged += rep.diverged;
-        limit_violations += rep.limit_violations;
-        max_abs_u = max_abs_u.max(rep.max_abs_u);
-        for (a, st) in agg.iter_mut().zip(&rep.shapes) {
-            // Fractions weighted by draws, so the aggregate is over all draws.
-            a.invalid += st.paper_invalid * n;
-            a.outside_strict += st.outside_strict * n;
-            a.outside_2pct += st.outside_2pct * n;
-            a.worst_excess_pct = a.worst_excess_pct.max(st.worst_excess_pct);
-            a.per_reference.push(st.paper_invalid);
-        }
-    }
-    let total = draws as f64;
-    for a in agg.iter_mut() {
-        a.invalid /= total;
-        a.outside_strict /= total;
-        a.outside_2pct /= total;
-    }
+    let cfg = MonteCarlo {
+        samples: args.samples,
+        vertices: false,
+        seed: args.seed,
+        shapes: shapes.clone(),
+        per_channel: args.per_channel,
+        ..MonteCarlo::default()
+    };
+    let c = montecarlo::campaign(&pb, &refs.accepted, &cfg)?;
+    let (draws, diverged, limit_violations, max_abs_u) =
+        (c.draws, c.diverged, c.limit_violations, c.max_abs_u);
+    let agg = &c.shapes;
     // Draws within the hyperbox tube (2 %): the population the rule actually judges.
-    let hyper_ok = 1.0 - agg[2].outside_2pct;
+    let hyper_ok = c
+        .within_hyperbox()
+        .ok_or("the campaign tests the hyperbox")?;
 
     println!(
         "{} x {} uniform draws in the +-20 % mass box = {} simulations",
@@ -167,7 +116,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         "tube", "invalid", "paper", "inv | in box", "outside", ">2% out", "worst excess", "ref max"
     );
     let paper = ["61 %", "4 %", "-"];
-    for ((shape, a), p) in shapes.iter().zip(&agg).zip(paper) {
+    for ((shape, a), p) in shapes.iter().zip(agg).zip(paper) {
         let name = match shape {
             TubeShape::Superquadric { k } => format!("superquad k={k}"),
             s => s.name().to_string(),
@@ -197,7 +146,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         "paper: 20 trajectories x 200 draws, ellipsoid 61 % and superquadric k=10 4 % invalid; its trajectory generator is unpublished (ours: random perturbations of the min-norm guess), so only the ordering and the orders of magnitude are comparable. The hyperbox row is 0 by the rule's definition; its '>2% out' is the linearisation error."
     );
 
-    let shape_json = |a: &Aggregate| {
+    let shape_json = |a: &montecarlo::CampaignShape| {
         json!({
             "invalid": a.invalid,
             "invalid_given_in_hyperbox": if hyper_ok > 0.0 { Some(a.invalid / hyper_ok) } else { None },

@@ -160,14 +160,12 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     // validate: 500 random draws and the 8 vertices of the box, on the true nonlinear loop
     let shapes = MonteCarlo::default().shapes; // hyperbox, superquadric k = 50, ellipsoid
     let ev = problem.evaluate(&plan.reference, &shapes)?;
-    let limits = problem.symmetric_input_limits().ok_or("symmetric limits")?;
     let mc = MonteCarlo {
         samples: 500,
         keep: 10,
         ..Default::default()
     };
-    let (sys, unc, grid) = (problem.system(), problem.uncertainty(), problem.grid());
-    let rep = montecarlo::validate(sys, &plan.reference, grid, &ev.trajectory, unc, limits, &mc)?;
+    let rep = montecarlo::validate_plan(&problem, &plan.reference, &ev, &mc)?;
     println!(
         "plan: objective {:.5e}, box margin {:.4} Nm, feasible {}, {} rollouts in {:.2} s",
         plan.score.objective,

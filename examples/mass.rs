@@ -23,7 +23,7 @@ use sensitivity_tubes::record::export::{self, ExportLabels, Format};
 use sensitivity_tubes::record::summary::{PlanRun, PlanSummary};
 use sensitivity_tubes::record::{record_montecarlo, record_plan};
 use sensitivity_tubes::scoring::Path;
-use sensitivity_tubes::{Error, Integrator, TubeShape, Uncertainty};
+use sensitivity_tubes::{Error, Integrator, TubeShape};
 use serde_json::json;
 use std::time::Duration;
 
@@ -166,10 +166,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         .map_err(|e| format!("--control-points {}: {e}", args.control_points))?;
     let epsilon = 1.0 - args.confidence;
     let shape = if gaussian {
-        let p = *pb.uncertainty().nominal();
-        let sd = p.map(|v| args.sigma * v);
-        let g = Uncertainty::gaussian(p, [[sd[0] * sd[0], 0.0], [0.0, sd[1] * sd[1]]])?;
-        pb = pb.to_builder().uncertainty(g).build()?;
+        pb = mass::with_gaussian_parameters(&pb, args.sigma)?;
         let chance = if args.joint {
             TubeShape::chance_joint(epsilon, 2)?
         } else {
@@ -271,14 +268,10 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             pb.grid(),
         )?)
     };
-    let rep = montecarlo::validate(
-        pb.system(),
+    let rep = montecarlo::validate_plan(
+        &pb,
         &plan.reference,
-        pb.grid(),
-        &ev.trajectory,
-        pb.uncertainty(),
-        pb.symmetric_input_limits()
-            .ok_or("the mass problem has symmetric input limits")?,
+        &ev,
         &MonteCarlo {
             samples: args.mc.unwrap_or(if gaussian { 2000 } else { 100 }),
             seed: args.seed,
@@ -324,20 +317,28 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     );
     println!(
         "{:<44} {:>14.7e} {:>12.4} {:>6}",
-        "paper: Ipopt, superquadric k=50", 3.5481972e-08, 3.625, 31
+        "paper: Ipopt, superquadric k=50",
+        mass::PAPER_COST_SUPERQUADRIC,
+        mass::PAPER_MARGIN_SUPERQUADRIC,
+        mass::PAPER_ITERATIONS_SUPERQUADRIC
     );
     println!(
         "{:<44} {:>14.7e} {:>12.4} {:>6}",
-        "paper: Ipopt, hyperbox (no convergence)", 4.9003804e-05, 5.1789, 10000
+        "paper: Ipopt, hyperbox (no convergence)",
+        mass::PAPER_COST_HYPERBOX,
+        mass::PAPER_MARGIN_HYPERBOX,
+        mass::PAPER_ITERATIONS_HYPERBOX
     );
     println!(
         "{:<44} {:>14.7e} {:>12}",
-        "certified optimum (convex solver, hyperbox)", 3.4265917e-09, "0"
+        "certified optimum (convex solver, hyperbox)",
+        mass::CERTIFIED_OPTIMUM_HYPERBOX,
+        "0"
     );
     if args.integrator == Integrator::Euler && args.control_points == 9 {
         println!(
             "gap to the certified optimum: {:+.4} %   stop: {:?}",
-            100.0 * (plan.score.objective / 3.4265917e-09 - 1.0),
+            100.0 * (plan.score.objective / mass::CERTIFIED_OPTIMUM_HYPERBOX - 1.0),
             plan.stop
         );
     } else {
@@ -378,7 +379,11 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     );
     let summary = json!({
         "plan": plan_json,
-        "paper": {"ipopt_superquadric_k50": 3.5481972e-08, "ipopt_hyperbox": 4.9003804e-05, "certified_optimum_hyperbox": 3.4265917e-09},
+        "paper": {
+            "ipopt_superquadric_k50": mass::PAPER_COST_SUPERQUADRIC,
+            "ipopt_hyperbox": mass::PAPER_COST_HYPERBOX,
+            "certified_optimum_hyperbox": mass::CERTIFIED_OPTIMUM_HYPERBOX,
+        },
         "montecarlo": rep.to_json( args.seed, false),
         "second_order": so.to_json(),
         "certification": certification.as_ref().map(Certification::to_json),

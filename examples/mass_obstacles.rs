@@ -15,7 +15,7 @@ use sensitivity_tubes::planner::{Planner, PlannerConfig};
 use sensitivity_tubes::record::summary::{PlanRun, PlanSummary};
 use sensitivity_tubes::record::{record_montecarlo, record_plan};
 use sensitivity_tubes::scoring::Path;
-use sensitivity_tubes::task::{Obstacle, Obstacles};
+use sensitivity_tubes::task::Obstacle;
 use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::json;
 
@@ -67,12 +67,7 @@ fn main() -> std::process::ExitCode {
 fn run() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
     let threads = common::init_threads(args.threads)?;
-    let g = mass::MASS_GOAL;
-    let on_line = |s: f64| Obstacle::Sphere {
-        center: [s * g[0], s * g[1], s * g[2]],
-        radius: args.radius,
-    };
-    let obstacles = Obstacles::new([0, 1, 2], vec![on_line(1.0 / 3.0), on_line(2.0 / 3.0)]);
+    let obstacles = mass::blocking_spheres(args.radius);
     // the paper's problem (kernel objective, 16 N input tube) plus the obstacle constraint
     let pb = mass::paper_problem(Integrator::Euler, args.control_points)?
         .to_builder()
@@ -114,16 +109,10 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     };
     let ev_guess = pb.evaluate(&guess, &shapes)?;
     let ev = pb.evaluate(&plan.reference, &shapes)?;
-    let limits = pb
-        .symmetric_input_limits()
-        .ok_or("symmetric input limits")?;
-    let rep = montecarlo::validate(
-        pb.system(),
+    let rep = montecarlo::validate_plan(
+        &pb,
         &plan.reference,
-        pb.grid(),
-        &ev.trajectory,
-        unc,
-        limits,
+        &ev,
         &MonteCarlo {
             samples: args.mc,
             seed: args.seed,

@@ -8,7 +8,7 @@ mod common;
 
 use clap::Parser;
 use sensitivity_tubes::eval::montecarlo::{self, MonteCarlo};
-use sensitivity_tubes::paper::mass::{self, RES_BOX, RES_SQ};
+use sensitivity_tubes::paper::mass;
 use sensitivity_tubes::record::{record_montecarlo, record_plan};
 use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::json;
@@ -46,22 +46,7 @@ fn main() -> std::process::ExitCode {
 fn run() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
     let pb = mass::paper_problem(Integrator::Euler, 9)?;
-    let guess = pb.family().curve(&pb.family().min_norm_guess()?)?;
-    let cases = [
-        ("initial_guess", "min-norm initial guess", guess, None),
-        (
-            "res_sq",
-            "authors' superquadric k=50",
-            mass::paper_solution(&RES_SQ)?,
-            Some(3.5481972e-08),
-        ),
-        (
-            "res_box",
-            "authors' hyperbox (Ipopt stalled)",
-            mass::paper_solution(&RES_BOX)?,
-            Some(4.9003804e-05),
-        ),
-    ];
+    let cases = mass::published_cases(&pb)?;
     let cfg = MonteCarlo {
         samples: args.mc,
         seed: args.seed,
@@ -87,18 +72,15 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         "max radius x/y/z (box)"
     );
     let mut mc_rows = Vec::new();
-    for (key, label, r, paper) in &cases {
+    for case in &cases {
+        let (key, label, r, paper) = (case.key, case.label, &case.reference, case.paper_cost);
         let ev = pb.evaluate(r, &SHAPES)?;
-        let rep = montecarlo::validate(
-            pb.system(),
+        let rep = montecarlo::validate_plan(
+            &pb,
             r,
-            pb.grid(),
-            &ev.trajectory,
-            pb.uncertainty(),
-            pb.symmetric_input_limits()
-                .ok_or("symmetric input limits")?,
+            &ev,
             &MonteCarlo {
-                keep: if *key == "res_sq" && rec.is_some() {
+                keep: if key == "res_sq" && rec.is_some() {
                     10
                 } else {
                     0
@@ -106,7 +88,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
                 ..cfg.clone()
             },
         )?;
-        if let (Some(r), "res_sq") = (rec.as_mut(), *key) {
+        if let (Some(r), "res_sq") = (rec.as_mut(), key) {
             record_plan(r, &pb, &ev.trajectory, 50.0)?;
             let (path, half) = mass::position_tube(&ev.trajectory, pb.uncertainty());
             r.scene(&ev.trajectory.t, &path, &half)?;

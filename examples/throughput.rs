@@ -18,16 +18,15 @@ use clap::Parser;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use sensitivity_tubes::dynamic::ArmProblem;
-use sensitivity_tubes::paper::arm::PointToPoint;
+use sensitivity_tubes::paper::arm::{PointToPoint, default_start, quarter_turn};
 use sensitivity_tubes::paper::{mass, ur as paper};
 use sensitivity_tubes::rbd::urdf;
-use sensitivity_tubes::robots::serial_arm::{Parameter, Payload};
+use sensitivity_tubes::robots::serial_arm::{Parameter, Payload, link_masses};
 use sensitivity_tubes::robots::spring_chain;
 use sensitivity_tubes::scoring::{Path, Score, Scorer};
 use sensitivity_tubes::task::InputLimits;
 use sensitivity_tubes::{ClosedLoop, Integrator, Problem, TubeShape};
 use serde_json::{Map, Value, json};
-use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
 use std::time::{Duration, Instant};
 
 #[derive(Clone, Copy, Debug, PartialEq, clap::ValueEnum)]
@@ -72,22 +71,12 @@ struct Args {
 
 /// Every `--urdf` arm: link masses ±20 % and the payload case.
 fn report_urdfs(args: &Args, all: usize) -> Result<Value, Box<dyn std::error::Error>> {
-    const Q0_7: [f64; 7] = [
-        0.0,
-        -FRAC_PI_4,
-        0.0,
-        -3.0 * FRAC_PI_4,
-        0.0,
-        FRAC_PI_2,
-        FRAC_PI_4,
-    ];
     let mut res = Map::new();
     for path in &args.urdf {
         let model = urdf::load_chain(path, None, None)?;
         let n = model.dof();
-        let q0: Vec<f64> = match n {
-            7 => Q0_7.to_vec(),
-            6 => paper::UR_Q0.to_vec(),
+        let q0 = match n {
+            6 | 7 => default_start(n),
             n => {
                 return Err(format!(
                     "{path}: the speed test measures arms of 6 or 7 joints, not {n}"
@@ -102,20 +91,16 @@ fn report_urdfs(args: &Args, all: usize) -> Result<Value, Box<dyn std::error::Er
             (Parameter::PayloadCom(1), 0.05),
             (Parameter::PayloadCom(2), 0.05),
         ];
-        let masses: Vec<(Parameter, f64)> = (0..n)
-            .map(|i| (Parameter::LinkMass(i), 0.2 * model.bodies()[i].mass))
-            .collect();
+        let masses = link_masses(&model, 0.2);
         let mut m = Map::new();
         let mut m_pay = Map::new();
         let name = format!("{} masses", model.name());
         let name_p = format!("{} payload", model.name());
         // the paper's motion from q0 (joint 1 turned by π/2 in 1 s), at the sensitivity width
         // that the door picks
-        let mut qf = q0.clone();
-        qf[0] += FRAC_PI_2;
         let motion = PointToPoint {
+            qf: quarter_turn(&q0),
             q0,
-            qf,
             tf: 1.0,
             ts: 0.005,
             integrator: Integrator::Euler,

@@ -28,7 +28,7 @@ mod common;
 use clap::Parser;
 use common::ModelArg;
 use sensitivity_tubes::problem::{RandomReferenceConfig, random_references};
-use sensitivity_tubes::tube::volume_ratio;
+use sensitivity_tubes::tube::{RadiusRatios, radius_ratios, volume_ratio};
 use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::json;
 use std::fmt::Write as _;
@@ -117,32 +117,15 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     };
     let refs = random_references(&pb, &gen_cfg)?;
 
-    let mut ratios: Vec<Vec<f64>> = vec![Vec::new(); ORDERS.len()];
-    let mut skipped = 0usize;
-    let mut nonmonotone = 0usize;
-    for r in &refs.accepted {
-        let theta = &r.evaluation.trajectory.theta;
-        let alpha_b: Vec<f64> = theta
-            .iter()
-            .map(|row| pb.uncertainty().radius(TubeShape::Hyperbox, row))
-            .collect();
-        let cut = ZERO_RADIUS * alpha_b.iter().fold(0.0f64, |m, &v| m.max(v));
-        for (row, &ab) in theta.iter().zip(&alpha_b) {
-            if ab <= cut {
-                skipped += 1;
-                continue;
-            }
-            let mut prev = 0.0f64;
-            for (k, s) in shapes.iter().enumerate() {
-                let q = pb.uncertainty().radius(*s, row) / ab;
-                if q < prev - 1e-12 {
-                    nonmonotone += 1;
-                }
-                prev = q;
-                ratios[k].push(q);
-            }
-        }
-    }
+    let thetas = refs
+        .accepted
+        .iter()
+        .map(|r| &r.evaluation.trajectory.theta[..]);
+    let RadiusRatios {
+        ratios,
+        skipped,
+        nonmonotone,
+    } = radius_ratios(pb.uncertainty(), thetas, &shapes, ZERO_RADIUS);
     let per_k = ratios[0].len();
     let stats: Vec<Summary> = ratios
         .into_iter()

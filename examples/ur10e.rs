@@ -20,7 +20,7 @@ use sensitivity_tubes::rbd::{self as arm_model, Model as ArmModel};
 use sensitivity_tubes::record::export::ExportLabels;
 use sensitivity_tubes::record::export::{self, Format};
 use sensitivity_tubes::record::summary::{PlanRun, PlanSummary};
-use sensitivity_tubes::robots::serial_arm::Parameter;
+use sensitivity_tubes::robots::serial_arm::link_masses;
 use sensitivity_tubes::robots::ur;
 use sensitivity_tubes::scoring::Path;
 use sensitivity_tubes::{Integrator, TubeShape};
@@ -413,14 +413,7 @@ fn problem(
     limits: [f64; 6],
     integrator: Integrator,
 ) -> Result<ArmProblem, sensitivity_tubes::Error> {
-    let masses: Vec<(Parameter, f64)> = (0..6)
-        .map(|i| {
-            (
-                Parameter::LinkMass(i),
-                paper::UR_MASS_UNCERTAINTY * model.bodies()[i].mass,
-            )
-        })
-        .collect();
+    let masses = link_masses(&model, paper::UR_MASS_UNCERTAINTY);
     let motion = PointToPoint {
         q0: UR_Q0.to_vec(),
         qf: UR_QF.to_vec(),

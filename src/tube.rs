@@ -1036,3 +1036,56 @@ impl std::str::FromStr for KernelNorm {
         }
     }
 }
+
+/// The ratios `r = α_s / α_B` of tube radii to the hyperbox radius over the sensitivity rows of
+/// many references (the tube-ratio study, paper Sec. IV-B, Fig. 4): per shape, in order, the
+/// ratio at every row whose `α_B` is not negligible.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct RadiusRatios {
+    /// Per shape, the ratios of every kept row (references in order, rows in order).
+    pub ratios: Vec<Vec<f64>>,
+    /// Rows skipped because their `α_B` was at most the negligible fraction of their
+    /// reference's largest (the first sample, where `Θ_0 = 0`, and round-off).
+    pub skipped: usize,
+    /// Rows where a ratio decreased from one shape to the next by more than `10⁻¹²` (for
+    /// superquadrics of increasing order the ratio can only grow: round-off).
+    pub nonmonotone: usize,
+}
+
+/// The [`RadiusRatios`] of `shapes` under `uncertainty` over `references` (each its rows
+/// `Θ_i`, one per sample and input): a row is skipped when its hyperbox radius is at most
+/// `negligible` times the largest hyperbox radius of its reference.
+pub fn radius_ratios<'a, const NP: usize>(
+    uncertainty: &Uncertainty<NP>,
+    references: impl IntoIterator<Item = &'a [[f64; NP]]>,
+    shapes: &[TubeShape],
+    negligible: f64,
+) -> RadiusRatios {
+    let mut out = RadiusRatios {
+        ratios: vec![Vec::new(); shapes.len()],
+        ..RadiusRatios::default()
+    };
+    for theta in references {
+        let alpha_b: Vec<f64> = theta
+            .iter()
+            .map(|row| uncertainty.radius(TubeShape::Hyperbox, row))
+            .collect();
+        let cut = negligible * alpha_b.iter().fold(0.0f64, |m, &v| m.max(v));
+        for (row, &ab) in theta.iter().zip(&alpha_b) {
+            if ab <= cut {
+                out.skipped += 1;
+                continue;
+            }
+            let mut prev = 0.0f64;
+            for (k, s) in shapes.iter().enumerate() {
+                let q = uncertainty.radius(*s, row) / ab;
+                if q < prev - 1e-12 {
+                    out.nonmonotone += 1;
+                }
+                prev = q;
+                out.ratios[k].push(q);
+            }
+        }
+    }
+    out
+}

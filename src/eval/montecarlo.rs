@@ -439,6 +439,144 @@ impl Report {
     }
 }
 
+/// [`validate`] the tubes of `evaluation`, the evaluation of `reference` on `problem`,
+/// against the problem's own symmetric input limits: the problem passed whole instead of its
+/// pieces.
+///
+/// Errors: the problem has no symmetric input limits ([`Error::Unsupported`]), and those of
+/// [`validate`].
+pub fn validate_plan<Sys, const NP: usize, R>(
+    problem: &crate::problem::Problem<Sys, NP>,
+    reference: &R,
+    evaluation: &crate::problem::Evaluation<NP>,
+    cfg: &MonteCarlo,
+) -> Result<Report>
+where
+    Sys: ClosedLoop<NP>,
+    R: Reference + ?Sized,
+{
+    let limits = problem.symmetric_input_limits().ok_or(Error::Unsupported {
+        what: "a Monte Carlo validation without symmetric input limits",
+    })?;
+    validate(
+        problem.system(),
+        reference,
+        problem.grid(),
+        &evaluation.trajectory,
+        problem.uncertainty(),
+        limits,
+        cfg,
+    )
+}
+
+/// One tube shape's containment over a [`campaign`]: fractions over all draws of all
+/// references.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CampaignShape {
+    /// The shape.
+    pub shape: TubeShape,
+    /// The paper's rule ([`ShapeStats::paper_invalid`]) over all draws.
+    pub invalid: f64,
+    /// Draws with some input strictly outside the tube.
+    pub outside_strict: f64,
+    /// Draws outside by more than the 2 % tolerance.
+    pub outside_2pct: f64,
+    /// The worst excess over every reference (% of the tube's largest radius).
+    pub worst_excess_pct: f64,
+    /// Per reference, its paper-rule fraction (for the spread).
+    pub per_reference: Vec<f64>,
+}
+
+/// The containment campaign of the tubes over many references (the end of paper Sec. IV-B):
+/// each reference validated on its own draws, the statistics pooled over all draws.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Campaign {
+    /// Draws simulated in all.
+    pub draws: usize,
+    /// Of which diverged.
+    pub diverged: usize,
+    /// Draws with some `|u_i| > u_max,i`.
+    pub limit_violations: usize,
+    /// Largest `|u_i|` over every draw.
+    pub max_abs_u: f64,
+    /// Per shape of the campaign's [`MonteCarlo::shapes`], in order.
+    pub shapes: Vec<CampaignShape>,
+}
+
+impl Campaign {
+    /// The fraction of the draws within the hyperbox tube up to the 2 % tolerance (the draws
+    /// the paper's rule judges), when the hyperbox was tested.
+    pub fn within_hyperbox(&self) -> Option<f64> {
+        self.shapes
+            .iter()
+            .find(|s| s.shape == TubeShape::Hyperbox)
+            .map(|s| 1.0 - s.outside_2pct)
+    }
+}
+
+/// Validate every reference `references[j]` of `problem` (each with its nominal rollout) by
+/// [`validate`] with `cfg`, whose seed for reference `j` is `mix(cfg.seed, 1_000_000 + j)`
+/// (streams apart from the references' own), and pool the results: each fraction weighted
+/// by the reference's draws.
+///
+/// Errors: [`Error::Zero`] when no draw was made (no reference), and the errors of
+/// [`validate_plan`].
+pub fn campaign<Sys: ClosedLoop<NP>, const NP: usize>(
+    problem: &crate::problem::Problem<Sys, NP>,
+    references: &[crate::problem::RandomReference<NP>],
+    cfg: &MonteCarlo,
+) -> Result<Campaign> {
+    let mut out = Campaign {
+        draws: 0,
+        diverged: 0,
+        limit_violations: 0,
+        max_abs_u: 0.0,
+        shapes: cfg
+            .shapes
+            .iter()
+            .map(|&shape| CampaignShape {
+                shape,
+                invalid: 0.0,
+                outside_strict: 0.0,
+                outside_2pct: 0.0,
+                worst_excess_pct: f64::NEG_INFINITY,
+                per_reference: Vec::new(),
+            })
+            .collect(),
+    };
+    for (j, r) in references.iter().enumerate() {
+        let cfg = MonteCarlo {
+            seed: mix(cfg.seed, 1_000_000 + j as u64),
+            ..cfg.clone()
+        };
+        let rep = validate_plan(problem, &r.reference, &r.evaluation, &cfg)?;
+        let n = rep.draws as f64;
+        out.draws += rep.draws;
+        out.diverged += rep.diverged;
+        out.limit_violations += rep.limit_violations;
+        out.max_abs_u = out.max_abs_u.max(rep.max_abs_u);
+        for (a, st) in out.shapes.iter_mut().zip(&rep.shapes) {
+            a.invalid += st.paper_invalid * n;
+            a.outside_strict += st.outside_strict * n;
+            a.outside_2pct += st.outside_2pct * n;
+            a.worst_excess_pct = a.worst_excess_pct.max(st.worst_excess_pct);
+            a.per_reference.push(st.paper_invalid);
+        }
+    }
+    if out.draws == 0 {
+        return Err(Error::Zero {
+            what: "campaign draws",
+        });
+    }
+    let total = out.draws as f64;
+    for a in &mut out.shapes {
+        a.invalid /= total;
+        a.outside_strict /= total;
+        a.outside_2pct /= total;
+    }
+    Ok(out)
+}
+
 struct DrawResult {
     diverged: bool,
     max_abs_u: f64,

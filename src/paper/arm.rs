@@ -25,6 +25,39 @@ pub struct PointToPoint {
     pub integrator: Integrator,
 }
 
+/// The Franka Panda's "ready" pose (rad), the start of the examples' motion on a 7-joint arm.
+pub const PANDA_READY: [f64; 7] = [
+    0.0,
+    -std::f64::consts::FRAC_PI_4,
+    0.0,
+    -3.0 * std::f64::consts::FRAC_PI_4,
+    0.0,
+    std::f64::consts::FRAC_PI_2,
+    std::f64::consts::FRAC_PI_4,
+];
+
+/// The start configuration of the examples' motion on an arm of `dof` joints: the Panda's
+/// ready pose ([`PANDA_READY`]) for 7, otherwise the paper's UR start
+/// ([`UR_Q0`](crate::paper::ur::UR_Q0)), its first `dof` joints on a shorter chain (and only
+/// its 6 on a longer one).
+pub fn default_start(dof: usize) -> Vec<f64> {
+    if dof == 7 {
+        PANDA_READY.to_vec()
+    } else {
+        crate::paper::ur::UR_Q0.iter().copied().take(dof).collect()
+    }
+}
+
+/// `q` with joint 1 turned by `π/2`: the paper's UR goal from its start, and the examples'
+/// goal from any start. An empty `q` stays empty.
+pub fn quarter_turn(q: &[f64]) -> Vec<f64> {
+    let mut q = q.to_vec();
+    if let Some(q1) = q.first_mut() {
+        *q1 += std::f64::consts::FRAC_PI_2;
+    }
+    q
+}
+
 /// The problem on `system` (whose outputs are the joint positions): the motion `motion`, the
 /// uncertainty `uncertainty`, torque limits `limits` per joint (`None`: unconstrained, for
 /// instance to measure the guess's tube before choosing limits).

@@ -10,7 +10,7 @@ use crate::error::Result;
 use crate::problem::Problem;
 use crate::reference::{Boundary, CurveFamily, SplineBasis, SplineReference};
 use crate::robots::point_mass::PointMass;
-use crate::task::{InputLimits, TerminalKernel};
+use crate::task::{InputLimits, Obstacle, Obstacles, TerminalKernel};
 use crate::tube::{KernelNorm, Uncertainty};
 
 /// Final position of the paper's mass problem.
@@ -44,6 +44,93 @@ pub fn paper_problem(integrator: Integrator, n: usize) -> Result<Problem<PointMa
 /// The authors' published solutions of the mass problem (their repository
 /// `apupa/sensitivity_tubes`, recomputed with CasADi/Ipopt; `data/mass_paper_reference.json`):
 /// monomial coefficients in absolute time `t ∈ [0, 5]` s, **descending** powers `t⁸ … t⁰`,
+/// The paper's objective `‖Π W Πᵀ‖_F` of its superquadric (`k = 50`) solution [`RES_SQ`]
+/// (Ipopt, Sec. IV-A).
+pub const PAPER_COST_SUPERQUADRIC: f64 = 3.5481972e-08;
+/// Its margin to the 16 N limits under the hyperbox tube (N).
+pub const PAPER_MARGIN_SUPERQUADRIC: f64 = 3.625;
+/// Ipopt's iterations for it.
+pub const PAPER_ITERATIONS_SUPERQUADRIC: usize = 31;
+/// The paper's objective of its hyperbox solution [`RES_BOX`] (Ipopt stopped at its iteration
+/// limit without converging).
+pub const PAPER_COST_HYPERBOX: f64 = 4.9003804e-05;
+/// Its hyperbox margin (N).
+pub const PAPER_MARGIN_HYPERBOX: f64 = 5.1789;
+/// Ipopt's iterations for it (its limit).
+pub const PAPER_ITERATIONS_HYPERBOX: usize = 10000;
+/// The certified optimum of the hyperbox problem in the paper's discretisation (Euler,
+/// 9 control points per axis), from a convex solver (docs/results.md); its margin is 0.
+pub const CERTIFIED_OPTIMUM_HYPERBOX: f64 = 3.4265917e-09;
+
+/// One reference the paper reports on the mass problem, to evaluate beside its published
+/// numbers.
+#[derive(Debug, Clone)]
+pub struct PublishedCase {
+    /// A key for a summary (`initial_guess`, `res_sq`, `res_box`).
+    pub key: &'static str,
+    /// A label for a table.
+    pub label: &'static str,
+    /// The reference.
+    pub reference: SplineReference,
+    /// The paper's objective for it (`None`: the paper gives none).
+    pub paper_cost: Option<f64>,
+}
+
+/// The min-norm initial guess of `problem` and the authors' two published solutions
+/// ([`RES_SQ`], [`RES_BOX`]) with their published objectives.
+///
+/// Errors: those of the guess and of [`paper_solution`].
+pub fn published_cases(problem: &Problem<PointMass, 2>) -> Result<Vec<PublishedCase>> {
+    let family = problem.family();
+    Ok(vec![
+        PublishedCase {
+            key: "initial_guess",
+            label: "min-norm initial guess",
+            reference: family.curve(&family.min_norm_guess()?)?,
+            paper_cost: None,
+        },
+        PublishedCase {
+            key: "res_sq",
+            label: "authors' superquadric k=50",
+            reference: paper_solution(&RES_SQ)?,
+            paper_cost: Some(PAPER_COST_SUPERQUADRIC),
+        },
+        PublishedCase {
+            key: "res_box",
+            label: "authors' hyperbox (Ipopt stalled)",
+            reference: paper_solution(&RES_BOX)?,
+            paper_cost: Some(PAPER_COST_HYPERBOX),
+        },
+    ])
+}
+
+/// Two spheres of `radius` (m) on the straight line from the start (the origin) to
+/// [`MASS_GOAL`], at a third and two thirds of the way: obstacles the min-norm guess flies
+/// through, on the position states `(0, 1, 2)`.
+pub fn blocking_spheres(radius: f64) -> Obstacles {
+    let g = MASS_GOAL;
+    let on_line = |s: f64| Obstacle::Sphere {
+        center: [s * g[0], s * g[1], s * g[2]],
+        radius,
+    };
+    Obstacles::new([0, 1, 2], vec![on_line(1.0 / 3.0), on_line(2.0 / 3.0)])
+}
+
+/// The mass problem `problem` with independent Gaussian parameters instead of its box: mean
+/// the nominal `p̄`, standard deviation `sigma · p̄_j` for each (diagonal covariance).
+///
+/// Errors: those of [`Uncertainty::gaussian`] (a `sigma` that makes a variance not positive
+/// and finite) and of the builder.
+pub fn with_gaussian_parameters(
+    problem: &Problem<PointMass, 2>,
+    sigma: f64,
+) -> Result<Problem<PointMass, 2>> {
+    let p = *problem.uncertainty().nominal();
+    let sd = p.map(|v| sigma * v);
+    let g = Uncertainty::gaussian(p, [[sd[0] * sd[0], 0.0], [0.0, sd[1] * sd[1]]])?;
+    problem.to_builder().uncertainty(g).build()
+}
+
 /// rows x, y, z. `RES_SQ`: Ipopt with the superquadric `k = 50` (cost 3.5481972e-08).
 pub const RES_SQ: [[f64; 9]; 3] = [
     [

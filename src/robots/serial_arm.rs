@@ -108,6 +108,78 @@ impl Parameter {
     }
 }
 
+/// Every link mass of `model` uncertain by `relative` of its nominal value (the paper's
+/// ±20 %: `relative = 0.2`): `(LinkMass(i), relative · m_i)` for each body, root first.
+pub fn link_masses(model: &Model, relative: f64) -> Vec<(Parameter, f64)> {
+    model
+        .bodies()
+        .iter()
+        .enumerate()
+        .map(|(i, b)| (Parameter::LinkMass(i), relative * b.mass))
+        .collect()
+}
+
+/// Which parameters of an arm are uncertain, and by how much (half-widths of the box), as a
+/// user chooses them: the `arm` example's flags. [`parameters`](Self::parameters) lists them
+/// in the order of the sensitivity's columns.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct UncertainChoice {
+    /// Every link mass, relative to its nominal value (0: known).
+    pub link_masses: f64,
+    /// The payload's mass (kg; 0: known).
+    pub payload_mass: f64,
+    /// The payload's centre of mass per tip-frame axis (m; 0: known).
+    pub payload_com: [f64; 3],
+    /// Viscous friction (Nm s/rad; 0: known).
+    pub viscous: f64,
+    /// Coulomb friction (Nm; 0: known).
+    pub coulomb: f64,
+    /// Friction uncertain per joint ([`Parameter::Viscous`], [`Parameter::Coulomb`]: one
+    /// parameter each per joint) instead of one offset common to every joint
+    /// ([`Parameter::ViscousAll`], [`Parameter::CoulombAll`]).
+    pub friction_per_joint: bool,
+}
+
+impl UncertainChoice {
+    /// The uncertain parameters with their half-widths, in the order of the sensitivity's
+    /// columns: link masses ([`link_masses`]), the payload's mass and centre of mass (only
+    /// with `payload`), viscous and Coulomb friction. A half-width of 0 leaves its parameter
+    /// out. The half-widths are not checked here (a caller checks each within its nominal value,
+    /// so that no vertex of the box has a negative mass or friction).
+    pub fn parameters(&self, model: &Model, payload: bool) -> Vec<(Parameter, f64)> {
+        let mut out = if self.link_masses > 0.0 {
+            link_masses(model, self.link_masses)
+        } else {
+            Vec::new()
+        };
+        if payload && self.payload_mass > 0.0 {
+            out.push((Parameter::PayloadMass, self.payload_mass));
+        }
+        if payload {
+            for (a, &d) in self.payload_com.iter().enumerate() {
+                if d > 0.0 {
+                    out.push((Parameter::PayloadCom(a), d));
+                }
+            }
+        }
+        for (delta, per_joint, all) in [
+            (
+                self.viscous,
+                Parameter::Viscous as fn(usize) -> Parameter,
+                Parameter::ViscousAll,
+            ),
+            (self.coulomb, Parameter::Coulomb, Parameter::CoulombAll),
+        ] {
+            if delta > 0.0 && self.friction_per_joint {
+                out.extend((0..model.dof()).map(|j| (per_joint(j), delta)));
+            } else if delta > 0.0 {
+                out.push((all, delta));
+            }
+        }
+        out
+    }
+}
+
 /// A rigid payload held at the tip frame: a solid body whose inertia about its centre of mass
 /// is `mass ×` a fixed unit inertia (a body of fixed size and density profile).
 #[derive(Debug, Clone, Copy, PartialEq)]
