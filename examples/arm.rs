@@ -542,7 +542,7 @@ fn plan(
     )?;
     let so = second.bound;
     println!();
-    print!("{}", &rep.table("Monte Carlo, no saturation", "Nm"));
+    print!("{}", rep.table("Monte Carlo, no saturation", "Nm"));
     common::print_second_order(&so, "Nm");
     println!(
         "  max |u| per joint: {:?} Nm",

@@ -354,7 +354,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         );
     }
     println!();
-    print!("{}", &rep.table("Monte Carlo (no saturation)", "N"));
+    print!("{}", rep.table("Monte Carlo (no saturation)", "N"));
     let so = second
         .as_ref()
         .ok_or("box mode has a second-order rollout")?
@@ -478,9 +478,9 @@ fn report_gaussian(
     }
 
     let mut plan_json = PlanSummary::of(
-        &plan,
-        &ev,
-        &shapes,
+        plan,
+        ev,
+        shapes,
         PlanRun {
             shape,
             threads,

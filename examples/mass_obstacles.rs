@@ -157,7 +157,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         plan.stop
     );
     println!();
-    print!("{}", &rep.table("Monte Carlo (no saturation)", "N"));
+    print!("{}", rep.table("Monte Carlo (no saturation)", "N"));
     // a perturbed run closer to an obstacle than the tube allows is linearisation error
     let inside_tube = (clearance(&ev) - rep.min_obstacle_distance).max(0.0);
     println!(

@@ -358,7 +358,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let rep = mc(false)?;
     let rep_sat = mc(true)?;
     println!();
-    print!("{}", &rep.table("Monte Carlo, no saturation", "Nm"));
+    print!("{}", rep.table("Monte Carlo, no saturation", "Nm"));
     common::print_second_order(&so, "Nm");
     print!(
         "{}",

@@ -1435,6 +1435,10 @@ impl<'r, F: FnMut(&[f64], &mut Vec<[f64; 3]>)> PlannerLog<'r, F> {
     }
 }
 
+/// The path function of a [`PlannerLog`] made by [`PlannerLog::paths`]: the free coordinates
+/// of a candidate to the 3D points appended.
+pub type PathFn<'f> = Box<dyn FnMut(&[f64], &mut Vec<[f64; 3]>) + 'f>;
+
 /// Candidates drawn per iteration by [`PlannerLog::paths`].
 pub const LOGGED_PATHS: usize = 6;
 
@@ -1456,15 +1460,15 @@ impl<'r> PlannerLog<'r, ()> {
         family: &'f crate::CurveFamily,
         iterations: usize,
         map: M,
-    ) -> crate::Result<PlannerLog<'r, impl FnMut(&[f64], &mut Vec<[f64; 3]>) + 'f>> {
+    ) -> crate::Result<PlannerLog<'r, PathFn<'f>>> {
         let tf = family.tf();
         rec.set_iteration_step(((tf * 1e9) as u64 / iterations.max(1) as u64).max(1))?;
         Ok(PlannerLog::new(
             rec,
             LOGGED_PATHS,
-            move |free: &[f64], out: &mut Vec<[f64; 3]>| {
+            Box::new(move |free: &[f64], out: &mut Vec<[f64; 3]>| {
                 reference_path(family, free, LOGGED_PATH_POINTS, &map, out)
-            },
+            }),
         ))
     }
 }
