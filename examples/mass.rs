@@ -18,12 +18,12 @@ use sensitivity_tubes::eval::certify::Certification;
 use sensitivity_tubes::eval::certify::{CertifyConfig, certify};
 use sensitivity_tubes::eval::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::paper::mass;
-use sensitivity_tubes::planner::{Planner, PlannerConfig};
+use sensitivity_tubes::planner::{PlanResult, Planner, PlannerConfig};
 use sensitivity_tubes::record::export::{self, ExportLabels, Format};
 use sensitivity_tubes::record::summary::{PlanRun, PlanSummary};
 use sensitivity_tubes::record::{record_montecarlo, record_plan};
 use sensitivity_tubes::scoring::Path;
-use sensitivity_tubes::{Error, Integrator, TubeShape};
+use sensitivity_tubes::{Error, Evaluation, Integrator, TubeShape};
 use serde_json::json;
 use std::time::Duration;
 
@@ -361,22 +361,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         .input_bound(pb.uncertainty(), limits)?;
     common::print_second_order(&so, "N");
 
-    let mut plan_json = PlanSummary::of(
-        &plan,
-        &ev,
-        &shapes,
-        PlanRun {
-            shape,
-            threads,
-            integrator: args.integrator,
-            seed: args.seed,
-        },
-    )
-    .to_json();
-    plan_json["control_points_per_axis"] = json!(args.control_points);
-    plan_json["coefficients_convention"] = json!(
-        "per axis x, y, z: monomials in absolute time t in [0, 5] s, highest power first (null for B-splines with interior knots)"
-    );
+    let plan_json = plan_json(&args, &plan, &ev, &shapes, shape, threads);
     let summary = json!({
         "plan": plan_json,
         "paper": {
@@ -384,7 +369,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             "ipopt_hyperbox": mass::PAPER_COST_HYPERBOX,
             "certified_optimum_hyperbox": mass::CERTIFIED_OPTIMUM_HYPERBOX,
         },
-        "montecarlo": rep.to_json( args.seed, false),
+        "montecarlo": rep.to_json(args.seed, false),
         "second_order": so.to_json(),
         "certification": certification.as_ref().map(Certification::to_json),
     });
@@ -409,8 +394,8 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
 fn report_gaussian(
     args: &Args,
     pb: &sensitivity_tubes::Problem<sensitivity_tubes::robots::point_mass::PointMass, 2>,
-    plan: &sensitivity_tubes::planner::PlanResult,
-    ev: &sensitivity_tubes::Evaluation<2>,
+    plan: &PlanResult,
+    ev: &Evaluation<2>,
     rep: &montecarlo::Report,
     shapes: &[TubeShape],
     shape: TubeShape,
@@ -477,22 +462,7 @@ fn report_gaussian(
         );
     }
 
-    let mut plan_json = PlanSummary::of(
-        plan,
-        ev,
-        shapes,
-        PlanRun {
-            shape,
-            threads,
-            integrator: args.integrator,
-            seed: args.seed,
-        },
-    )
-    .to_json();
-    plan_json["control_points_per_axis"] = json!(args.control_points);
-    plan_json["coefficients_convention"] = json!(
-        "per axis x, y, z: monomials in absolute time t in [0, 5] s, highest power first (null for B-splines with interior knots)"
-    );
+    let mut plan_json = plan_json(args, plan, ev, shapes, shape, threads);
     plan_json["objective"] = json!("||Pi(tf) Sigma Pi(tf)'||_F");
     let summary = json!({
         "plan": plan_json,
@@ -506,7 +476,7 @@ fn report_gaussian(
             "joint": args.joint,
             "tube": kind,
         },
-        "montecarlo": rep.to_json( args.seed, false),
+        "montecarlo": rep.to_json(args.seed, false),
     });
     common::write_summary(&args.summary, &summary)?;
     println!();
@@ -530,4 +500,28 @@ fn report_gaussian(
         );
     }
     Ok(())
+}
+
+/// The `"plan"` part of the summary: the library's [`PlanSummary`] and the mass's layout.
+fn plan_json(
+    args: &Args,
+    plan: &PlanResult,
+    ev: &Evaluation<2>,
+    shapes: &[TubeShape],
+    shape: TubeShape,
+    threads: usize,
+) -> serde_json::Value {
+    let (integrator, seed) = (args.integrator, args.seed);
+    let run = PlanRun {
+        shape,
+        threads,
+        integrator,
+        seed,
+    };
+    let mut v = PlanSummary::of(plan, ev, shapes, run).to_json();
+    v["control_points_per_axis"] = json!(args.control_points);
+    v["coefficients_convention"] = json!(
+        "per axis x, y, z: monomials in absolute time t in [0, 5] s, highest power first (null for B-splines with interior knots)"
+    );
+    v
 }

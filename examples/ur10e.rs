@@ -12,8 +12,7 @@ use sensitivity_tubes::dynamic::ArmProblem;
 use sensitivity_tubes::eval::certify::Certification;
 use sensitivity_tubes::eval::certify::CertifyConfig;
 use sensitivity_tubes::eval::montecarlo::MonteCarlo;
-use sensitivity_tubes::paper::arm::PointToPoint;
-use sensitivity_tubes::paper::ur::{self as paper, UR_Q0, UR_QF, UR_SUPERQUADRIC_ORDER};
+use sensitivity_tubes::paper::ur::{self as paper, UR_SUPERQUADRIC_ORDER};
 use sensitivity_tubes::planner::PlannerConfig;
 use sensitivity_tubes::rbd::urdf;
 use sensitivity_tubes::rbd::{self as arm_model, Model as ArmModel};
@@ -142,34 +141,20 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     }
     let threads = common::init_threads(args.threads)?;
     let shape = args.tube;
-    let (pb, name, best_known, best_bound, gravity_floor) = match args.model {
-        Model::Ur10e => (
-            problem(
-                urdf::load_chain(
-                    concat!(env!("CARGO_MANIFEST_DIR"), "/data/ur10e.urdf"),
-                    None,
-                    None,
-                )?,
-                ur::UR10E_EFFORT,
-                args.integrator,
-            )?,
-            "ur10e",
-            0.01920,
-            43.76,
-            42.585,
-        ),
-        Model::Ur5ePaper => (
-            problem(
-                ArmModel::from_dh(&ur::ur5e_paper())?,
-                ur::UR5E_EFFORT,
-                args.integrator,
-            )?,
-            "ur5e-paper",
-            0.009009,
-            20.44,
-            20.264,
-        ),
+    let (pb, name, best) = match args.model {
+        Model::Ur10e => {
+            let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/data/ur10e.urdf");
+            let model = urdf::load_chain(urdf, None, None)?;
+            let pb = problem(model, ur::UR10E_EFFORT, args.integrator)?;
+            (pb, "ur10e", paper::UR10E_BEST_KNOWN)
+        }
+        Model::Ur5ePaper => {
+            let model = ArmModel::from_dh(&ur::ur5e_paper())?;
+            let pb = problem(model, ur::UR5E_EFFORT, args.integrator)?;
+            (pb, "ur5e-paper", paper::UR5E_PAPER_BEST_KNOWN)
+        }
     };
+    let (best_known, best_bound, gravity_floor) = (best.cost, best.min_bound, best.gravity_floor);
     // the paper's rule at the min-norm guess
     let guess = pb.min_norm_guess()?;
     let sq10 = TubeShape::Superquadric {
@@ -389,8 +374,8 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         "initial_guess": {"cost": g.cost(), "max_abs_u_plus_alpha_q10": peak_sq},
         "plan": plan_json,
         "best_known": {"cost": best_known, "min_bound": best_bound, "gravity_floor": gravity_floor},
-        "montecarlo": rep.to_json( args.seed, false),
-        "montecarlo_saturated": rep_sat.to_json( args.seed, true),
+        "montecarlo": rep.to_json(args.seed, false),
+        "montecarlo_saturated": rep_sat.to_json(args.seed, true),
         "certification": certification.as_ref().map(Certification::to_json),
         "second_order": so.to_json(),
     });
@@ -414,12 +399,6 @@ fn problem(
     integrator: Integrator,
 ) -> Result<ArmProblem, sensitivity_tubes::Error> {
     let masses = link_masses(&model, paper::UR_MASS_UNCERTAINTY);
-    let motion = PointToPoint {
-        q0: UR_Q0.to_vec(),
-        qf: UR_QF.to_vec(),
-        tf: paper::UR_TF,
-        ts: 0.005,
-        integrator,
-    };
+    let motion = paper::paper_motion(integrator);
     ArmProblem::point_to_point(model, None, &masses, &motion, Some(&limits))
 }

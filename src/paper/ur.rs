@@ -8,6 +8,7 @@ use std::f64::consts::{FRAC_PI_2, PI};
 
 use crate::closed_loop::{ClosedLoop, Grid, Integrator};
 use crate::error::{Error, Result};
+use crate::paper::arm::PointToPoint;
 use crate::problem::Problem;
 use crate::rbd::dh::SerialChain;
 use crate::reference::{Boundary, CurveFamily, SplineBasis};
@@ -25,6 +26,44 @@ pub const UR_TF: f64 = 1.0;
 pub const UR_MASS_UNCERTAINTY: f64 = 0.20;
 /// Superquadric order of the paper's arm problem.
 pub const UR_SUPERQUADRIC_ORDER: f64 = 10.0;
+
+/// The paper's motion ([`UR_Q0`] to [`UR_QF`] in [`UR_TF`], `t_s = 5 ms`) with `integrator`,
+/// for [`crate::paper::arm::point_to_point`] or the run-time door.
+pub fn paper_motion(integrator: Integrator) -> PointToPoint {
+    PointToPoint {
+        q0: UR_Q0.to_vec(),
+        qf: UR_QF.to_vec(),
+        tf: UR_TF,
+        ts: 0.005,
+        integrator,
+    }
+}
+
+/// The best values known for the paper's arm problem on one model, from independent tools
+/// (docs/results.md), and a lower bound of the minimal torque bound.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BestKnown {
+    /// The objective `‖Π(t_f) W Π(t_f)ᵀ‖₂` under the paper's rule limit.
+    pub cost: f64,
+    /// The minimal worst-case torque bound `max_{t,j} (|u_j| + α_B,j)` (Nm).
+    pub min_bound: f64,
+    /// A lower bound of it: the elbow's gravity torque at `q0` (Nm).
+    pub gravity_floor: f64,
+}
+
+/// [`BestKnown`] on the real UR10e.
+pub const UR10E_BEST_KNOWN: BestKnown = BestKnown {
+    cost: 0.01920,
+    min_bound: 43.76,
+    gravity_floor: 42.585,
+};
+
+/// [`BestKnown`] on the authors' point-mass UR5e.
+pub const UR5E_PAPER_BEST_KNOWN: BestKnown = BestKnown {
+    cost: 0.009009,
+    min_bound: 20.44,
+    gravity_floor: 20.264,
+};
 
 /// The paper's arm problem (Sec. IV-B, eq. 46): link masses `p_n ± 20 %`, Euler or RK4 at
 /// `t_s = 5 ms` over `t_f = 1 s` (201 samples), degree-8 Bézier references from rest at `q0`
