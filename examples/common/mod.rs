@@ -10,9 +10,8 @@ use sensitivity_tubes::planner::{IterationView, Observer, PlanResult};
 use sensitivity_tubes::record::PlannerLog;
 use sensitivity_tubes::{Error, Integrator};
 use serde_json::Value;
-// read by online.rs through `use super::*`
 use std::process::ExitCode;
-#[allow(unused_imports)]
+#[allow(unused_imports)] // read by online.rs through `use super::*`
 use {sensitivity_tubes::TubeShape, serde_json::json};
 
 mod online;
