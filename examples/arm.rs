@@ -28,7 +28,9 @@ use sensitivity_tubes::rbd::urdf;
 use sensitivity_tubes::rbd::{self, Model};
 use sensitivity_tubes::record::export::ExportLabels;
 use sensitivity_tubes::record::summary::{PlanRun, PlanSummary};
-use sensitivity_tubes::robots::serial_arm::{Parameter, Payload, UncertainChoice};
+use sensitivity_tubes::robots::serial_arm::{
+    Parameter, Payload, UncertainChoice, joint_state_limits,
+};
 use sensitivity_tubes::scoring::Path;
 use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::json;
@@ -416,16 +418,8 @@ fn plan(
     }
     let mut check = free.with_input_limits(&limits)?;
     if args.joint_limits {
-        let j = free.model().joints();
-        let lower = j
-            .iter()
-            .map(|j| j.limits.lower)
-            .chain(j.iter().map(|j| -j.limits.velocity));
-        let upper = j
-            .iter()
-            .map(|j| j.limits.upper)
-            .chain(j.iter().map(|j| j.limits.velocity));
-        check = check.with_state_limits(lower.collect(), upper.collect())?;
+        let (lower, upper) = joint_state_limits(free.model());
+        check = check.with_state_limits(lower, upper)?;
     }
     if args.export.is_some() {
         sensitivity_tubes::record::export::period_stride(check.grid(), args.export_period)

@@ -119,6 +119,23 @@ pub fn link_masses(model: &Model, relative: f64) -> Vec<(Parameter, f64)> {
         .collect()
 }
 
+/// The state limits of `model`'s joints for `x = (q, q̇)`, as
+/// [`StateLimits`](crate::task::StateLimits) takes them: lower `(q_min, −q̇_max)` and upper
+/// `(q_max, q̇_max)` from each joint's [`JointLimits`](crate::rbd::JointLimits) (the URDF's
+/// position and velocity limits).
+pub fn joint_state_limits(model: &Model) -> (Vec<f64>, Vec<f64>) {
+    let j = model.joints();
+    let lower = j
+        .iter()
+        .map(|j| j.limits.lower)
+        .chain(j.iter().map(|j| -j.limits.velocity));
+    let upper = j
+        .iter()
+        .map(|j| j.limits.upper)
+        .chain(j.iter().map(|j| j.limits.velocity));
+    (lower.collect(), upper.collect())
+}
+
 /// Which parameters of an arm are uncertain, and by how much (half-widths of the box), as a
 /// user chooses them: the `arm` example's flags. [`parameters`](Self::parameters) lists them
 /// in the order of the sensitivity's columns.
