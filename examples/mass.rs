@@ -210,14 +210,13 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         rec.as_mut(),
         |y| [y[0], y[1], y[2]],
     )?;
+    let limits = pb
+        .symmetric_input_limits()
+        .ok_or("the mass problem has symmetric input limits")?;
     let (plan, certification) = if args.certify || args.second_order {
         if gaussian {
             return Err("--certify is for the box uncertainty".into());
         }
-        let limits = pb
-            .symmetric_input_limits()
-            .ok_or("the mass problem has symmetric input limits")?
-            .to_vec();
         let cfg = CertifyConfig {
             seed: args.seed,
             second_order: args.second_order,
@@ -230,7 +229,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             },
             ..CertifyConfig::default()
         };
-        let (certified, c) = certify(&pb, &plan, &limits, shape, &cfg)?;
+        let (certified, c) = certify(&pb, &plan, limits, shape, &cfg)?;
         common::print_certification(&c, "N");
         (certified, Some(c))
     } else {
@@ -254,20 +253,11 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         let samples = export::sample_evaluation(&pb, r, &ev, shape, period, labels)?;
         common::export_samples(path, samples, shape)?;
     }
-    let limits = pb
-        .symmetric_input_limits()
-        .ok_or("the mass problem has symmetric input limits")?;
     // the curvature the first-order tube leaves out (a second-order rollout, exact Hessians);
     // a Gaussian has no worst case
-    let second = if gaussian {
-        None
-    } else {
-        Some(rollout_second_order(
-            pb.system(),
-            &plan.reference,
-            pb.grid(),
-        )?)
-    };
+    let second = (!gaussian)
+        .then(|| rollout_second_order(pb.system(), &plan.reference, pb.grid()))
+        .transpose()?;
     let rep = montecarlo::validate_plan(
         &pb,
         &plan.reference,
@@ -315,20 +305,15 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         plan.rollouts,
         plan.wall.as_secs_f64()
     );
-    println!(
-        "{:<44} {:>14.7e} {:>12.4} {:>6}",
-        "paper: Ipopt, superquadric k=50",
-        mass::PAPER_COST_SUPERQUADRIC,
-        mass::PAPER_MARGIN_SUPERQUADRIC,
-        mass::PAPER_ITERATIONS_SUPERQUADRIC
-    );
-    println!(
-        "{:<44} {:>14.7e} {:>12.4} {:>6}",
-        "paper: Ipopt, hyperbox (no convergence)",
-        mass::PAPER_COST_HYPERBOX,
-        mass::PAPER_MARGIN_HYPERBOX,
-        mass::PAPER_ITERATIONS_HYPERBOX
-    );
+    use mass::{PAPER_COST_HYPERBOX as C_HB, PAPER_COST_SUPERQUADRIC as C_SQ};
+    use mass::{PAPER_ITERATIONS_HYPERBOX as I_HB, PAPER_ITERATIONS_SUPERQUADRIC as I_SQ};
+    use mass::{PAPER_MARGIN_HYPERBOX as M_HB, PAPER_MARGIN_SUPERQUADRIC as M_SQ};
+    for (label, cost, margin, iterations) in [
+        ("paper: Ipopt, superquadric k=50", C_SQ, M_SQ, I_SQ),
+        ("paper: Ipopt, hyperbox (no convergence)", C_HB, M_HB, I_HB),
+    ] {
+        println!("{label:<44} {cost:>14.7e} {margin:>12.4} {iterations:>6}");
+    }
     println!(
         "{:<44} {:>14.7e} {:>12}",
         "certified optimum (convex solver, hyperbox)",
