@@ -14,14 +14,16 @@ mod common;
 use clap::Parser;
 use sensitivity_tubes::check;
 use sensitivity_tubes::closed_loop::second_order::rollout_second_order;
+use sensitivity_tubes::eval::certify::Certification;
 use sensitivity_tubes::eval::certify::{CertifyConfig, certify};
 use sensitivity_tubes::eval::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::paper::mass;
-use sensitivity_tubes::planner::{Planner, PlannerConfig};
+use sensitivity_tubes::planner::{PlanResult, Planner, PlannerConfig};
 use sensitivity_tubes::record::export::{self, ExportLabels, Format};
+use sensitivity_tubes::record::summary::{PlanRun, PlanSummary};
 use sensitivity_tubes::record::{record_montecarlo, record_plan};
 use sensitivity_tubes::scoring::Path;
-use sensitivity_tubes::{Error, Integrator, TubeShape, Uncertainty};
+use sensitivity_tubes::{Error, Evaluation, Integrator, TubeShape};
 use serde_json::json;
 use std::time::Duration;
 
@@ -164,10 +166,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         .map_err(|e| format!("--control-points {}: {e}", args.control_points))?;
     let epsilon = 1.0 - args.confidence;
     let shape = if gaussian {
-        let p = *pb.uncertainty().nominal();
-        let sd = p.map(|v| args.sigma * v);
-        let g = Uncertainty::gaussian(p, [[sd[0] * sd[0], 0.0], [0.0, sd[1] * sd[1]]])?;
-        pb = pb.to_builder().uncertainty(g).build()?;
+        pb = mass::with_gaussian_parameters(&pb, args.sigma)?;
         let chance = if args.joint {
             TubeShape::chance_joint(epsilon, 2)?
         } else {
@@ -207,19 +206,17 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let plan = common::optimise(
         &mut planner,
         pb.family(),
-        pb.grid().tf,
         args.iterations,
         rec.as_mut(),
         |y| [y[0], y[1], y[2]],
     )?;
+    let limits = pb
+        .symmetric_input_limits()
+        .ok_or("the mass problem has symmetric input limits")?;
     let (plan, certification) = if args.certify || args.second_order {
         if gaussian {
             return Err("--certify is for the box uncertainty".into());
         }
-        let limits = pb
-            .symmetric_input_limits()
-            .ok_or("the mass problem has symmetric input limits")?
-            .to_vec();
         let cfg = CertifyConfig {
             seed: args.seed,
             second_order: args.second_order,
@@ -232,7 +229,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             },
             ..CertifyConfig::default()
         };
-        let (certified, c) = certify(&pb, &plan, &limits, shape, &cfg)?;
+        let (certified, c) = certify(&pb, &plan, limits, shape, &cfg)?;
         common::print_certification(&c, "N");
         (certified, Some(c))
     } else {
@@ -253,30 +250,18 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(path) = &args.export {
         let labels = ExportLabels::cartesian(["x", "y", "z"]);
         let (r, period) = (&plan.reference, args.export_period);
-        common::export_plan(path, &pb, r, &ev, shape, period, labels)?;
+        let samples = export::sample_evaluation(&pb, r, &ev, shape, period, labels)?;
+        common::export_samples(path, samples, shape)?;
     }
-    let limits = pb
-        .symmetric_input_limits()
-        .ok_or("the mass problem has symmetric input limits")?;
     // the curvature the first-order tube leaves out (a second-order rollout, exact Hessians);
     // a Gaussian has no worst case
-    let second = if gaussian {
-        None
-    } else {
-        Some(rollout_second_order(
-            pb.system(),
-            &plan.reference,
-            pb.grid(),
-        )?)
-    };
-    let rep = montecarlo::validate(
-        pb.system(),
+    let second = (!gaussian)
+        .then(|| rollout_second_order(pb.system(), &plan.reference, pb.grid()))
+        .transpose()?;
+    let rep = montecarlo::validate_plan(
+        &pb,
         &plan.reference,
-        pb.grid(),
-        &ev.trajectory,
-        pb.uncertainty(),
-        pb.symmetric_input_limits()
-            .ok_or("the mass problem has symmetric input limits")?,
+        &ev,
         &MonteCarlo {
             samples: args.mc.unwrap_or(if gaussian { 2000 } else { 100 }),
             seed: args.seed,
@@ -320,22 +305,25 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         plan.rollouts,
         plan.wall.as_secs_f64()
     );
-    println!(
-        "{:<44} {:>14.7e} {:>12.4} {:>6}",
-        "paper: Ipopt, superquadric k=50", 3.5481972e-08, 3.625, 31
-    );
-    println!(
-        "{:<44} {:>14.7e} {:>12.4} {:>6}",
-        "paper: Ipopt, hyperbox (no convergence)", 4.9003804e-05, 5.1789, 10000
-    );
+    use mass::{PAPER_COST_HYPERBOX as C_HB, PAPER_COST_SUPERQUADRIC as C_SQ};
+    use mass::{PAPER_ITERATIONS_HYPERBOX as I_HB, PAPER_ITERATIONS_SUPERQUADRIC as I_SQ};
+    use mass::{PAPER_MARGIN_HYPERBOX as M_HB, PAPER_MARGIN_SUPERQUADRIC as M_SQ};
+    for (label, cost, margin, iterations) in [
+        ("paper: Ipopt, superquadric k=50", C_SQ, M_SQ, I_SQ),
+        ("paper: Ipopt, hyperbox (no convergence)", C_HB, M_HB, I_HB),
+    ] {
+        println!("{label:<44} {cost:>14.7e} {margin:>12.4} {iterations:>6}");
+    }
     println!(
         "{:<44} {:>14.7e} {:>12}",
-        "certified optimum (convex solver, hyperbox)", 3.4265917e-09, "0"
+        "certified optimum (convex solver, hyperbox)",
+        mass::CERTIFIED_OPTIMUM_HYPERBOX,
+        "0"
     );
     if args.integrator == Integrator::Euler && args.control_points == 9 {
         println!(
             "gap to the certified optimum: {:+.4} %   stop: {:?}",
-            100.0 * (plan.score.objective / 3.4265917e-09 - 1.0),
+            100.0 * (plan.score.objective / mass::CERTIFIED_OPTIMUM_HYPERBOX - 1.0),
             plan.stop
         );
     } else {
@@ -351,32 +339,24 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         );
     }
     println!();
-    common::print_montecarlo("Monte Carlo (no saturation)", &rep, "N");
+    print!("{}", rep.table("Monte Carlo (no saturation)", "N"));
     let so = second
         .as_ref()
         .ok_or("box mode has a second-order rollout")?
         .input_bound(pb.uncertainty(), limits)?;
     common::print_second_order(&so, "N");
 
-    let mut plan_json = common::plan_json(
-        &plan,
-        &ev,
-        &shapes,
-        shape,
-        threads,
-        args.integrator,
-        args.seed,
-    );
-    plan_json["control_points_per_axis"] = json!(args.control_points);
-    plan_json["coefficients_convention"] = json!(
-        "per axis x, y, z: monomials in absolute time t in [0, 5] s, highest power first (null for B-splines with interior knots)"
-    );
+    let plan_json = plan_json(&args, &plan, &ev, &shapes, shape, threads);
     let summary = json!({
         "plan": plan_json,
-        "paper": {"ipopt_superquadric_k50": 3.5481972e-08, "ipopt_hyperbox": 4.9003804e-05, "certified_optimum_hyperbox": 3.4265917e-09},
-        "montecarlo": common::montecarlo_json(&rep, args.seed, false),
-        "second_order": common::second_order_json(&so),
-        "certification": certification.as_ref().map(common::certification_json),
+        "paper": {
+            "ipopt_superquadric_k50": mass::PAPER_COST_SUPERQUADRIC,
+            "ipopt_hyperbox": mass::PAPER_COST_HYPERBOX,
+            "certified_optimum_hyperbox": mass::CERTIFIED_OPTIMUM_HYPERBOX,
+        },
+        "montecarlo": rep.to_json(args.seed, false),
+        "second_order": so.to_json(),
+        "certification": certification.as_ref().map(Certification::to_json),
     });
     common::write_summary(&args.summary, &summary)?;
     println!();
@@ -399,8 +379,8 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
 fn report_gaussian(
     args: &Args,
     pb: &sensitivity_tubes::Problem<sensitivity_tubes::robots::point_mass::PointMass, 2>,
-    plan: &sensitivity_tubes::planner::PlanResult,
-    ev: &sensitivity_tubes::Evaluation<2>,
+    plan: &PlanResult,
+    ev: &Evaluation<2>,
     rep: &montecarlo::Report,
     shapes: &[TubeShape],
     shape: TubeShape,
@@ -449,7 +429,10 @@ fn report_gaussian(
         );
     }
     println!();
-    common::print_montecarlo("Monte Carlo (Gaussian draws, no saturation)", rep, "N");
+    print!(
+        "{}",
+        rep.table("Monte Carlo (Gaussian draws, no saturation)", "N")
+    );
     if let (true, Some(g)) = (args.joint && args.tube.is_none(), &rep.gaussian) {
         // the joint tube promises P(any violation) <= eps; per constraint it is conservative
         println!(
@@ -464,12 +447,7 @@ fn report_gaussian(
         );
     }
 
-    let mut plan_json =
-        common::plan_json(plan, ev, shapes, shape, threads, args.integrator, args.seed);
-    plan_json["control_points_per_axis"] = json!(args.control_points);
-    plan_json["coefficients_convention"] = json!(
-        "per axis x, y, z: monomials in absolute time t in [0, 5] s, highest power first (null for B-splines with interior knots)"
-    );
+    let mut plan_json = plan_json(args, plan, ev, shapes, shape, threads);
     plan_json["objective"] = json!("||Pi(tf) Sigma Pi(tf)'||_F");
     let summary = json!({
         "plan": plan_json,
@@ -483,7 +461,7 @@ fn report_gaussian(
             "joint": args.joint,
             "tube": kind,
         },
-        "montecarlo": common::montecarlo_json(rep, args.seed, false),
+        "montecarlo": rep.to_json(args.seed, false),
     });
     common::write_summary(&args.summary, &summary)?;
     println!();
@@ -507,4 +485,28 @@ fn report_gaussian(
         );
     }
     Ok(())
+}
+
+/// The `"plan"` part of the summary: the library's [`PlanSummary`] and the mass's layout.
+fn plan_json(
+    args: &Args,
+    plan: &PlanResult,
+    ev: &Evaluation<2>,
+    shapes: &[TubeShape],
+    shape: TubeShape,
+    threads: usize,
+) -> serde_json::Value {
+    let (integrator, seed) = (args.integrator, args.seed);
+    let run = PlanRun {
+        shape,
+        threads,
+        integrator,
+        seed,
+    };
+    let mut v = PlanSummary::of(plan, ev, shapes, run).to_json();
+    v["control_points_per_axis"] = json!(args.control_points);
+    v["coefficients_convention"] = json!(
+        "per axis x, y, z: monomials in absolute time t in [0, 5] s, highest power first (null for B-splines with interior knots)"
+    );
+    v
 }

@@ -12,9 +12,10 @@ use clap::Parser;
 use sensitivity_tubes::eval::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::paper::mass;
 use sensitivity_tubes::planner::{Planner, PlannerConfig};
+use sensitivity_tubes::record::summary::{PlanRun, PlanSummary};
 use sensitivity_tubes::record::{record_montecarlo, record_plan};
 use sensitivity_tubes::scoring::Path;
-use sensitivity_tubes::task::{Obstacle, Obstacles};
+use sensitivity_tubes::task::Obstacle;
 use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::json;
 
@@ -66,12 +67,7 @@ fn main() -> std::process::ExitCode {
 fn run() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
     let threads = common::init_threads(args.threads)?;
-    let g = mass::MASS_GOAL;
-    let on_line = |s: f64| Obstacle::Sphere {
-        center: [s * g[0], s * g[1], s * g[2]],
-        radius: args.radius,
-    };
-    let obstacles = Obstacles::new([0, 1, 2], vec![on_line(1.0 / 3.0), on_line(2.0 / 3.0)]);
+    let obstacles = mass::blocking_spheres(args.radius);
     // the paper's problem (kernel objective, 16 N input tube) plus the obstacle constraint
     let pb = mass::paper_problem(Integrator::Euler, args.control_points)?
         .to_builder()
@@ -96,7 +92,6 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let plan = common::optimise(
         &mut planner,
         pb.family(),
-        pb.grid().tf,
         args.iterations,
         rec.as_mut(),
         |y| [y[0], y[1], y[2]],
@@ -114,16 +109,10 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     };
     let ev_guess = pb.evaluate(&guess, &shapes)?;
     let ev = pb.evaluate(&plan.reference, &shapes)?;
-    let limits = pb
-        .symmetric_input_limits()
-        .ok_or("symmetric input limits")?;
-    let rep = montecarlo::validate(
-        pb.system(),
+    let rep = montecarlo::validate_plan(
+        &pb,
         &plan.reference,
-        pb.grid(),
-        &ev.trajectory,
-        unc,
-        limits,
+        &ev,
         &MonteCarlo {
             samples: args.mc,
             seed: args.seed,
@@ -168,7 +157,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         plan.stop
     );
     println!();
-    common::print_montecarlo("Monte Carlo (no saturation)", &rep, "N");
+    print!("{}", rep.table("Monte Carlo (no saturation)", "N"));
     // a perturbed run closer to an obstacle than the tube allows is linearisation error
     let inside_tube = (clearance(&ev) - rep.min_obstacle_distance).max(0.0);
     println!(
@@ -181,20 +170,23 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         inside_tube
     );
 
-    let mut plan_json = common::plan_json(
+    let mut plan_json = PlanSummary::of(
         &plan,
         &ev,
         &shapes,
-        TubeShape::Hyperbox,
-        threads,
-        Integrator::Euler,
-        args.seed,
-    );
+        PlanRun {
+            shape: TubeShape::Hyperbox,
+            threads,
+            integrator: Integrator::Euler,
+            seed: args.seed,
+        },
+    )
+    .to_json();
     plan_json["obstacle_margin"] = json!(clearance(&ev));
     plan_json["coefficients_convention"] = json!(
         "per axis x, y, z: monomials in absolute time t in [0, 5] s, highest power first (null for B-splines with interior knots)"
     );
-    let mut mc = common::montecarlo_json(&rep, args.seed, false);
+    let mut mc = rep.to_json(args.seed, false);
     mc["obstacle_hits"] = json!(rep.obstacle_hits);
     mc["worst_penetration"] = json!(rep.worst_penetration);
     mc["min_obstacle_distance"] = json!(rep.min_obstacle_distance);

@@ -9,15 +9,17 @@ mod common;
 
 use clap::Parser;
 use sensitivity_tubes::dynamic::AnyProblem;
+use sensitivity_tubes::eval::certify::Certification;
 use sensitivity_tubes::eval::certify::CertifyConfig;
 use sensitivity_tubes::eval::montecarlo::MonteCarlo;
-use sensitivity_tubes::paper::arm::PointToPoint;
-use sensitivity_tubes::paper::ur::{self as paper, UR_Q0, UR_QF, UR_SUPERQUADRIC_ORDER};
+use sensitivity_tubes::paper::ur::{self as paper, UR_SUPERQUADRIC_ORDER};
 use sensitivity_tubes::planner::PlannerConfig;
 use sensitivity_tubes::rbd::urdf;
 use sensitivity_tubes::rbd::{self as arm_model, Model as ArmModel};
+use sensitivity_tubes::record::export::ExportLabels;
 use sensitivity_tubes::record::export::{self, Format};
-use sensitivity_tubes::robots::serial_arm::Parameter;
+use sensitivity_tubes::record::summary::{PlanRun, PlanSummary};
+use sensitivity_tubes::robots::serial_arm::link_masses;
 use sensitivity_tubes::robots::ur;
 use sensitivity_tubes::scoring::Path;
 use sensitivity_tubes::{Integrator, TubeShape};
@@ -139,34 +141,20 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     }
     let threads = common::init_threads(args.threads)?;
     let shape = args.tube;
-    let (pb, name, best_known, best_bound, gravity_floor) = match args.model {
-        Model::Ur10e => (
-            problem(
-                urdf::load_chain(
-                    concat!(env!("CARGO_MANIFEST_DIR"), "/data/ur10e.urdf"),
-                    None,
-                    None,
-                )?,
-                ur::UR10E_EFFORT,
-                args.integrator,
-            )?,
-            "ur10e",
-            0.01920,
-            43.76,
-            42.585,
-        ),
-        Model::Ur5ePaper => (
-            problem(
-                ArmModel::from_dh(&ur::ur5e_paper())?,
-                ur::UR5E_EFFORT,
-                args.integrator,
-            )?,
-            "ur5e-paper",
-            0.009009,
-            20.44,
-            20.264,
-        ),
+    let (pb, name, best) = match args.model {
+        Model::Ur10e => {
+            let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/data/ur10e.urdf");
+            let model = urdf::load_chain(urdf, None, None)?;
+            let pb = problem(model, ur::UR10E_EFFORT, args.integrator)?;
+            (pb, "ur10e", paper::UR10E_BEST_KNOWN)
+        }
+        Model::Ur5ePaper => {
+            let model = ArmModel::from_dh(&ur::ur5e_paper())?;
+            let pb = problem(model, ur::UR5E_EFFORT, args.integrator)?;
+            (pb, "ur5e-paper", paper::UR5E_PAPER_BEST_KNOWN)
+        }
     };
+    let (best_known, best_bound, gravity_floor) = (best.cost, best.min_bound, best.gravity_floor);
     // the paper's rule at the min-norm guess
     let guess = pb.min_norm_guess()?;
     let sq10 = TubeShape::Superquadric {
@@ -241,15 +229,10 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let mut planner = pb.planner_with_warmup(&coarse, warmup, cfg)?;
     println!("scoring path: {}", planner.path());
     let mut rec = common::recorder(&args.out, args.no_log)?;
-    let (model, family, tf) = (pb.arm()?.model, pb.family(), pb.grid().tf);
-    let plan = common::optimise(
-        &mut planner,
-        family,
-        tf,
-        args.iterations,
-        rec.as_mut(),
-        |q| arm_model::tip_pose(model, &q[..6]).translation,
-    )?;
+    let (model, family) = (pb.arm()?.model, pb.family());
+    let plan = common::optimise(&mut planner, family, args.iterations, rec.as_mut(), |q| {
+        arm_model::tip_pose(model, &q[..6]).translation
+    })?;
 
     let shapes = [
         TubeShape::Hyperbox,
@@ -273,7 +256,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     };
     let ev = check.evaluate(&plan.reference, &shapes)?;
     if let Some(path) = &args.export {
-        let labels = common::arm_labels(check.arm()?.model);
+        let labels = ExportLabels::for_arm(check.arm()?.model);
         let (r, period) = (&plan.reference, args.export_period);
         common::export_samples(path, check.sample(r, &ev, shape, period, labels)?, shape)?;
     }
@@ -360,19 +343,26 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let rep = mc(false)?;
     let rep_sat = mc(true)?;
     println!();
-    common::print_montecarlo("Monte Carlo, no saturation", &rep, "Nm");
+    print!("{}", rep.table("Monte Carlo, no saturation", "Nm"));
     common::print_second_order(&so, "Nm");
-    common::print_montecarlo("Monte Carlo, inputs saturated at the limit", &rep_sat, "Nm");
-
-    let mut plan_json = common::plan_json(
-        &plan,
-        &ev,
-        &shapes,
-        shape,
-        threads,
-        args.integrator,
-        args.seed,
+    print!(
+        "{}",
+        &rep_sat.table("Monte Carlo, inputs saturated at the limit", "Nm")
     );
+
+    let mut plan_json = PlanSummary::new(
+        &plan,
+        ev.cost(),
+        |s| ev.margin_of(s),
+        &shapes,
+        PlanRun {
+            shape,
+            threads,
+            integrator: args.integrator,
+            seed: args.seed,
+        },
+    )
+    .to_json();
     plan_json["min_bound"] = json!(if args.min_bound { Some(bound) } else { None });
     plan_json["max_abs_u_plus_alpha_box"] = json!(bound);
     plan_json["coefficients_convention"] =
@@ -384,10 +374,10 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         "initial_guess": {"cost": g.cost(), "max_abs_u_plus_alpha_q10": peak_sq},
         "plan": plan_json,
         "best_known": {"cost": best_known, "min_bound": best_bound, "gravity_floor": gravity_floor},
-        "montecarlo": common::montecarlo_json(&rep, args.seed, false),
-        "montecarlo_saturated": common::montecarlo_json(&rep_sat, args.seed, true),
-        "certification": certification.as_ref().map(common::certification_json),
-        "second_order": common::second_order_json(&so),
+        "montecarlo": rep.to_json(args.seed, false),
+        "montecarlo_saturated": rep_sat.to_json(args.seed, true),
+        "certification": certification.as_ref().map(Certification::to_json),
+        "second_order": so.to_json(),
     });
     common::write_summary(&args.summary, &summary)?;
     println!();
@@ -408,20 +398,7 @@ fn problem(
     limits: [f64; 6],
     integrator: Integrator,
 ) -> Result<AnyProblem, sensitivity_tubes::Error> {
-    let masses: Vec<(Parameter, f64)> = (0..6)
-        .map(|i| {
-            (
-                Parameter::LinkMass(i),
-                paper::UR_MASS_UNCERTAINTY * model.bodies()[i].mass,
-            )
-        })
-        .collect();
-    let motion = PointToPoint {
-        q0: UR_Q0.to_vec(),
-        qf: UR_QF.to_vec(),
-        tf: paper::UR_TF,
-        ts: 0.005,
-        integrator,
-    };
+    let masses = link_masses(&model, paper::UR_MASS_UNCERTAINTY);
+    let motion = paper::paper_motion(integrator);
     AnyProblem::arm_point_to_point(model, None, &masses, &motion, Some(&limits))
 }

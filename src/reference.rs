@@ -545,7 +545,7 @@ impl SplineReference {
     }
 }
 
-/// [`LANES`](crate::LANES) references of one [`SplineReference`] shape (same basis, horizon and basis
+/// [`LANES`](crate::ad::LANES) references of one [`SplineReference`] shape (same basis, horizon and basis
 /// table), one per lane, evaluated together: lane `l` gets exactly the numbers
 /// [`SplineReference::eval`] gives for its own control points (same operations in the same
 /// order), so a batch of candidates sees the references the one-by-one path sees.

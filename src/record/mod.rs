@@ -60,10 +60,12 @@
 //! fixed frame `world`.
 //!
 //! [`export`] writes a plan sampled on the controller's clock, with its tubes, as CSV or JSON;
-//! [`online`] records a true plant of the closed-loop harness on the `/mpc/<mode>/…` topics.
+//! [`online`] records a true plant of the closed-loop harness on the `/mpc/<mode>/…` topics;
+//! [`summary`] holds the serialisable summaries of a run.
 
 pub mod export;
 pub mod online;
+pub mod summary;
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -1432,6 +1434,44 @@ impl<'r, F: FnMut(&[f64], &mut Vec<[f64; 3]>)> PlannerLog<'r, F> {
             max_paths,
             points: Vec::new(),
         }
+    }
+}
+
+/// The path function of a [`PlannerLog`] made by [`PlannerLog::paths`]: the free coordinates
+/// of a candidate to the 3D points appended.
+pub type PathFn<'f> = Box<dyn FnMut(&[f64], &mut Vec<[f64; 3]>) + 'f>;
+
+/// Candidates drawn per iteration by [`PlannerLog::paths`].
+pub const LOGGED_PATHS: usize = 6;
+
+/// Points per candidate path drawn by [`PlannerLog::paths`].
+pub const LOGGED_PATH_POINTS: usize = 30;
+
+impl<'r> PlannerLog<'r, ()> {
+    /// The log of an optimisation of at most `iterations` iterations over `family`: its
+    /// iterations spread over the plan's duration (`rec`'s iteration step set to
+    /// `t_f / iterations`, at least 1 ns; see [`Recorder::set_iteration_step`]), each drawing
+    /// its [`LOGGED_PATHS`] heaviest candidates as [`reference_path`]s of
+    /// [`LOGGED_PATH_POINTS`] points mapped to 3D by `map` (the mass's position, an arm's
+    /// flange through [`tip_pose`](crate::rbd::tip_pose)).
+    ///
+    /// Errors: none in practice (the step is at least 1 ns), [`Error::OutOfRange`] from
+    /// [`Recorder::set_iteration_step`] otherwise.
+    pub fn paths<'f, M: Fn(&[f64]) -> [f64; 3] + 'f>(
+        rec: &'r mut Recorder,
+        family: &'f crate::CurveFamily,
+        iterations: usize,
+        map: M,
+    ) -> crate::Result<PlannerLog<'r, PathFn<'f>>> {
+        let tf = family.tf();
+        rec.set_iteration_step(((tf * 1e9) as u64 / iterations.max(1) as u64).max(1))?;
+        Ok(PlannerLog::new(
+            rec,
+            LOGGED_PATHS,
+            Box::new(move |free: &[f64], out: &mut Vec<[f64; 3]>| {
+                reference_path(family, free, LOGGED_PATH_POINTS, &map, out)
+            }),
+        ))
     }
 }
 

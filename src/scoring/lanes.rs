@@ -96,7 +96,7 @@ fn sample_per_lane<const NP: usize>(
 /// Score up to [`LANES`] candidates (`candidates`: `m × n_free`, row-major, `1 ≤ m ≤ LANES`)
 /// in one batched rollout on the system's hand-written tangent ([`Path::Lanes`](super::Path::Lanes)):
 /// each candidate gets exactly the score [`evaluate`](super::evaluate) gives it on
-/// [`Tangent::Hand`](crate::Tangent::Hand), for every task. A diverging candidate scores
+/// [`Tangent::Hand`](crate::closed_loop::Tangent::Hand), for every task. A diverging candidate scores
 /// [`Score::DIVERGED`] without touching the others.
 ///
 /// Errors: [`Error::Unsupported`] for a system without a hand-written tangent,
