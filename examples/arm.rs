@@ -460,9 +460,15 @@ fn plan(
     let mut rec = common::recorder(&args.out, args.no_log)?;
     let model = pb.arm()?.model;
     let (family, tf) = (pb.family(), pb.grid().tf);
-    let plan = common::optimise(&mut planner, family, args.iterations, rec.as_mut(), |q| {
-        rbd::tip_pose(model, &q[..n]).translation
-    })?;
+    if let Some(flag) = common::ctrl_c() {
+        planner.set_interrupt(flag);
+    }
+    let plan = planner.optimise(&mut common::watch(
+        args.iterations,
+        family,
+        rec.as_mut(),
+        |q| rbd::tip_pose(model, &q[..n]).translation,
+    )?)?;
     let shapes = [TubeShape::Hyperbox, sq10, TubeShape::Ellipsoid];
     let (plan, certification) = if args.certify {
         if min_bound {

@@ -89,13 +89,15 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         println!("  ({why})");
     }
     let mut rec = common::recorder(&args.out, args.no_log)?;
-    let plan = common::optimise(
-        &mut planner,
-        pb.family(),
+    if let Some(flag) = common::ctrl_c() {
+        planner.set_interrupt(flag);
+    }
+    let plan = planner.optimise(&mut common::watch(
         args.iterations,
+        pb.family(),
         rec.as_mut(),
         |y| [y[0], y[1], y[2]],
-    )?;
+    )?)?;
 
     let shapes = [
         TubeShape::Hyperbox,

@@ -230,9 +230,15 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     println!("scoring path: {}", planner.path());
     let mut rec = common::recorder(&args.out, args.no_log)?;
     let (model, family) = (pb.arm()?.model, pb.family());
-    let plan = common::optimise(&mut planner, family, args.iterations, rec.as_mut(), |q| {
-        arm_model::tip_pose(model, &q[..6]).translation
-    })?;
+    if let Some(flag) = common::ctrl_c() {
+        planner.set_interrupt(flag);
+    }
+    let plan = planner.optimise(&mut common::watch(
+        args.iterations,
+        family,
+        rec.as_mut(),
+        |q| arm_model::tip_pose(model, &q[..6]).translation,
+    )?)?;
 
     let shapes = [
         TubeShape::Hyperbox,

@@ -4,10 +4,9 @@
 #![allow(dead_code)]
 
 use indicatif::{ProgressBar, ProgressStyle};
-use sensitivity_tubes::dynamic::AnyPlanner;
 use sensitivity_tubes::paper::ur::{self, UrProblem};
 use sensitivity_tubes::planner::{IterationView, Observer, PlanResult};
-use sensitivity_tubes::record::PlannerLog;
+use sensitivity_tubes::record::{PathFn, PlannerLog};
 use sensitivity_tubes::{Error, Integrator};
 use serde_json::Value;
 use std::process::ExitCode;
@@ -106,66 +105,53 @@ pub fn recorder(
     sensitivity_tubes::record::Recorder::create(out).map(Some)
 }
 
-/// A planner the examples drive: the typed [`Planner`](sensitivity_tubes::planner::Planner)
-/// or the run-time-sized door's [`AnyPlanner`].
-pub trait Optimise {
-    /// Stop at the next iteration once `flag` is set.
-    fn set_interrupt(&mut self, flag: std::sync::Arc<std::sync::atomic::AtomicBool>);
-    /// Run to the end, telling `observer` after every iteration.
-    fn optimise(&mut self, observer: &mut dyn Observer) -> Result<PlanResult, Error>;
-}
-
-impl<Sys: sensitivity_tubes::ClosedLoop<NP>, const NP: usize> Optimise
-    for sensitivity_tubes::planner::Planner<'_, Sys, NP>
-{
-    fn set_interrupt(&mut self, flag: std::sync::Arc<std::sync::atomic::AtomicBool>) {
-        self.set_interrupt(flag)
-    }
-    fn optimise(&mut self, observer: &mut dyn Observer) -> Result<PlanResult, Error> {
-        self.optimise(observer)
-    }
-}
-
-impl Optimise for AnyPlanner<'_> {
-    fn set_interrupt(&mut self, flag: std::sync::Arc<std::sync::atomic::AtomicBool>) {
-        self.set_interrupt(flag)
-    }
-    fn optimise(&mut self, observer: &mut dyn Observer) -> Result<PlanResult, Error> {
-        self.optimise(observer)
-    }
-}
-
-/// Run the planner with a progress bar (Ctrl-C: stop at the next iteration) and, when `rec` is
-/// given, record every iteration ([`PlannerLog::paths`]: the heaviest candidates of `family` as
-/// 3D paths through `map`).
-pub fn optimise(
-    planner: &mut impl Optimise,
-    family: &sensitivity_tubes::CurveFamily,
-    iterations: usize,
-    rec: Option<&mut sensitivity_tubes::record::Recorder>,
-    map: impl Fn(&[f64]) -> [f64; 3],
-) -> Result<PlanResult, sensitivity_tubes::Error> {
-    // Ctrl-C ends the optimisation at the next iteration; the example then validates and
-    // records the best plan so far, so the log is complete and readable.
+/// Ctrl-C ends the optimisation at the next iteration (give the flag to the planner's
+/// `set_interrupt`); the example then validates and records the best plan so far, so the log
+/// is complete and readable. A second Ctrl-C stops at once (an unfinished log stays
+/// `<path>.tmp`). `None` when the handler cannot be installed.
+pub fn ctrl_c() -> Option<std::sync::Arc<std::sync::atomic::AtomicBool>> {
     let flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let handler_flag = flag.clone();
-    if ctrlc::set_handler(move || {
+    ctrlc::set_handler(move || {
         if handler_flag.swap(true, std::sync::atomic::Ordering::Relaxed) {
-            // a second Ctrl-C: stop at once (an unfinished log stays `<path>.tmp`)
             std::process::exit(130);
         }
     })
-    .is_ok()
-    {
-        planner.set_interrupt(flag);
+    .ok()
+    .map(|()| flag)
+}
+
+/// What an example watches a run with: the progress bar and, when recording, the log of every
+/// iteration ([`PlannerLog::paths`]).
+pub struct Watch<'r> {
+    progress: Progress,
+    log: Option<PlannerLog<'r, PathFn<'r>>>,
+}
+
+/// A progress bar for `iterations` and, when `rec` is given, the log of every iteration (the
+/// heaviest candidates of `family` as 3D paths through `map`).
+pub fn watch<'r>(
+    iterations: usize,
+    family: &'r sensitivity_tubes::CurveFamily,
+    rec: Option<&'r mut sensitivity_tubes::record::Recorder>,
+    map: impl Fn(&[f64]) -> [f64; 3] + 'r,
+) -> Result<Watch<'r>, Error> {
+    Ok(Watch {
+        progress: Progress::new(iterations),
+        log: rec
+            .map(|r| PlannerLog::paths(r, family, iterations, map))
+            .transpose()?,
+    })
+}
+
+impl Observer for Watch<'_> {
+    fn observe(&mut self, v: &IterationView<'_>) -> Result<(), Error> {
+        self.progress.observe(v)?;
+        self.log.as_mut().map_or(Ok(()), |l| l.observe(v))
     }
-    let mut progress = Progress::new(iterations);
-    match rec {
-        Some(r) => {
-            let mut log = PlannerLog::paths(r, family, iterations, map)?;
-            planner.optimise(&mut (&mut progress, &mut log))
-        }
-        None => planner.optimise(&mut progress),
+    fn finish(&mut self, result: &PlanResult) -> Result<(), Error> {
+        self.progress.finish(result)?;
+        self.log.as_mut().map_or(Ok(()), |l| l.finish(result))
     }
 }
 
