@@ -277,7 +277,14 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         },
     )?;
     if gaussian {
-        return report_gaussian(&args, &pb, &plan, &ev, &rep, &shapes, shape, threads, rec);
+        let planned = Planned {
+            plan: &plan,
+            ev: &ev,
+            shapes: &shapes,
+            shape,
+            threads,
+        };
+        return report_gaussian(&args, &pb, &planned, &rep, rec);
     }
     let hb_margin = ev.margin_of(TubeShape::Hyperbox).unwrap_or(f64::NAN);
     println!(
@@ -348,7 +355,14 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         .input_bound(pb.uncertainty(), limits)?;
     common::print_second_order(&so, "N");
 
-    let plan_json = plan_json(&args, &plan, &ev, &shapes, shape, threads);
+    let planned = Planned {
+        plan: &plan,
+        ev: &ev,
+        shapes: &shapes,
+        shape,
+        threads,
+    };
+    let plan_json = plan_json(&args, &planned);
     let summary = json!({
         "plan": plan_json,
         "paper": {
@@ -377,18 +391,20 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
 /// The table, summary and log of a Gaussian plan: the objective is `‖Π Σ Πᵀ‖_F` (the norm of
 /// the linearised terminal covariance), the constraint a chance tube, and the paper's numbers
 /// (for its box) do not apply.
-#[allow(clippy::too_many_arguments)]
 fn report_gaussian(
     args: &Args,
     pb: &sensitivity_tubes::Problem<sensitivity_tubes::robots::point_mass::PointMass, 2>,
-    plan: &PlanResult,
-    ev: &Evaluation<2>,
+    planned: &Planned<'_>,
     rep: &montecarlo::Report,
-    shapes: &[TubeShape],
-    shape: TubeShape,
-    threads: usize,
     rec: Option<sensitivity_tubes::record::Recorder>,
 ) -> Result<(), Box<dyn std::error::Error>> {
+    let Planned {
+        plan,
+        ev,
+        shape,
+        threads,
+        ..
+    } = *planned;
     let epsilon = 1.0 - args.confidence;
     let kind = match shape {
         _ if args.tube.is_some() => "given by --tube",
@@ -449,7 +465,7 @@ fn report_gaussian(
         );
     }
 
-    let mut plan_json = plan_json(args, plan, ev, shapes, shape, threads);
+    let mut plan_json = plan_json(args, planned);
     plan_json["objective"] = json!("||Pi(tf) Sigma Pi(tf)'||_F");
     let summary = json!({
         "plan": plan_json,
@@ -489,15 +505,26 @@ fn report_gaussian(
     Ok(())
 }
 
-/// The `"plan"` part of the summary: the library's [`PlanSummary`] and the mass's layout.
-fn plan_json(
-    args: &Args,
-    plan: &PlanResult,
-    ev: &Evaluation<2>,
-    shapes: &[TubeShape],
+/// A plan with its evaluation, the shapes it was evaluated on, the constraint tube and the
+/// thread count: what the table and the summary report.
+#[derive(Clone, Copy)]
+struct Planned<'a> {
+    plan: &'a PlanResult,
+    ev: &'a Evaluation<2>,
+    shapes: &'a [TubeShape],
     shape: TubeShape,
     threads: usize,
-) -> serde_json::Value {
+}
+
+/// The `"plan"` part of the summary: the library's [`PlanSummary`] and the mass's layout.
+fn plan_json(args: &Args, planned: &Planned<'_>) -> serde_json::Value {
+    let Planned {
+        plan,
+        ev,
+        shapes,
+        shape,
+        threads,
+    } = *planned;
     let (integrator, seed) = (args.integrator, args.seed);
     let run = PlanRun {
         shape,

@@ -17,15 +17,16 @@ mod common;
 use clap::Parser;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
-use sensitivity_tubes::dynamic::AnyProblem;
+use sensitivity_tubes::dynamic::{AnyProblem, AnyScorer};
+use sensitivity_tubes::eval::stats::median;
 use sensitivity_tubes::paper::arm::{PointToPoint, default_start, quarter_turn};
 use sensitivity_tubes::paper::{mass, ur as paper};
 use sensitivity_tubes::rbd::urdf;
 use sensitivity_tubes::robots::serial_arm::{Parameter, Payload, link_masses};
 use sensitivity_tubes::robots::spring_chain;
-use sensitivity_tubes::scoring::{Path, Score, Scorer};
+use sensitivity_tubes::scoring::{Path, Score};
 use sensitivity_tubes::task::InputLimits;
-use sensitivity_tubes::{ClosedLoop, Integrator, Problem, TubeShape};
+use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::{Map, Value, json};
 use std::time::{Duration, Instant};
 
@@ -125,60 +126,9 @@ fn report_urdfs(args: &Args, all: usize) -> Result<Value, Box<dyn std::error::Er
     Ok(Value::Object(res))
 }
 
-/// What the speed test measures: a problem whose candidates a scorer scores in bulk, the
-/// typed [`Problem`] or the door's [`AnyProblem`].
-trait Measured {
-    /// The reference family (the candidates' free coordinates).
-    fn family(&self) -> &sensitivity_tubes::CurveFamily;
-    /// The time grid.
-    fn grid(&self) -> &sensitivity_tubes::Grid;
-    /// The sensitivity width (columns per rollout step).
-    fn width(&self) -> usize;
-    /// The bulk scorer on `path`, as a function of (candidates, scores).
-    fn scorer(&self, path: Path) -> Result<Box<ScoreFn<'_>>, sensitivity_tubes::Error>;
-}
-
-type ScoreFn<'a> = dyn Fn(&[f64], &mut [Score]) -> Result<(), sensitivity_tubes::Error> + Sync + 'a;
-
-impl<Sys: ClosedLoop<NP>, const NP: usize> Measured for Problem<Sys, NP> {
-    fn family(&self) -> &sensitivity_tubes::CurveFamily {
-        self.family()
-    }
-    fn grid(&self) -> &sensitivity_tubes::Grid {
-        self.grid()
-    }
-    fn width(&self) -> usize {
-        NP
-    }
-    fn scorer(&self, path: Path) -> Result<Box<ScoreFn<'_>>, sensitivity_tubes::Error> {
-        let s = Scorer::new(self, path)?;
-        Ok(Box::new(move |c, out| {
-            s.score_batch(TubeShape::Hyperbox, 1e3, c, out)
-        }))
-    }
-}
-
-impl Measured for AnyProblem {
-    fn family(&self) -> &sensitivity_tubes::CurveFamily {
-        self.family()
-    }
-    fn grid(&self) -> &sensitivity_tubes::Grid {
-        self.grid()
-    }
-    fn width(&self) -> usize {
-        self.width()
-    }
-    fn scorer(&self, path: Path) -> Result<Box<ScoreFn<'_>>, sensitivity_tubes::Error> {
-        let s = self.scorer(path)?;
-        Ok(Box::new(move |c, out| {
-            s.score_batch(TubeShape::Hyperbox, 1e3, c, out)
-        }))
-    }
-}
-
 /// `batch` candidates around the min-norm guess (fixed seed) and a score buffer.
 fn candidates(
-    problem: &dyn Measured,
+    problem: &AnyProblem,
     batch: usize,
 ) -> Result<(Vec<f64>, Vec<Score>), Box<dyn std::error::Error>> {
     let guess = problem.family().min_norm_guess()?;
@@ -204,7 +154,7 @@ fn candidates(
 /// `seconds = 0` is a warm-up).
 fn timed(
     pool: &rayon::ThreadPool,
-    scorer: &ScoreFn<'_>,
+    scorer: &AnyScorer<'_>,
     cands: &[f64],
     scores: &mut [Score],
     seconds: f64,
@@ -213,7 +163,7 @@ fn timed(
         let start = Instant::now();
         let mut rollouts = 0usize;
         loop {
-            scorer(cands, scores)?;
+            scorer.score_batch(TubeShape::Hyperbox, 1e3, cands, scores)?;
             rollouts += scores.len();
             if start.elapsed() >= Duration::from_secs_f64(seconds) {
                 break;
@@ -232,7 +182,7 @@ fn pool(threads: usize) -> Result<rayon::ThreadPool, rayon::ThreadPoolBuildError
 /// affine model — once, as in the planner, then a warm-up batch per pool). Returns
 /// `rates[round][pool]`.
 fn measure_rounds(
-    problem: &dyn Measured,
+    problem: &AnyProblem,
     path: Path,
     batch: usize,
     threads: &[usize],
@@ -246,14 +196,14 @@ fn measure_rounds(
         .map(|&t| pool(t))
         .collect::<Result<Vec<_>, _>>()?;
     for p in &pools {
-        timed(p, &*scorer, &cands, &mut scores, 0.0)?;
+        timed(p, &scorer, &cands, &mut scores, 0.0)?;
     }
     let slice = seconds / rounds as f64;
     let mut rates = Vec::with_capacity(rounds);
     for _ in 0..rounds {
         let round = pools
             .iter()
-            .map(|p| timed(p, &*scorer, &cands, &mut scores, slice))
+            .map(|p| timed(p, &scorer, &cands, &mut scores, slice))
             .collect::<Result<Vec<_>, _>>()?;
         rates.push(round);
     }
@@ -262,7 +212,7 @@ fn measure_rounds(
 
 /// Rollouts per second of `problem` on `path` with `threads` threads for about `seconds`.
 fn measure(
-    problem: &dyn Measured,
+    problem: &AnyProblem,
     path: Path,
     batch: usize,
     threads: usize,
@@ -275,15 +225,10 @@ fn measure(
 /// the two are measured alternately and the medians reported.
 const ROUNDS: usize = 5;
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
 /// 1 thread against `all` threads in [`ROUNDS`] alternating rounds: the median rates and the
 /// median of the per-round speed-ups.
 fn measure_pair(
-    problem: &dyn Measured,
+    problem: &AnyProblem,
     path: Path,
     batch: usize,
     all: usize,
@@ -291,15 +236,15 @@ fn measure_pair(
 ) -> Result<(f64, f64, f64), Box<dyn std::error::Error>> {
     let rates = measure_rounds(problem, path, batch, &[1, all], seconds, ROUNDS)?;
     let col = |j: usize| rates.iter().map(|r| r[j]).collect::<Vec<_>>();
-    let ratio = rates.iter().map(|r| r[1] / r[0]).collect();
-    Ok((median(col(0)), median(col(1)), median(ratio)))
+    let ratio: Vec<f64> = rates.iter().map(|r| r[1] / r[0]).collect();
+    Ok((median(&col(0)), median(&col(1)), median(&ratio)))
 }
 
 /// Measure `problem` on every path it supports, 1 thread and all threads; one JSON object per
 /// path, keyed `<path>` for Euler and `<path>_rk4` for RK4.
 fn report_paths(
     name: &str,
-    problem: &dyn Measured,
+    problem: &AnyProblem,
     args: &Args,
     all: usize,
     out: &mut Map<String, Value>,
@@ -329,7 +274,7 @@ fn report(
     name: &str,
     key: &str,
     path: Path,
-    problem: &dyn Measured,
+    problem: &AnyProblem,
     args: &Args,
     all: usize,
 ) -> Result<Value, Box<dyn std::error::Error>> {
@@ -359,7 +304,7 @@ fn chain_row<const NP: usize>(
     args: &Args,
     all: usize,
 ) -> Result<Value, Box<dyn std::error::Error>> {
-    let pb = spring_chain::problem::<NP>(Integrator::Euler, 0.005, 1.0)?;
+    let pb = AnyProblem::new(spring_chain::problem::<NP>(Integrator::Euler, 0.005, 1.0)?);
     let one = measure(&pb, Path::Generic, args.batch, 1, args.seconds)?;
     let many = measure(&pb, Path::Generic, args.batch, all, args.seconds)?;
     let ns = 1e9 / (one * pb.grid().steps() as f64);
@@ -390,6 +335,7 @@ fn scaling(args: &Args, all: usize) -> Result<Value, Box<dyn std::error::Error>>
                 &sensitivity_tubes::Boundary::rest(&mass::MASS_GOAL),
             )?)
             .build()?;
+        let pb = AnyProblem::new(pb);
         let rate = measure(&pb, Path::Generic, args.batch, all, args.seconds)?;
         let affine = measure(&pb, Path::Affine, args.batch, all, args.seconds)?;
         println!(
@@ -400,7 +346,7 @@ fn scaling(args: &Args, all: usize) -> Result<Value, Box<dyn std::error::Error>>
         horizon.push(json!({"samples": pb.grid().samples, "rollouts_per_s": rate, "affine_rollouts_per_s": affine}));
     }
     println!("batch size K (mass, paper discretisation, {all} threads):");
-    let pb = mass::paper_problem(Integrator::Euler, 9)?;
+    let pb = AnyProblem::new(mass::paper_problem(Integrator::Euler, 9)?);
     let mut batch = Vec::new();
     for k in [16, 64, 256, 1024] {
         let rate = measure(&pb, Path::Generic, k, all, args.seconds)?;
@@ -440,7 +386,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         for integ in [Integrator::Euler, Integrator::Rk4] {
             let pb = mass::paper_problem(integ, 9)?;
             let name = format!("mass {:?} {}", integ, pb.grid().samples);
-            report_paths(&name, &pb, &args, all, &mut m)?;
+            report_paths(&name, &AnyProblem::new(pb.clone()), &args, all, &mut m)?;
         }
         out.insert("mass".into(), Value::Object(m));
     }
@@ -452,7 +398,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
                 .set(InputLimits::symmetric(vec![47.84; 6])?)
                 .build()?;
             let name = format!("ur10e {:?} {}", integ, pb.grid().samples);
-            report_paths(&name, &pb, &args, all, &mut m)?;
+            report_paths(&name, &AnyProblem::new(pb.clone()), &args, all, &mut m)?;
             // the implicit-function forward dynamics on the generic path, for comparison
             let mut arm = pb.system().clone();
             arm.implicit_dynamics = true;
@@ -462,7 +408,14 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             } else {
                 "implicit_rk4"
             };
-            let v = report(&name, "implicit", Path::Generic, &pb, &args, all)?;
+            let v = report(
+                &name,
+                "implicit",
+                Path::Generic,
+                &AnyProblem::new(pb),
+                &args,
+                all,
+            )?;
             m.insert(key.into(), v);
         }
         out.insert("ur10e".into(), Value::Object(m));

@@ -200,7 +200,7 @@ impl Grid {
 /// one; a clone starts empty.
 ///
 /// ```
-/// use sensitivity_tubes::TangentScratch;
+/// use sensitivity_tubes::closed_loop::TangentScratch;
 /// let mut s = TangentScratch::default();
 /// s.get::<[f64; 4]>()[2] = 7.0; // first use: made by Default, then written
 /// assert_eq!(s.get::<[f64; 4]>(), &[0.0, 0.0, 7.0, 0.0]); // kept for the next step
