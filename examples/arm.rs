@@ -18,22 +18,18 @@ mod common;
 
 use clap::Parser;
 use sensitivity_tubes::dynamic::AnyProblem;
-use sensitivity_tubes::eval::certify::Certification;
+use sensitivity_tubes::dynamic::arm::{self, ArmObjective, ArmStudy, ArmSummary, TorqueLimit};
 use sensitivity_tubes::eval::certify::CertifyConfig;
-use sensitivity_tubes::eval::montecarlo::MonteCarlo;
 use sensitivity_tubes::paper::arm::{PointToPoint, default_start, quarter_turn};
-use sensitivity_tubes::paper::ur::{UR_SUPERQUADRIC_ORDER, paper_torque_limit};
+use sensitivity_tubes::paper::ur::UR_SUPERQUADRIC_ORDER;
 use sensitivity_tubes::planner::PlannerConfig;
 use sensitivity_tubes::rbd::urdf;
 use sensitivity_tubes::rbd::{self, Model};
 use sensitivity_tubes::record::export::ExportLabels;
-use sensitivity_tubes::record::summary::{PlanRun, PlanSummary};
-use sensitivity_tubes::robots::serial_arm::{
-    Parameter, Payload, UncertainChoice, joint_state_limits,
-};
+use sensitivity_tubes::record::summary::PlanRun;
+use sensitivity_tubes::robots::serial_arm::{Parameter, Payload, UncertainChoice};
 use sensitivity_tubes::scoring::Path;
-use sensitivity_tubes::{Integrator, TubeShape};
-use serde_json::json;
+use sensitivity_tubes::{Error, Integrator, TubeShape};
 
 #[derive(Parser)]
 #[command(about = "Robust planning for a URDF arm under computed torque")]
@@ -116,10 +112,10 @@ struct Args {
     #[arg(long)]
     joint_limits: bool,
     /// Candidates per iteration K.
-    #[arg(long, default_value_t = 32)]
+    #[arg(long, default_value_t = arm::SAMPLES)]
     samples: usize,
     /// Iteration budget.
-    #[arg(long, default_value_t = 1300)]
+    #[arg(long, default_value_t = arm::ITERATIONS)]
     iterations: usize,
     /// Initial exploration scale (rad; default 0.5, 1.0 with min-bound).
     #[arg(long)]
@@ -131,7 +127,7 @@ struct Args {
     #[arg(long, default_value = "auto")]
     path: Path,
     /// Random Monte Carlo draws (plus the box's vertices when there are at most 1,024).
-    #[arg(long, default_value_t = 500)]
+    #[arg(long, default_value_t = arm::MONTE_CARLO_DRAWS)]
     mc: usize,
     /// Worker threads (0: all cores).
     #[arg(long, default_value_t = 0)]
@@ -195,13 +191,14 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(s) = args.sigma0 {
         check::positive("--sigma0 (rad)", s)?;
     }
-    if !matches!(args.limit.as_str(), "rule" | "effort") {
-        for x in args.limit.split(',') {
-            let v = x.trim().parse::<f64>().map_err(|e| {
-                format!("--limit: cannot read {x:?} as rule, effort or a torque in Nm: {e}")
-            })?;
-            check::positive("--limit (Nm)", v)?;
+    match TorqueLimit::parse(&args.limit).map_err(|e| format!("--limit: {e}"))? {
+        TorqueLimit::Uniform(v) => _ = check::positive("--limit (Nm)", v)?,
+        TorqueLimit::PerJoint(v) => {
+            for x in v {
+                check::positive("--limit (Nm)", x)?;
+            }
         }
+        _ => {}
     }
     if let Some(path) = &args.export {
         sensitivity_tubes::record::export::Format::of(path)
@@ -273,8 +270,6 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         )
         .into());
     }
-    let names: Vec<String> = uncertain.iter().map(|c| c.0.name(&model)).collect();
-    let deltas: Vec<f64> = uncertain.iter().map(|c| c.1).collect();
     let tf = args.tf.unwrap_or(if n == 7 { 1.5 } else { 1.0 });
     let motion = PointToPoint {
         q0,
@@ -285,7 +280,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     };
     // the sensitivity's width is chosen at run time, inside the library (dynamic::AnyProblem)
     let free = AnyProblem::arm_point_to_point(model, payload, &uncertain, &motion, None)?;
-    plan(&args, &free, &motion, &names, &deltas)
+    plan(&args, free, &motion)
 }
 
 /// The uncertain parameters the flags ask for (each half-width checked, naming its flag), in
@@ -350,7 +345,7 @@ fn choices(
             }
         }
     }
-    let out = UncertainChoice {
+    UncertainChoice {
         link_masses: rel,
         payload_mass: args.payload_mass_delta,
         payload_com: com_delta,
@@ -358,14 +353,14 @@ fn choices(
         coulomb: *fc,
         friction_per_joint: args.friction_per_joint,
     }
-    .parameters(model, payload);
-    if out.is_empty() {
-        return Err(
+    .checked_parameters(model, payload)
+    .map_err(|e| match e {
+        sensitivity_tubes::Error::Zero { .. } => {
             "no uncertain parameter: give --link-masses, --payload-*-delta or --friction-delta"
-                .into(),
-        );
-    }
-    Ok(out)
+                .into()
+        }
+        e => e.into(),
+    })
 }
 
 /// `20%` or `0.2`, finite and `>= 0`, read for `flag`.
@@ -380,118 +375,85 @@ fn parse_relative(flag: &'static str, s: &str) -> Result<f64, Box<dyn std::error
 
 fn plan(
     args: &Args,
-    free: &AnyProblem,
+    free: AnyProblem,
     motion: &PointToPoint,
-    names: &[String],
-    deltas: &[f64],
 ) -> Result<(), Box<dyn std::error::Error>> {
     let threads = common::init_threads(args.threads)?;
-    let n = free.dims().ny;
-    let effort = free.arm()?.model.effort_limits();
-    let nominal = free.nominal();
-
-    // the guess and the limits
-    let guess = free.min_norm_guess()?;
-    let sq10 = TubeShape::Superquadric {
-        k: UR_SUPERQUADRIC_ORDER,
-    };
-    let g = free.evaluate(&guess, &[sq10, TubeShape::Hyperbox])?;
-    let peak_sq = g.max_abs_u_plus_radius(sq10);
-    let rule = paper_torque_limit(peak_sq);
-    let limits: Vec<f64> = match args.limit.as_str() {
-        "rule" => effort.iter().map(|&e| rule.min(e)).collect(),
-        "effort" => effort.clone(),
-        s => {
-            let v: Vec<f64> = s
-                .split(',')
-                .map(|x| x.trim().parse::<f64>())
-                .collect::<Result<_, _>>()?;
-            match v.as_slice() {
-                [l] => vec![*l; n],
-                l if l.len() == n => l.to_vec(),
-                l => return Err(format!("--limit needs 1 or {n} values, got {}", l.len()).into()),
-            }
-        }
-    };
-    if limits.iter().any(|l| !l.is_finite()) {
-        return Err("the torque limits must be finite (the URDF has no effort limit for some joint: give --limit)".into());
-    }
-    let mut check = free.with_input_limits(&limits)?;
-    if args.joint_limits {
-        let (lower, upper) = joint_state_limits(free.arm()?.model);
-        check = check.with_state_limits(lower, upper)?;
-    }
-    if args.export.is_some() {
-        sensitivity_tubes::record::export::period_stride(check.grid(), args.export_period)
-            .map_err(|e| format!("--export-period: {e}"))?;
-    }
-    let min_bound = match args.objective.as_str() {
-        "kernel" => false,
-        "min-bound" => true,
+    let limit = TorqueLimit::parse(&args.limit).map_err(|e| format!("--limit: {e}"))?;
+    let objective = match args.objective.as_str() {
+        "kernel" => ArmObjective::Kernel,
+        "min-bound" => ArmObjective::MinBound,
         o => return Err(format!("--objective is kernel or min-bound, got {o}").into()),
     };
-    let pb = if min_bound {
-        check.minimising_tube_peak()?
-    } else {
-        check.clone()
-    };
+    if args.certify && objective == ArmObjective::MinBound {
+        return Err("--certify needs torque limits (not --objective min-bound)".into());
+    }
+    let study = ArmStudy::new(free, &limit, args.joint_limits, objective).map_err(|e| match e {
+        Error::ImpossibleLimit { value, .. } if value.is_infinite() => {
+            "the torque limits must be finite (the URDF has no effort limit for some joint: give --limit)".into()
+        }
+        Error::DimensionMismatch { expected, got, .. } => {
+            format!("--limit needs 1 or {expected} values, got {got}")
+        }
+        e => e.to_string(),
+    })?;
+    if args.export.is_some() {
+        sensitivity_tubes::record::export::period_stride(study.check.grid(), args.export_period)
+            .map_err(|e| format!("--export-period: {e}"))?;
+    }
+    let (g, arm) = (&study.guess, study.check.arm()?);
+    let names: Vec<String> = arm.uncertain.iter().map(|p| p.name(arm.model)).collect();
     println!("uncertain: {}", names.join(", "));
     println!(
         "initial guess: ||PiWPi'||_2 = {:.7}, max(|u| + alpha_Q(k=10)) = {:.4} Nm -> paper rule {:.2} Nm",
-        g.cost(),
-        peak_sq,
-        rule
+        g.cost, g.peak_superquadric, g.rule_limit
     );
-    println!("torque limits ({}): {:?} Nm", args.limit, limits);
+    println!("torque limits ({}): {:?} Nm", args.limit, study.limits);
 
     // plan
+    let d = study.planner_config();
     let cfg = PlannerConfig {
         samples: args.samples,
         max_iterations: args.iterations,
-        sigma0: args.sigma0.unwrap_or(if min_bound { 1.0 } else { 0.5 }),
-        shape: TubeShape::Hyperbox,
+        sigma0: args.sigma0.unwrap_or(d.sigma0),
         seed: args.seed,
         path: args.path,
-        restart_window: 80,
-        ..PlannerConfig::default()
+        ..d
     };
-    let mut planner = pb.planner(cfg)?;
+    let mut planner = study.problem.planner(cfg)?;
     println!("scoring path: {}", planner.path());
     let mut rec = common::recorder(&args.out, args.no_log)?;
-    let model = pb.arm()?.model;
-    let (family, tf) = (pb.family(), pb.grid().tf);
+    let (model, n) = (arm.model, arm.model.dof());
     if let Some(flag) = common::ctrl_c() {
         planner.set_interrupt(flag);
     }
     let plan = planner.optimise(&mut common::watch(
         args.iterations,
-        family,
+        study.problem.family(),
         rec.as_mut(),
         |q| rbd::tip_pose(model, &q[..n]).translation,
     )?)?;
-    let shapes = [TubeShape::Hyperbox, sq10, TubeShape::Ellipsoid];
     let (plan, certification) = if args.certify {
-        if min_bound {
-            return Err("--certify needs torque limits (not --objective min-bound)".into());
-        }
         let cfg = CertifyConfig {
             seed: args.seed,
             ..CertifyConfig::default()
         };
-        let (certified, c) = check.certify(&plan, &limits, TubeShape::Hyperbox, &cfg)?;
+        let (certified, c) = study.certify(&plan, &cfg)?;
         common::print_certification(&c, "Nm");
         (certified, Some(c))
     } else {
         (plan, None)
     };
-    let ev = check.evaluate(&plan.reference, &shapes)?;
+    let ev = study.evaluate(&plan)?;
     if let Some(path) = &args.export {
-        let labels = ExportLabels::for_arm(check.arm()?.model);
+        let labels = ExportLabels::for_arm(model);
         let (r, shape, period) = (&plan.reference, TubeShape::Hyperbox, args.export_period);
-        common::export_samples(path, check.sample(r, &ev, shape, period, labels)?, shape)?;
+        common::export_samples(
+            path,
+            study.check.sample(r, &ev, shape, period, labels)?,
+            shape,
+        )?;
     }
-    let hb_margin = ev.margin_of(TubeShape::Hyperbox).unwrap_or(f64::NAN);
-    let bound = ev.max_abs_u_plus_radius(TubeShape::Hyperbox);
     println!();
     println!(
         "{:<32} {:>14} {:>13} {:>13} {:>9} {:>8}",
@@ -500,9 +462,9 @@ fn plan(
     println!(
         "{:<32} {:>14.7} {:>13.4} {:>13.4}",
         "min-norm guess",
-        g.cost(),
-        g.margin_of(TubeShape::Hyperbox).unwrap_or(f64::NAN),
-        g.max_abs_u_plus_radius(TubeShape::Hyperbox)
+        g.cost,
+        g.hyperbox_margin.unwrap_or(f64::NAN),
+        g.hyperbox_bound
     );
     println!(
         "{:<32} {:>14.7} {:>13.4} {:>13.4} {:>9} {:>8.2}",
@@ -511,39 +473,19 @@ fn plan(
             if plan.feasible { "" } else { " INFEASIBLE" }
         ),
         ev.cost(),
-        hb_margin,
-        bound,
+        ev.margin_of(TubeShape::Hyperbox).unwrap_or(f64::NAN),
+        ev.max_abs_u_plus_radius(TubeShape::Hyperbox),
         plan.rollouts,
         plan.wall.as_secs_f64()
     );
 
     // Monte Carlo: random draws and, when there are at most 1,024, the box's vertices
-    let mc_limits = if min_bound {
-        vec![bound; n]
-    } else {
-        limits.clone()
-    };
-    let vertices = names.len() <= 10;
-    // the curvature the first-order tube leaves out (a second-order rollout, exact Hessians)
-    let second = pb.second_order(&plan.reference, &mc_limits)?;
-    let rep = pb.validate(
-        &plan.reference,
-        &ev,
-        &mc_limits,
-        &MonteCarlo {
-            samples: args.mc,
-            vertices,
-            seed: args.seed,
-            shapes: shapes.to_vec(),
-            keep: if args.no_log { 0 } else { 10 },
-            second_order: Some(second.quadratic.clone()),
-            ..MonteCarlo::default()
-        },
-    )?;
-    let so = second.bound;
+    let keep = if args.no_log { 0 } else { 10 };
+    let check = study.validate(&plan, &ev, &study.monte_carlo(args.mc, args.seed, keep))?;
+    let rep = &check.report;
     println!();
     print!("{}", rep.table("Monte Carlo, no saturation", "Nm"));
-    common::print_second_order(&so, "Nm");
+    common::print_second_order(&check.second_order, "Nm");
     println!(
         "  max |u| per joint: {:?} Nm",
         rep.max_abs_u_per_input
@@ -551,68 +493,35 @@ fn plan(
             .map(|v| (v * 1e3).round() / 1e3)
             .collect::<Vec<_>>()
     );
-
-    let mut plan_json = PlanSummary::new(
-        &plan,
-        ev.cost(),
-        |s| ev.margin_of(s),
-        &shapes,
-        PlanRun {
+    let [radius, height] = args.payload_cylinder[..] else {
+        return Err("--payload-cylinder needs two values: radius,height".into());
+    };
+    let summary = ArmSummary {
+        study: &study,
+        urdf: &args.urdf,
+        payload_cylinder: Some([radius, height]),
+        motion,
+        limit_source: &args.limit,
+        plan: &plan,
+        evaluation: &ev,
+        run: PlanRun {
             shape: TubeShape::Hyperbox,
             threads,
             integrator: args.integrator,
             seed: args.seed,
         },
-    )
-    .to_json();
-    plan_json["min_bound"] = json!(min_bound.then_some(bound));
-    plan_json["max_abs_u_plus_alpha_box"] = json!(bound);
-    plan_json["coefficients_convention"] = json!(format!(
-        "per joint 1..{n}: monomials in absolute time t in [0, {}] s, highest power first",
-        tf
-    ));
-    let mut mc = rep.to_json(args.seed, false);
-    mc["max_abs_u"] = json!(rep.max_abs_u_per_input);
-    mc["max_abs_u_all"] = json!(rep.max_abs_u);
-    let summary = json!({
-        "model": {
-            "urdf": args.urdf,
-            "name": model.name(),
-            "root": model.root(),
-            "tip": model.tip(),
-            "dof": n,
-            "joints": model.joints().iter().map(|j| j.name.clone()).collect::<Vec<_>>(),
-            "armature": model.joints().iter().map(|j| j.armature).collect::<Vec<_>>(),
-        },
-        "payload": pb.arm()?.payload.map(|p| json!({
-            "mass": p.mass, "com": p.com, "unit_inertia": p.unit_inertia,
-            "shape": {"cylinder": {"radius": args.payload_cylinder[0], "height": args.payload_cylinder[1]}},
-        })),
-        "parameters": names.iter().zip(deltas).zip(&nominal).map(|((name, delta), nom)| json!({
-            "name": name, "nominal": nom, "delta": delta,
-        })).collect::<Vec<_>>(),
-        "motion": {"q0": motion.q0, "qf": motion.qf, "tf": tf, "ts": args.ts},
-        "limit": mc_limits,
-        "limit_source": args.limit,
-        "joint_limits": args.joint_limits,
-        "effort_limits": effort.iter().map(|e| e.is_finite().then_some(*e)).collect::<Vec<_>>(),
-        "paper_rule_limit": rule,
-        "initial_guess": {
-            "cost": g.cost(),
-            "max_abs_u_plus_alpha_q10": peak_sq,
-            "hyperbox_margin": g.margin_of(TubeShape::Hyperbox),
-        },
-        "plan": plan_json,
-        "montecarlo": mc,
-        "certification": certification.as_ref().map(Certification::to_json),
-        "second_order": so.to_json(),
-    });
-    common::write_summary(&args.summary, &summary)?;
+        check: &check,
+        certification: certification.as_ref(),
+        seed: args.seed,
+    };
+    common::write_summary(&args.summary, &summary.to_json()?)?;
     println!();
     println!("summary: {}", args.summary);
     if let Some(mut r) = rec {
-        check.record_plan(&mut r, &ev, UR_SUPERQUADRIC_ORDER)?;
-        pb.record_montecarlo(&mut r, &ev, &rep)?;
+        study
+            .check
+            .record_plan(&mut r, &ev, UR_SUPERQUADRIC_ORDER)?;
+        study.problem.record_montecarlo(&mut r, &ev, rep)?;
         let done = r.finish()?;
         println!("log: {} ({} messages)", done.path.display(), done.total());
     }

@@ -14,17 +14,15 @@ mod common;
 use clap::Parser;
 use sensitivity_tubes::check;
 use sensitivity_tubes::closed_loop::second_order::rollout_second_order;
-use sensitivity_tubes::eval::certify::Certification;
-use sensitivity_tubes::eval::certify::{CertifyConfig, certify};
+use sensitivity_tubes::eval::certify::certify;
 use sensitivity_tubes::eval::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::paper::mass;
 use sensitivity_tubes::planner::{PlanResult, Planner, PlannerConfig};
 use sensitivity_tubes::record::export::{self, ExportLabels, Format};
-use sensitivity_tubes::record::summary::{PlanRun, PlanSummary};
+use sensitivity_tubes::record::summary::{GaussianMass, MassSummary, PlanRun, PlanSummary};
 use sensitivity_tubes::record::{record_montecarlo, record_plan};
 use sensitivity_tubes::scoring::Path;
 use sensitivity_tubes::{Error, Evaluation, Integrator, TubeShape};
-use serde_json::json;
 use std::time::Duration;
 
 /// `--uncertainty` values.
@@ -63,10 +61,10 @@ struct Args {
     #[arg(long)]
     second_order: bool,
     /// Candidates per iteration K.
-    #[arg(long, default_value_t = 64)]
+    #[arg(long, default_value_t = mass::PLANNER_SAMPLES)]
     samples: usize,
     /// Iteration budget.
-    #[arg(long, default_value_t = 600)]
+    #[arg(long, default_value_t = mass::PLANNER_ITERATIONS)]
     iterations: usize,
     /// Wall-time budget in seconds (0: none).
     #[arg(long, default_value_t = 0.0)]
@@ -112,7 +110,7 @@ struct Args {
     #[arg(long, default_value = "auto")]
     path: Path,
     /// Initial exploration scale (m).
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = mass::PLANNER_SIGMA0)]
     sigma0: f64,
     /// Summary JSON path.
     #[arg(long, default_value = "logs/mass.summary.json")]
@@ -219,18 +217,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         if gaussian {
             return Err("--certify is for the box uncertainty".into());
         }
-        let cfg = CertifyConfig {
-            seed: args.seed,
-            second_order: args.second_order,
-            planner: PlannerConfig {
-                samples: args.samples,
-                max_iterations: 300,
-                sigma0: 0.05,
-                path: args.path,
-                ..PlannerConfig::default()
-            },
-            ..CertifyConfig::default()
-        };
+        let cfg = mass::certify_config(args.seed, args.samples, args.path, args.second_order);
         let (certified, c) = certify(&pb, &plan, limits, shape, &cfg)?;
         common::print_certification(&c, "N");
         (certified, Some(c))
@@ -265,7 +252,11 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         &plan.reference,
         &ev,
         &MonteCarlo {
-            samples: args.mc.unwrap_or(if gaussian { 2000 } else { 100 }),
+            samples: args.mc.unwrap_or(if gaussian {
+                2000
+            } else {
+                mass::MONTE_CARLO_DRAWS
+            }),
             seed: args.seed,
             shapes: shapes.to_vec(),
             tube_skip: pb.tube_skip(),
@@ -355,25 +346,22 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         .input_bound(pb.uncertainty(), limits)?;
     common::print_second_order(&so, "N");
 
-    let planned = Planned {
-        plan: &plan,
-        ev: &ev,
-        shapes: &shapes,
+    let run = PlanRun {
         shape,
         threads,
+        integrator: args.integrator,
+        seed: args.seed,
     };
-    let plan_json = plan_json(&args, &planned);
-    let summary = json!({
-        "plan": plan_json,
-        "paper": {
-            "ipopt_superquadric_k50": mass::PAPER_COST_SUPERQUADRIC,
-            "ipopt_hyperbox": mass::PAPER_COST_HYPERBOX,
-            "certified_optimum_hyperbox": mass::CERTIFIED_OPTIMUM_HYPERBOX,
-        },
-        "montecarlo": rep.to_json(args.seed, false),
-        "second_order": so.to_json(),
-        "certification": certification.as_ref().map(Certification::to_json),
-    });
+    let summary = MassSummary {
+        plan: PlanSummary::of(&plan, &ev, &shapes, run),
+        control_points: args.control_points,
+        montecarlo: &rep,
+        seed: args.seed,
+        second_order: Some(&so),
+        certification: certification.as_ref(),
+        gaussian: None,
+    }
+    .to_json();
     common::write_summary(&args.summary, &summary)?;
     println!();
     println!("summary: {}", args.summary);
@@ -401,9 +389,9 @@ fn report_gaussian(
     let Planned {
         plan,
         ev,
+        shapes,
         shape,
         threads,
-        ..
     } = *planned;
     let epsilon = 1.0 - args.confidence;
     let kind = match shape {
@@ -465,22 +453,28 @@ fn report_gaussian(
         );
     }
 
-    let mut plan_json = plan_json(args, planned);
-    plan_json["objective"] = json!("||Pi(tf) Sigma Pi(tf)'||_F");
-    let summary = json!({
-        "plan": plan_json,
-        "uncertainty": {
-            "kind": "gaussian",
-            "mean": pb.uncertainty().nominal(),
-            "covariance": pb.uncertainty().covariance(),
-            "sigma_relative": args.sigma,
-            "confidence": args.confidence,
-            "epsilon": epsilon,
-            "joint": args.joint,
-            "tube": kind,
-        },
-        "montecarlo": rep.to_json(args.seed, false),
-    });
+    let run = PlanRun {
+        shape,
+        threads,
+        integrator: args.integrator,
+        seed: args.seed,
+    };
+    let summary = MassSummary {
+        plan: PlanSummary::of(plan, ev, shapes, run),
+        control_points: args.control_points,
+        montecarlo: rep,
+        seed: args.seed,
+        second_order: None,
+        certification: None,
+        gaussian: Some(GaussianMass {
+            uncertainty: pb.uncertainty(),
+            sigma_relative: args.sigma,
+            confidence: args.confidence,
+            joint: args.joint,
+            tube: kind,
+        }),
+    }
+    .to_json();
     common::write_summary(&args.summary, &summary)?;
     println!();
     println!("summary: {}", args.summary);
@@ -514,28 +508,4 @@ struct Planned<'a> {
     shapes: &'a [TubeShape],
     shape: TubeShape,
     threads: usize,
-}
-
-/// The `"plan"` part of the summary: the library's [`PlanSummary`] and the mass's layout.
-fn plan_json(args: &Args, planned: &Planned<'_>) -> serde_json::Value {
-    let Planned {
-        plan,
-        ev,
-        shapes,
-        shape,
-        threads,
-    } = *planned;
-    let (integrator, seed) = (args.integrator, args.seed);
-    let run = PlanRun {
-        shape,
-        threads,
-        integrator,
-        seed,
-    };
-    let mut v = PlanSummary::of(plan, ev, shapes, run).to_json();
-    v["control_points_per_axis"] = json!(args.control_points);
-    v["coefficients_convention"] = json!(
-        "per axis x, y, z: monomials in absolute time t in [0, 5] s, highest power first (null for B-splines with interior knots)"
-    );
-    v
 }

@@ -248,6 +248,9 @@ pub struct Report {
     pub max_abs_u: f64,
     /// Largest `|u_i|` per input channel `i` (same draws and samples).
     pub max_abs_u_per_input: Vec<f64>,
+    /// The peak `max_k |u_i(t_k)|` of every draw and input channel, row-major `draws × n_u`
+    /// (random draws first, then the vertices; `∞` for a diverged draw).
+    pub peaks: Vec<f64>,
     /// Draws with some `|u_i| > u_max,i`.
     pub limit_violations: usize,
     /// Largest `|u_i| − u_max,i` (≤ 0 when none exceeds).
@@ -875,6 +878,7 @@ where
         diverged: 0,
         max_abs_u: 0.0,
         max_abs_u_per_input: vec![0.0; nu],
+        peaks: Vec::with_capacity(total * nu),
         limit_violations: 0,
         worst_limit_excess: f64::NEG_INFINITY,
         shapes: vec![],
@@ -893,6 +897,7 @@ where
         for (m, v) in report.max_abs_u_per_input.iter_mut().zip(&r.max_per_input) {
             *m = m.max(*v);
         }
+        report.peaks.extend_from_slice(&r.max_per_input);
         report.worst_limit_excess = report.worst_limit_excess.max(r.limit_excess);
         report.limit_violations += (r.limit_excess > 0.0) as usize;
         for (st, ps) in stats.iter_mut().zip(&r.per_shape) {

@@ -7,9 +7,12 @@
 
 use crate::closed_loop::{ClosedLoop, Grid, Integrator};
 use crate::error::Result;
+use crate::eval::certify::CertifyConfig;
+use crate::planner::PlannerConfig;
 use crate::problem::Problem;
 use crate::reference::{Boundary, CurveFamily, SplineBasis, SplineReference};
 use crate::robots::point_mass::PointMass;
+use crate::scoring::Path;
 use crate::task::{InputLimits, Obstacle, Obstacles, TerminalKernel};
 use crate::tube::{KernelNorm, Uncertainty};
 
@@ -17,6 +20,38 @@ use crate::tube::{KernelNorm, Uncertainty};
 pub const MASS_GOAL: [f64; 3] = [1.0, 3.0, -1.0];
 /// Horizon of the paper's mass problem (s).
 pub const MASS_TF: f64 = 5.0;
+
+/// Candidates per iteration of the planner on this problem (the `mass` example's and the
+/// Python package's default).
+pub const PLANNER_SAMPLES: usize = 64;
+/// Its iteration budget.
+pub const PLANNER_ITERATIONS: usize = 600;
+/// Its initial exploration scale `σ₀` (m).
+pub const PLANNER_SIGMA0: f64 = 0.3;
+/// Random draws of the Monte Carlo check (plus the box's 4 vertices).
+pub const MONTE_CARLO_DRAWS: usize = 100;
+/// Random draws of the Monte Carlo check under Gaussian parameters (a chance tube's rate
+/// needs more of them than the box's worst case).
+pub const MONTE_CARLO_DRAWS_GAUSSIAN: usize = 2000;
+
+/// The certification of a plan on this problem (the `mass` example's `--certify` and the
+/// Python package's `certify`): re-plans of 300 iterations of `samples` candidates from
+/// `σ₀ = 0.05` m around the plan, scored on `path`, with `seed`; `second_order`: also tighten
+/// by the second-order bound (DESIGN.md §7.1).
+pub fn certify_config(seed: u64, samples: usize, path: Path, second_order: bool) -> CertifyConfig {
+    CertifyConfig {
+        seed,
+        second_order,
+        planner: PlannerConfig {
+            samples,
+            max_iterations: 300,
+            sigma0: 0.05,
+            path,
+            ..PlannerConfig::default()
+        },
+        ..CertifyConfig::default()
+    }
+}
 
 /// The paper's mass problem (Sec. IV-A, docs/DESIGN.md §6) with `n` control points per axis (clamped
 /// degree-8 B-spline; `n = 9` is the paper's degree-8 polynomial as a Bézier curve): `p_n ± 25

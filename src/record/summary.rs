@@ -10,9 +10,13 @@
 //! hold (NaN, ±∞) is written as `null`.
 
 use crate::closed_loop::Integrator;
+use crate::closed_loop::second_order::InputBound;
+use crate::eval::certify::Certification;
+use crate::eval::montecarlo::Report;
+use crate::paper::mass;
 use crate::planner::PlanResult;
 use crate::problem::Evaluation;
-use crate::tube::TubeShape;
+use crate::tube::{TubeShape, Uncertainty};
 use serde_json::{Map, Value, json};
 
 /// How a plan was made, for its summary: what [`PlanResult`] does not carry.
@@ -126,5 +130,86 @@ impl<'a> PlanSummary<'a> {
             v["z"] = json!(z);
         }
         v
+    }
+}
+
+/// The `mass` example's summary of a plan (`logs/mass.summary.json`), under the paper's box or
+/// Gaussian parameters, which the Python package writes too.
+#[derive(Debug, Clone)]
+pub struct MassSummary<'a> {
+    /// The plan's part.
+    pub plan: PlanSummary<'a>,
+    /// Control points per axis.
+    pub control_points: usize,
+    /// Its Monte Carlo check.
+    pub montecarlo: &'a Report,
+    /// The Monte Carlo seed.
+    pub seed: u64,
+    /// The second-order input bound, when computed.
+    pub second_order: Option<&'a InputBound>,
+    /// The certification, when the plan was certified.
+    pub certification: Option<&'a Certification>,
+    /// The Gaussian parameters, when the mass was planned under them (`--uncertainty
+    /// gaussian`) instead of the paper's box.
+    pub gaussian: Option<GaussianMass<'a>>,
+}
+
+/// The Gaussian parameters of a [`MassSummary`]: independent, mean the nominal, standard
+/// deviation `sigma_relative` of it ([`mass::with_gaussian_parameters`]), planned under a
+/// chance tube of `confidence`.
+#[derive(Debug, Clone, Copy)]
+pub struct GaussianMass<'a> {
+    /// The uncertainty.
+    pub uncertainty: &'a Uncertainty<2>,
+    /// The standard deviations relative to the nominal.
+    pub sigma_relative: f64,
+    /// The chance tube's confidence `1 − ε`.
+    pub confidence: f64,
+    /// Whether the tube is joint over the trajectory (else per constraint).
+    pub joint: bool,
+    /// How the tube was chosen, in words.
+    pub tube: &'a str,
+}
+
+impl MassSummary<'_> {
+    /// The summary as JSON: `plan` ([`PlanSummary::to_json`] with `control_points_per_axis`
+    /// and `coefficients_convention`), the `paper`'s costs (Ipopt on the superquadric and on
+    /// the hyperbox, the certified optimum), `montecarlo`, `second_order` and `certification`;
+    /// under Gaussian parameters `plan` (its objective `‖Π(t_f) Σ Π(t_f)ᵀ‖_F`), `uncertainty`
+    /// and `montecarlo`.
+    pub fn to_json(&self) -> Value {
+        let mut plan = self.plan.to_json();
+        plan["control_points_per_axis"] = json!(self.control_points);
+        plan["coefficients_convention"] = json!(
+            "per axis x, y, z: monomials in absolute time t in [0, 5] s, highest power first (null for B-splines with interior knots)"
+        );
+        if let Some(g) = &self.gaussian {
+            plan["objective"] = json!("||Pi(tf) Sigma Pi(tf)'||_F");
+            return json!({
+                "plan": plan,
+                "uncertainty": {
+                    "kind": "gaussian",
+                    "mean": g.uncertainty.nominal(),
+                    "covariance": g.uncertainty.covariance(),
+                    "sigma_relative": g.sigma_relative,
+                    "confidence": g.confidence,
+                    "epsilon": 1.0 - g.confidence,
+                    "joint": g.joint,
+                    "tube": g.tube,
+                },
+                "montecarlo": self.montecarlo.to_json(self.seed, false),
+            });
+        }
+        json!({
+            "plan": plan,
+            "paper": {
+                "ipopt_superquadric_k50": mass::PAPER_COST_SUPERQUADRIC,
+                "ipopt_hyperbox": mass::PAPER_COST_HYPERBOX,
+                "certified_optimum_hyperbox": mass::CERTIFIED_OPTIMUM_HYPERBOX,
+            },
+            "montecarlo": self.montecarlo.to_json(self.seed, false),
+            "second_order": self.second_order.map(InputBound::to_json),
+            "certification": self.certification.map(Certification::to_json),
+        })
     }
 }

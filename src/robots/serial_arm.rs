@@ -159,6 +159,60 @@ pub struct UncertainChoice {
 }
 
 impl UncertainChoice {
+    /// [`parameters`](Self::parameters), each half-width checked first so that no vertex of
+    /// the box has a negative mass or friction: the link masses' relative half-width in
+    /// `[0, 1)`, every half-width finite and `≥ 0`, the centre-of-mass offsets only with a
+    /// payload, each friction half-width within every joint's nominal friction, and at least
+    /// one uncertain parameter.
+    ///
+    /// Errors: [`Error::InvalidValue`], [`Error::DeltaExceedsNominal`] naming the setting,
+    /// [`Error::Unsupported`] for offsets without a payload, [`Error::Zero`] when nothing is
+    /// uncertain.
+    pub fn checked_parameters(
+        &self,
+        model: &Model,
+        payload: bool,
+    ) -> Result<Vec<(Parameter, f64)>> {
+        use crate::check;
+        check::relative_half_width("link masses (relative half-width)", self.link_masses)?;
+        check::non_negative("payload mass half-width (kg)", self.payload_mass)?;
+        for &d in &self.payload_com {
+            check::non_negative("payload centre-of-mass half-width (m)", d)?;
+        }
+        if !payload && (self.payload_mass > 0.0 || self.payload_com.iter().any(|&d| d > 0.0)) {
+            return Err(Error::Unsupported {
+                what: "an uncertain payload without a payload (give its nominal mass)",
+            });
+        }
+        check::non_negative("viscous friction half-width (Nm s/rad)", self.viscous)?;
+        check::non_negative("Coulomb friction half-width (Nm)", self.coulomb)?;
+        for joint in model.joints() {
+            if self.viscous > 0.0 {
+                check::half_width_within(
+                    "viscous friction half-width (Nm s/rad)",
+                    self.viscous,
+                    "a joint's nominal viscous friction (Nm s/rad)",
+                    joint.damping,
+                )?;
+            }
+            if self.coulomb > 0.0 {
+                check::half_width_within(
+                    "Coulomb friction half-width (Nm)",
+                    self.coulomb,
+                    "a joint's nominal Coulomb friction (Nm)",
+                    joint.friction,
+                )?;
+            }
+        }
+        let out = self.parameters(model, payload);
+        if out.is_empty() {
+            return Err(Error::Zero {
+                what: "the number of uncertain parameters",
+            });
+        }
+        Ok(out)
+    }
+
     /// The uncertain parameters with their half-widths, in the order of the sensitivity's
     /// columns: link masses ([`link_masses`]), the payload's mass and centre of mass (only
     /// with `payload`), viscous and Coulomb friction. A half-width of 0 leaves its parameter

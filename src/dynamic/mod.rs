@@ -69,6 +69,8 @@
 //! [`rollout_second_order`]: crate::closed_loop::second_order::rollout_second_order
 //! [`Uncertainty::boxed_padded`]: crate::tube::Uncertainty::boxed_padded
 
+pub mod arm;
+
 use std::any::Any;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -173,6 +175,7 @@ trait Erased: Send + Sync {
     fn grid(&self) -> &Grid;
     fn family(&self) -> &CurveFamily;
     fn input_limits(&self) -> Option<&[f64]>;
+    fn tube_skip(&self) -> usize;
     fn with_input_limits(&self, term: InputLimits) -> Result<AnyProblem>;
     fn with_state_limits(&self, term: StateLimits) -> Result<AnyProblem>;
     fn with_input_back_off(&self, back_off: &[f64]) -> Result<AnyProblem>;
@@ -259,6 +262,9 @@ impl<Sys: Robot<NP>, const NP: usize> Erased for Problem<Sys, NP> {
     }
     fn input_limits(&self) -> Option<&[f64]> {
         self.symmetric_input_limits()
+    }
+    fn tube_skip(&self) -> usize {
+        Problem::tube_skip(self)
     }
     fn with_input_limits(&self, term: InputLimits) -> Result<AnyProblem> {
         Ok(AnyProblem::new(self.to_builder().set(term).build()?))
@@ -525,6 +531,11 @@ impl AnyProblem {
     /// The symmetric input limits `u_max` of the task, if it has such limits.
     pub fn input_limits(&self) -> Option<&[f64]> {
         self.0.input_limits()
+    }
+    /// The first samples whose tubes are not tested ([`Problem::tube_skip`]), for
+    /// [`MonteCarlo::tube_skip`].
+    pub fn tube_skip(&self) -> usize {
+        self.0.tube_skip()
     }
     /// The minimum-norm reference of the family, the planner's first mean.
     pub fn min_norm_guess(&self) -> Result<SplineReference> {
