@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Check the links of README.md and docs/*.md (Python 3 standard library only).
+"""Check the links of README.md, python/README.md and docs/*.md (Python 3 standard library only).
 
 Every Markdown link `[text](target)`, image `![alt](target)`, reference definition
 `[label]: target` and HTML `src=` / `href=` attribute is checked:
@@ -13,7 +13,7 @@ Every Markdown link `[text](target)`, image `![alt](target)`, reference definiti
 Links inside fenced code blocks and inline code spans are ignored, as GitHub does not
 render them. Exits 1 and lists the broken links, 0 when all resolve.
 
-Usage: python3 scripts/check_links.py [FILE.md ...]   (default: README.md docs/*.md)
+Usage: python3 scripts/check_links.py [FILE.md ...]   (default: README.md python/README.md docs/*.md)
 """
 
 import glob
@@ -157,7 +157,7 @@ def check(path):
 
 
 def main(argv):
-    files = argv or [os.path.join(ROOT, "README.md")] + sorted(glob.glob(os.path.join(ROOT, "docs", "*.md")))
+    files = argv or [os.path.join(ROOT, "README.md"), os.path.join(ROOT, "python", "README.md")] + sorted(glob.glob(os.path.join(ROOT, "docs", "*.md")))
     broken, count = [], 0
     for path in files:
         path = os.path.realpath(path)
