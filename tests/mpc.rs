@@ -2,7 +2,6 @@
 //! cut into pieces.
 
 use sensitivity_tubes::eval::harness::{self, Disturbance, HarnessConfig, Mode, PlantSet};
-use sensitivity_tubes::eval::stats;
 use sensitivity_tubes::online::{
     self, Constraints, CycleStart, MpcSettings, Schedule, StartAt, cycle_problem,
 };
@@ -237,7 +236,7 @@ fn the_harness_is_deterministic_for_any_number_of_plant_threads() {
         }
     }
     assert!(one[2].vertex && !one[1].vertex);
-    let s = stats::summarise(&one, cfg.controller.period, 0.0);
+    let s = harness::summarise(&one, cfg.controller.period, 0.0);
     assert_eq!(s.plants, 6);
     assert_eq!(s.cycles, 24);
     assert!(s.final_error.1 < 1e-2);

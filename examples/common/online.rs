@@ -2,10 +2,10 @@
 //! itself is the library's (`eval::harness::run_modes`, `record::online::record_mpc`).
 
 use super::*;
+use sensitivity_tubes::eval::harness::ModeSummary;
 use sensitivity_tubes::eval::harness::{
     Comparison, HarnessConfig, ModeRows, OfflinePlans, run_modes,
 };
-use sensitivity_tubes::eval::stats::ModeSummary;
 use sensitivity_tubes::online::{Constraints, MpcSettings};
 use sensitivity_tubes::record::online::{MpcDrawing, record_mpc};
 

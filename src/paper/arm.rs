@@ -25,6 +25,17 @@ pub struct PointToPoint {
     pub integrator: Integrator,
 }
 
+/// Start configuration of the paper's arm problem, `[0, −3π/5, 3π/5, −π/2, −π/2, 0]` (rad),
+/// also the examples' start on a UR arm ([`crate::paper::ur`] uses it as its own).
+pub const UR_Q0: [f64; 6] = [
+    0.0,
+    -0.6 * std::f64::consts::PI,
+    0.6 * std::f64::consts::PI,
+    -std::f64::consts::FRAC_PI_2,
+    -std::f64::consts::FRAC_PI_2,
+    0.0,
+];
+
 /// The Franka Panda's "ready" pose (rad), the start of the examples' motion on a 7-joint arm.
 pub const PANDA_READY: [f64; 7] = [
     0.0,
@@ -38,13 +49,13 @@ pub const PANDA_READY: [f64; 7] = [
 
 /// The start configuration of the examples' motion on an arm of `dof` joints: the Panda's
 /// ready pose ([`PANDA_READY`]) for 7, otherwise the paper's UR start
-/// ([`UR_Q0`](crate::paper::ur::UR_Q0)), its first `dof` joints on a shorter chain (and only
+/// ([`UR_Q0`]), its first `dof` joints on a shorter chain (and only
 /// its 6 on a longer one).
 pub fn default_start(dof: usize) -> Vec<f64> {
     if dof == 7 {
         PANDA_READY.to_vec()
     } else {
-        crate::paper::ur::UR_Q0.iter().copied().take(dof).collect()
+        UR_Q0.iter().copied().take(dof).collect()
     }
 }
 

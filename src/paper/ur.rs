@@ -16,8 +16,7 @@ use crate::robots::ur::{UR5E_EFFORT, UR10E_EFFORT, UrArm, ur5e_paper, ur10e};
 use crate::task::{InputLimits, TerminalKernel};
 use crate::tube::{KernelNorm, Uncertainty};
 
-/// Start configuration of the paper's arm problem, `[0, −3π/5, 3π/5, −π/2, −π/2, 0]` (rad).
-pub const UR_Q0: [f64; 6] = [0.0, -0.6 * PI, 0.6 * PI, -FRAC_PI_2, -FRAC_PI_2, 0.0];
+pub use crate::paper::arm::UR_Q0;
 /// Goal configuration: [`UR_Q0`] with joint 1 at `π/2` (rad).
 pub const UR_QF: [f64; 6] = [FRAC_PI_2, -0.6 * PI, 0.6 * PI, -FRAC_PI_2, -FRAC_PI_2, 0.0];
 /// Horizon of the paper's arm problem (s).
