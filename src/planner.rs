@@ -301,6 +301,9 @@ pub enum StopReason {
     Stalled,
     /// The interrupt flag was raised (e.g. Ctrl-C, see [`Planner::set_interrupt`]).
     Interrupted,
+    /// Not planned: a stored reference scored as it is
+    /// ([`AnyProblem::plan_of`](crate::dynamic::AnyProblem::plan_of)).
+    Given,
 }
 
 /// The planner's answer.

@@ -515,4 +515,34 @@ mod tests {
         assert_eq!(v["parameters"].as_array().map(Vec::len), Some(6));
         Ok(())
     }
+
+    #[test]
+    fn a_stored_plan_scores_as_it_was_planned() -> Result<()> {
+        use crate::planner::StopReason;
+        use crate::reference::SplineReference;
+        let (study, _) = ur10e(&TorqueLimit::Uniform(60.0), ArmObjective::Kernel)?;
+        let cfg = PlannerConfig {
+            max_iterations: 3,
+            ..study.planner_config()
+        };
+        let plan = study.problem.planner(cfg)?.optimise(&mut NoObserver)?;
+        let stored = study
+            .problem
+            .plan_of(plan.reference.clone(), TubeShape::Hyperbox)?;
+        assert_eq!(stored.free, plan.free);
+        // scored on the generic path, planned on the auto path: bit for bit the same
+        assert_eq!(stored.score, plan.score);
+        assert_eq!(stored.stop, StopReason::Given);
+        // a curve that starts elsewhere is not this problem's plan
+        let mut cp = plan.reference.control_points().to_vec();
+        cp[0] += 0.1;
+        let r = &plan.reference;
+        let moved = SplineReference::new(r.basis().clone(), r.tf(), 6, cp)?;
+        let refused = study.problem.plan_of(moved, TubeShape::Hyperbox);
+        assert!(
+            matches!(refused, Err(Error::Unsupported { .. })),
+            "{refused:?}"
+        );
+        Ok(())
+    }
 }

@@ -553,6 +553,55 @@ impl AnyProblem {
         self.0.evaluate(reference, shapes)
     }
 
+    /// A stored reference (read back from a summary's `control_points` and `knots`, say) as
+    /// a plan of this problem: its free coordinates in the problem's family, its score under
+    /// `shape` on the generic path with the planner's default penalty, no iterations, stop
+    /// [`StopReason::Given`](crate::planner::StopReason::Given). Validate, certify, sample or
+    /// record it as a planned one.
+    ///
+    /// Errors: [`Error::Unsupported`] when the reference has another basis or duration than
+    /// the family or does not meet its boundary conditions (bit for bit),
+    /// [`Error::DimensionMismatch`] when it has other outputs.
+    pub fn plan_of(&self, reference: SplineReference, shape: TubeShape) -> Result<PlanResult> {
+        let family = self.family();
+        if reference.basis().knots() != family.basis().knots() || reference.tf() != family.tf() {
+            return Err(Error::Unsupported {
+                what: "a stored reference of another basis or duration than the problem's",
+            });
+        }
+        let free = family.free_of(&reference)?;
+        if family.curve(&free)?.control_points() != reference.control_points() {
+            return Err(Error::Unsupported {
+                what: "a stored reference that does not start and end as the problem's motion",
+            });
+        }
+        let mut score = [Score {
+            objective: f64::NAN,
+            violation: f64::NAN,
+            cost: f64::NAN,
+        }];
+        self.scorer(Path::Generic)?.score_batch(
+            shape,
+            PlannerConfig::default().penalty,
+            &free,
+            &mut score,
+        )?;
+        Ok(PlanResult {
+            free,
+            reference,
+            feasible: score[0].feasible(),
+            score: score[0],
+            iterations: 0,
+            rollouts: 1,
+            wall: std::time::Duration::ZERO,
+            stop: crate::planner::StopReason::Given,
+            restarts: 0,
+            path: Path::Generic,
+            fallback: None,
+            history: Vec::new(),
+        })
+    }
+
     /// The planner on this problem ([`Planner::new`]).
     pub fn planner(&self, cfg: PlannerConfig) -> Result<AnyPlanner<'_>> {
         self.0.planner(cfg)

@@ -1,9 +1,8 @@
-//! Statistics of samples and of the closed-loop harness's runs: quantiles, the median, and
-//! the summary of one mode over all plants ([`summarise`], [`ModeSummary`]).
+//! Statistics of samples: quantiles, the median and the exact binomial interval of a rate
+//! ([`clopper_pearson`]). The harness's summary of a mode over its plants
+//! ([`crate::eval::harness::summarise`]) uses the first two.
 
-use crate::eval::harness::PlantOutcome;
-use crate::online::CycleStats;
-use serde_json::{Value, json};
+use crate::error::{Error, Result};
 
 /// How a quantile picks from a sorted sample `s_0 ≤ … ≤ s_{n−1}`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -49,119 +48,49 @@ pub fn median(v: &[f64]) -> f64 {
     quantile(v, 0.5)
 }
 
-/// Summary of one mode over all plants.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ModeSummary {
-    /// Plants run.
-    pub plants: usize,
-    /// Plants whose peak `|u|` exceeds the limit (without saturation).
-    pub limit_violations: usize,
-    /// Largest excess of any plant over its limit.
-    pub worst_limit_excess: f64,
-    /// The harness reported obstacle clearances (some plant's
-    /// [`PlantOutcome::obstacle_distance`] is finite).
-    pub obstacles: bool,
-    /// Plants whose true position entered an obstacle.
-    pub obstacle_hits: usize,
-    /// Deepest penetration of any plant (m, ≥ 0).
-    pub worst_penetration: f64,
-    /// Median and largest final error.
-    pub final_error: (f64, f64),
-    /// Median and largest executed cost.
-    pub cost: (f64, f64),
-    /// Planning time per cycle over all plants (ms): p50, p99, max.
-    pub cycle_ms: (f64, f64, f64),
-    /// Median rollouts per cycle.
-    pub rollouts_per_cycle: f64,
-    /// Cycles in all.
-    pub cycles: usize,
-    /// Cycles whose planning time exceeded the period.
-    pub deadline_misses: usize,
-    /// Cycles that kept the previous reference (no feasible plan, or refused by the guard).
-    pub kept_previous: usize,
-    /// Of those, cycles whose feasible plan the guard refused
-    /// ([`MpcSettings::guard_switch`](crate::online::MpcSettings::guard_switch)).
-    pub guard_rejected: usize,
-}
-
-impl ModeSummary {
-    /// The summary as JSON (one mode's entry in the online examples'
-    /// `logs/mpc_*.summary.json`): every count and figure, the median and max pairs as
-    /// `{"median", "max"}`, the cycle times as `{"p50", "p99", "max"}` (non-finite values,
-    /// as without cycles, as `null`), and `obstacle_hits` and `worst_penetration` only when
-    /// [`Self::obstacles`].
-    pub fn to_json(&self) -> Value {
-        let mut v = json!({
-            "plants": self.plants,
-            "limit_violations": self.limit_violations,
-            "worst_limit_excess": self.worst_limit_excess,
-            "final_error": {"median": self.final_error.0, "max": self.final_error.1},
-            "cost": {"median": self.cost.0, "max": self.cost.1},
-            "cycle_ms": {
-                "p50": finite_or_null(self.cycle_ms.0),
-                "p99": finite_or_null(self.cycle_ms.1),
-                "max": finite_or_null(self.cycle_ms.2),
-            },
-            "rollouts_per_cycle": finite_or_null(self.rollouts_per_cycle),
-            "cycles": self.cycles,
-            "deadline_misses": self.deadline_misses,
-            "kept_previous": self.kept_previous,
-            "guard_rejected": self.guard_rejected,
+/// The exact (Clopper–Pearson) two-sided interval `[p_lo, p_hi]` of confidence `confidence`
+/// for a binomial rate, from `k` events in `n` trials: with `α = 1 − confidence`,
+/// `p_lo = B⁻¹(α/2; k, n − k + 1)` (0 when `k = 0`) and `p_hi = B⁻¹(1 − α/2; k + 1, n − k)`
+/// (1 when `k = n`), `B⁻¹` the inverse CDF of the Beta distribution. It covers the true rate
+/// with probability at least `confidence`. For `k = 0` it is `[0, 1 − (α/2)^{1/n}]`: about
+/// `3.7 / n` at 95 %, so a rate below `10⁻⁴` needs about 37,000 clean trials two-sided
+/// (30,000 for the one-sided bound `1 − α^{1/n}`).
+///
+/// Errors: [`Error::InvalidValue`] for `n = 0`, `k > n` or a confidence outside `(0, 1)`.
+pub fn clopper_pearson(k: u64, n: u64, confidence: f64) -> Result<(f64, f64)> {
+    use statrs::distribution::{Beta, ContinuousCDF};
+    crate::check::open_unit_interval("confidence", confidence)?;
+    if n == 0 || k > n {
+        return Err(Error::InvalidValue {
+            what: "Clopper-Pearson events k",
+            requirement: "0 <= k <= n with at least one trial n",
+            value: k as f64,
         });
-        if self.obstacles {
-            v["obstacle_hits"] = json!(self.obstacle_hits);
-            v["worst_penetration"] = json!(self.worst_penetration);
-        }
-        v
     }
-}
-
-fn finite_or_null(v: f64) -> Value {
-    if v.is_finite() { json!(v) } else { Value::Null }
-}
-
-/// Summarise `outcomes` (the limits of `tolerance` above: an excess at most `tolerance` is
-/// not counted as a violation, 0 for the strict count; a cycle longer than `period` (s) is a
-/// deadline miss).
-pub fn summarise<const NP: usize>(
-    outcomes: &[PlantOutcome<NP>],
-    period: f64,
-    tolerance: f64,
-) -> ModeSummary {
-    let cyc: Vec<&CycleStats> = outcomes.iter().flat_map(|o| &o.cycles).collect();
-    let ms: Vec<f64> = cyc.iter().map(|c| c.planning_ms).collect();
-    let fe: Vec<f64> = outcomes.iter().map(|o| o.final_error).collect();
-    let cost: Vec<f64> = outcomes.iter().map(|o| o.cost).collect();
-    let ro: Vec<f64> = cyc.iter().map(|c| c.rollouts as f64).collect();
-    ModeSummary {
-        plants: outcomes.len(),
-        limit_violations: outcomes
-            .iter()
-            .filter(|o| o.limit_excess > tolerance)
-            .count(),
-        worst_limit_excess: outcomes.iter().map(|o| o.limit_excess).fold(0.0, f64::max),
-        obstacles: outcomes.iter().any(|o| o.obstacle_distance.is_finite()),
-        obstacle_hits: outcomes
-            .iter()
-            .filter(|o| o.obstacle_distance < 0.0)
-            .count(),
-        worst_penetration: outcomes
-            .iter()
-            .map(|o| (-o.obstacle_distance).max(0.0))
-            .fold(0.0, f64::max),
-        final_error: (median(&fe), fe.iter().copied().fold(0.0, f64::max)),
-        cost: (median(&cost), cost.iter().copied().fold(0.0, f64::max)),
-        cycle_ms: (
-            median(&ms),
-            quantile(&ms, 0.99),
-            ms.iter().copied().fold(f64::NAN, f64::max),
-        ),
-        rollouts_per_cycle: median(&ro),
-        cycles: cyc.len(),
-        deadline_misses: ms.iter().filter(|&&m| m > period * 1e3).count(),
-        kept_previous: cyc.iter().filter(|c| c.kept_previous).count(),
-        guard_rejected: cyc.iter().filter(|c| c.guard_rejected).count(),
-    }
+    let half = (1.0 - confidence) / 2.0;
+    let (kf, nf) = (k as f64, n as f64);
+    let beta = |a: f64, b: f64, q: f64| {
+        Beta::new(a, b)
+            .map(|d| d.inverse_cdf(q))
+            .map_err(|_| Error::InvalidValue {
+                what: "Clopper-Pearson Beta parameter",
+                requirement: "finite and > 0",
+                value: a,
+            })
+    };
+    // the ends at k = 0 and k = n in closed form (the rare-event case: statrs' Beta inverse
+    // is good to about 1e-8 relative there, the closed form to rounding)
+    let lo = match k {
+        0 => 0.0,
+        k if k == n => (half.ln() / nf).exp(),
+        _ => beta(kf, nf - kf + 1.0, half)?,
+    };
+    let hi = match k {
+        k if k == n => 1.0,
+        0 => -(half.ln() / nf).exp_m1(),
+        _ => beta(kf + 1.0, nf - kf, 1.0 - half)?,
+    };
+    Ok((lo, hi))
 }
 
 #[cfg(test)]
@@ -185,5 +114,46 @@ mod tests {
         assert_eq!(quantile_sorted(&s, 0.25, QuantileRule::Linear), 1.75);
         assert_eq!(quantile_sorted(&s, 1.0, QuantileRule::Linear), 4.0);
         assert_eq!(quantile_sorted(&[7.0], 0.3, QuantileRule::Linear), 7.0);
+    }
+
+    #[test]
+    fn clopper_pearson_meets_its_defining_equations() {
+        // k = 0: the upper end p solves (1 - p)^n = a/2; k = n: the lower end p^n = a/2
+        for n in [1u64, 7, 100, 30_000, 10_000_000] {
+            let (lo, hi) = clopper_pearson(0, n, 0.95).unwrap();
+            assert_eq!(lo, 0.0);
+            let tail = (n as f64 * (-hi).ln_1p()).exp();
+            assert!((tail - 0.025).abs() < 1e-12, "n {n}: {tail}");
+            let (lo, hi) = clopper_pearson(n, n, 0.95).unwrap();
+            // lo is within rounding of 1 for large n: n ulps of 1 in the exponent
+            assert!((((n as f64) * lo.ln()).exp() - 0.025).abs() < 1e-9);
+            assert_eq!(hi, 1.0);
+        }
+        // 30,000 clean draws: a rate below 1.23e-4 at 95 % two-sided (the one-sided 1e-4)
+        let (_, hi) = clopper_pearson(0, 30_000, 0.95).unwrap();
+        assert!((hi - 1.2296e-4).abs() < 1e-8, "{hi}");
+        let (_, hi) = clopper_pearson(0, 1, 0.9).unwrap();
+        assert!((hi - 0.95).abs() < 1e-12);
+    }
+
+    #[test]
+    fn clopper_pearson_contains_the_rate_and_matches_a_bisection() {
+        // the upper end p solves P(X <= k | n, p) = a/2: check by the binomial CDF
+        use statrs::distribution::{Binomial, DiscreteCDF};
+        let (k, n) = (12u64, 4_000u64);
+        let (lo, hi) = clopper_pearson(k, n, 0.95).unwrap();
+        let rate = k as f64 / n as f64;
+        assert!(lo < rate && rate < hi);
+        let upper = Binomial::new(hi, n).unwrap().cdf(k);
+        let lower = 1.0 - Binomial::new(lo, n).unwrap().cdf(k - 1);
+        assert!((upper - 0.025).abs() < 1e-9, "{upper}");
+        assert!((lower - 0.025).abs() < 1e-9, "{lower}");
+    }
+
+    #[test]
+    fn clopper_pearson_refuses_bad_counts() {
+        assert!(clopper_pearson(3, 2, 0.95).is_err());
+        assert!(clopper_pearson(0, 0, 0.95).is_err());
+        assert!(clopper_pearson(0, 10, 1.0).is_err());
     }
 }
