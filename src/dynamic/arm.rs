@@ -417,21 +417,13 @@ impl ArmSummary<'_> {
 mod tests {
     use super::*;
     use crate::closed_loop::Integrator;
-    use crate::paper::arm::{default_start, quarter_turn};
     use crate::planner::NoObserver;
     use crate::rbd::urdf;
     use crate::robots::serial_arm::UncertainChoice;
 
     fn ur10e(limit: &TorqueLimit, objective: ArmObjective) -> Result<(ArmStudy, PointToPoint)> {
         let model = urdf::load_chain("data/ur10e.urdf", None, None).expect("data/ur10e.urdf");
-        let q0 = default_start(6);
-        let motion = PointToPoint {
-            qf: quarter_turn(&q0),
-            q0,
-            tf: 1.0,
-            ts: 0.005,
-            integrator: Integrator::Euler,
-        };
+        let motion = crate::paper::ur::paper_motion(Integrator::Euler);
         let uncertain = UncertainChoice {
             link_masses: 0.2,
             ..UncertainChoice::default()
