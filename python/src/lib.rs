@@ -26,6 +26,7 @@ use sensitivity_tubes::planner::{IterationView, Observer, PlanResult, PlannerCon
 use sensitivity_tubes::rbd::{self, Model, urdf};
 use sensitivity_tubes::record::export::ExportLabels;
 use sensitivity_tubes::record::summary::{GaussianMass, MassSummary, PlanRun, PlanSummary};
+use sensitivity_tubes::reference::SplineReference;
 use sensitivity_tubes::robots::serial_arm::{Payload, UncertainChoice};
 use sensitivity_tubes::scoring::Path;
 use sensitivity_tubes::task::position_tube;
@@ -333,6 +334,29 @@ impl Arm {
     fn effort_limits<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         array1(py, &self.model.effort_limits())
     }
+    /// The URDF's position limits per joint, `(lower, upper)` (rad or m; `∓inf` where the
+    /// URDF gives none, as for a continuous joint).
+    #[getter]
+    fn position_limits<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+        let j = self.model.joints();
+        let lower: Vec<f64> = j.iter().map(|j| j.limits.lower).collect();
+        let upper: Vec<f64> = j.iter().map(|j| j.limits.upper).collect();
+        (array1(py, &lower), array1(py, &upper))
+    }
+    /// The URDF's speed limits `|q̇|` per joint (rad/s or m/s; `inf` where it gives none).
+    #[getter]
+    fn velocity_limits<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let v: Vec<f64> = self
+            .model
+            .joints()
+            .iter()
+            .map(|j| j.limits.velocity)
+            .collect();
+        array1(py, &v)
+    }
     fn __repr__(&self) -> String {
         format!(
             "Arm(name={:?}, dof={}, root={:?}, tip={:?}, urdf={:?})",
@@ -498,6 +522,26 @@ fn plan_with(
     })
 }
 
+impl Problem {
+    /// The planner's default settings for this problem (the examples' defaults).
+    fn default_config(&self) -> PlannerConfig {
+        match &*self.kind {
+            Kind::Arm { study, .. } => study.planner_config(),
+            Kind::Mass { gaussian, .. } => PlannerConfig {
+                samples: mass::PLANNER_SAMPLES,
+                max_iterations: mass::PLANNER_ITERATIONS,
+                sigma0: mass::PLANNER_SIGMA0,
+                shape: gaussian.as_ref().map_or(TubeShape::Hyperbox, |g| g.shape),
+                ..PlannerConfig::default()
+            },
+        }
+    }
+    /// The tube the constraint uses: the hyperbox, or the chance tube of a Gaussian.
+    fn default_shape(&self) -> TubeShape {
+        self.default_config().shape
+    }
+}
+
 #[pymethods]
 impl Problem {
     /// The number of uncertain parameters `n_p`.
@@ -554,16 +598,7 @@ impl Problem {
         time_budget: Option<f64>,
         progress: Option<Py<PyAny>>,
     ) -> PyResult<Plan> {
-        let d = match &*self.kind {
-            Kind::Arm { study, .. } => study.planner_config(),
-            Kind::Mass { gaussian, .. } => PlannerConfig {
-                samples: mass::PLANNER_SAMPLES,
-                max_iterations: mass::PLANNER_ITERATIONS,
-                sigma0: mass::PLANNER_SIGMA0,
-                shape: gaussian.as_ref().map_or(TubeShape::Hyperbox, |g| g.shape),
-                ..PlannerConfig::default()
-            },
-        };
+        let d = self.default_config();
         if let Some(s) = sigma0 {
             check::positive("sigma0", s).py()?;
         }
@@ -583,6 +618,46 @@ impl Problem {
             ..d
         };
         plan_with(py, &self.kind, cfg, threads, progress)
+    }
+
+    /// A stored plan (a summary's `plan.control_points`, `n_outputs × n_control_points`, as
+    /// `Plan.control_points` gives them) as a plan of this problem, scored and evaluated as
+    /// a planned one (0 iterations, stop `Given`): validate, certify, sample or record it.
+    /// Raises `InvalidInputError` when it does not start and end as this problem's motion.
+    fn plan_of(&self, py: Python<'_>, control_points: Vec<Vec<f64>>) -> PyResult<Plan> {
+        let pb = self.kind.planned();
+        let family = pb.family();
+        let (ny, n) = (pb.dims().ny, family.basis().len());
+        if control_points.len() != ny || control_points.iter().any(|r| r.len() != n) {
+            return Err(invalid(format!(
+                "control_points must be {ny} x {n} (outputs x control points of the problem's curves)"
+            )));
+        }
+        let flat: Vec<f64> = control_points.concat();
+        check::all_finite("control_points", &flat).py()?;
+        let reference = SplineReference::new(family.basis().clone(), family.tf(), ny, flat).py()?;
+        let shape = self.default_shape();
+        let kind = self.kind.clone();
+        let shapes = kind.shapes();
+        let interrupt = Arc::new(AtomicBool::new(false));
+        let (result, evaluation) = run_detached(py, 1, &interrupt, move || {
+            let result = kind.planned().plan_of(reference, shape)?;
+            let evaluation = kind.checked().evaluate(&result.reference, &shapes)?;
+            Ok((result, evaluation))
+        })?;
+        Ok(Plan {
+            kind: self.kind.clone(),
+            result,
+            evaluation: Arc::new(evaluation),
+            run: PlanRun {
+                shape,
+                threads: 1,
+                integrator: pb.grid().integrator,
+                seed: 0,
+            },
+            samples: self.default_config().samples,
+            certification: None,
+        })
     }
 
     /// Certify `plan` (DESIGN.md §7.1): simulate the true closed loop at the box's vertices and
@@ -1328,6 +1403,12 @@ impl MonteCarloReport {
     fn limit_violations(&self) -> usize {
         self.report.limit_violations
     }
+    /// The largest `|u_i| − u_max,i` over all draws (Nm, N; ≤ 0 when no draw exceeds a
+    /// limit).
+    #[getter]
+    fn worst_limit_excess(&self) -> f64 {
+        self.report.worst_limit_excess
+    }
     /// The largest `|u|` over all draws, samples and inputs (Nm, N).
     #[getter]
     fn max_abs_u(&self) -> f64 {
@@ -1393,9 +1474,20 @@ impl MonteCarloReport {
     }
 }
 
+/// The exact (Clopper–Pearson) two-sided interval `(low, high)` of `confidence` for a rate
+/// of `k` events in `n` trials (`eval::stats::clopper_pearson` of the crate): with
+/// `α = 1 − confidence`, the `α/2` and `1 − α/2` quantiles of Beta distributions; for `k = 0`,
+/// `(0, 1 − (α/2)^(1/n))`.
+#[pyfunction]
+#[pyo3(signature = (k, n, confidence=0.95))]
+fn clopper_pearson(k: u64, n: u64, confidence: f64) -> PyResult<(f64, f64)> {
+    sensitivity_tubes::eval::stats::clopper_pearson(k, n, confidence).py()
+}
+
 /// The native core of `sensitivity_tubes`.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(clopper_pearson, m)?)?;
     m.add_class::<Arm>()?;
     m.add_class::<Problem>()?;
     m.add_class::<ArmProblem>()?;

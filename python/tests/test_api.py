@@ -127,3 +127,19 @@ def test_mass_gaussian(tmp_path) -> None:
         st.MassProblem(uncertainty="gaussian", confidence=1.0)
     with pytest.raises(st.InvalidInputError, match="uncertainty"):
         st.MassProblem(uncertainty="interval")
+
+
+def test_a_stored_plan_and_exact_intervals(ur10e: str) -> None:
+    pb = st.ArmProblem(st.Arm.from_urdf(ur10e))
+    plan = pb.plan(seed=1, iterations=10)
+    stored = pb.plan_of(plan.control_points)
+    assert stored.cost == plan.cost and stored.stop == "Given" and stored.iterations == 0
+    np.testing.assert_array_equal(stored.coefficients, plan.coefficients)
+    moved = plan.control_points.copy()
+    moved[0, 0] += 0.1
+    with pytest.raises(st.InvalidInputError, match="start and end"):
+        pb.plan_of(moved)
+    lo, hi = st.clopper_pearson(0, 30_000)
+    assert lo == 0.0 and abs(hi - 1.2296e-4) < 1e-8
+    with pytest.raises(st.InvalidInputError):
+        st.clopper_pearson(5, 4)

@@ -23,7 +23,7 @@ Python speed inside the rollout loop, thousands of times slower.
 from __future__ import annotations
 
 from . import errors
-from ._core import Arm, ArmProblem, MassProblem, MonteCarloReport, Plan, Problem
+from ._core import Arm, ArmProblem, MassProblem, MonteCarloReport, Plan, Problem, clopper_pearson
 from .errors import DivergedError, Error, InvalidInputError, UrdfNotFoundError
 
 __all__ = [
@@ -33,6 +33,7 @@ __all__ = [
     "MonteCarloReport",
     "Plan",
     "Problem",
+    "clopper_pearson",
     "errors",
     "Error",
     "InvalidInputError",

@@ -7,7 +7,17 @@ import numpy as np
 import numpy.typing as npt
 from typing_extensions import disjoint_base
 
-__all__ = ["Arm", "ArmProblem", "MassProblem", "MonteCarloReport", "Plan", "Problem"]
+__all__ = [
+    "Arm",
+    "ArmProblem",
+    "MassProblem",
+    "MonteCarloReport",
+    "Plan",
+    "Problem",
+    "clopper_pearson",
+]
+
+def clopper_pearson(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]: ...
 
 _Array = npt.NDArray[np.float64]
 
@@ -35,6 +45,10 @@ class Arm:
     def masses(self) -> _Array: ...
     @property
     def effort_limits(self) -> _Array: ...
+    @property
+    def position_limits(self) -> tuple[_Array, _Array]: ...
+    @property
+    def velocity_limits(self) -> _Array: ...
 
 @disjoint_base
 class Problem:
@@ -62,6 +76,7 @@ class Problem:
         time_budget: Optional[float] = None,
         progress: Optional[Callable[[int, dict[str, float]], Any]] = None,
     ) -> Plan: ...
+    def plan_of(self, control_points: Sequence[Sequence[float]]) -> Plan: ...
     def certify(
         self, plan: Plan, *, seed: int = 0, second_order: bool = False, threads: int = 0
     ) -> Plan: ...
@@ -165,6 +180,8 @@ class MonteCarloReport:
     def diverged(self) -> int: ...
     @property
     def limit_violations(self) -> int: ...
+    @property
+    def worst_limit_excess(self) -> float: ...
     @property
     def max_abs_u(self) -> float: ...
     @property
