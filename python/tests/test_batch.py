@@ -161,7 +161,8 @@ def test_a_stopped_driver_resumes_with_only_what_was_missing(tmp_path: pathlib.P
 
 def test_monte_carlo_counts_equal_a_single_process_run(tmp_path: pathlib.Path) -> None:
     lib = library(tmp_path / "lib.jsonl", 1, iterations=30, broken=False)
-    batch.plan_library(lib, str(tmp_path / "lib"), local=True)
+    batch.plan_library(lib, str(tmp_path / "lib"), local=True, record=True)
+    assert (tmp_path / "lib" / "mcap" / "m0.mcap").stat().st_size > 1000
     summary = str(tmp_path / "lib" / "summaries" / "m0.summary.json")
     one = batch.monte_carlo(summary, 900, str(tmp_path / "local.json"), seed=3, chunk=300,
                             local=True)

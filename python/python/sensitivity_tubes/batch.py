@@ -187,6 +187,7 @@ def plan_motion(spec: dict[str, Any], line: int, out: str, record: bool = False)
         summary["batch"] = {"derived_seed": seed, "line": line}
         _write_atomic(root / "summaries" / f"{row['id']}.summary.json", json.dumps(summary))
         if record:
+            (root / "mcap").mkdir(parents=True, exist_ok=True)
             pb.record(str(root / "mcap" / f"{row['id']}.mcap"), plan, report)
         row.update(
             feasible=plan.feasible,
@@ -265,6 +266,12 @@ def _init_ray(address: Optional[str], workers: Optional[int]) -> Any:
     return ray
 
 
+def _window(ray: Any) -> int:
+    """Tasks kept in flight: four per CPU of the cluster (enough to keep every CPU busy while
+    results come back, few enough that a huge library is not submitted at once)."""
+    return 4 * max(1, int(ray.cluster_resources().get("CPU", 1)))
+
+
 def _write_table(out: pathlib.Path) -> pathlib.Path:
     """``results.parquet`` from every row under ``out/rows``, sorted by line, atomically."""
     import pyarrow as pa  # type: ignore[import-untyped]
@@ -336,8 +343,18 @@ def plan_library(
     elif todo:
         ray = _init_ray(address, workers)
         task = ray.remote(num_cpus=1, max_retries=retries)(plan_motion)
-        pending = {task.remote(spec, n, str(root), record): (spec, n) for spec, n in todo}
-        while pending:
+        queue = iter(todo)
+        pending: dict[Any, tuple[dict[str, Any], int]] = {}
+        while True:
+            # a bounded window of tasks in flight: a library of a million lines is read, not
+            # submitted at once
+            while len(pending) < _window(ray):
+                nxt = next(queue, None)
+                if nxt is None:
+                    break
+                pending[task.remote(nxt[0], nxt[1], str(root), record)] = nxt
+            if not pending:
+                break
             ready, _ = ray.wait(list(pending), num_returns=1)
             for ref in ready:
                 spec, n = pending.pop(ref)
@@ -445,11 +462,17 @@ def monte_carlo(
         ray = _init_ray(address, workers)
         task = ray.remote(num_cpus=1, max_retries=retries)(monte_carlo_chunk)
         spec_ref, cps_ref = ray.put(spec), ray.put(cps)
-        pending = {
-            task.remote(spec_ref, cps_ref, sizes[i], derive_seed(seed, f"chunk-{i}")): i
-            for i in todo
-        }
-        while pending:
+        queue = iter(todo)
+        pending: dict[Any, int] = {}
+        while True:
+            while len(pending) < _window(ray):
+                c = next(queue, None)
+                if c is None:
+                    break
+                ref = task.remote(spec_ref, cps_ref, sizes[c], derive_seed(seed, f"chunk-{c}"))
+                pending[ref] = c
+            if not pending:
+                break
             ready, _ = ray.wait(list(pending), num_returns=1)
             for ref in ready:
                 keep(pending.pop(ref), ray.get(ref))
