@@ -165,12 +165,15 @@ fn run_detached<T: Send>(
     }
 }
 
-/// `threads`, or every core for 0.
-fn threads_or_all(threads: usize) -> usize {
-    if threads == 0 {
-        std::thread::available_parallelism().map_or(1, |n| n.get())
-    } else {
-        threads
+/// `threads`, or every core for 0; more than 1,024 is refused (a typo, not a machine).
+fn threads_or_all(threads: usize) -> PyResult<usize> {
+    const MAX_THREADS: usize = 1024;
+    match threads {
+        0 => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
+        t if t <= MAX_THREADS => Ok(t),
+        t => Err(invalid(format!(
+            "threads is {t}: at most {MAX_THREADS} (0: every core)"
+        ))),
     }
 }
 
@@ -495,7 +498,7 @@ fn plan_with(
     let k = kind.clone();
     let flag = interrupt.clone();
     let obs = &mut observer;
-    let all = threads_or_all(threads);
+    let all = threads_or_all(threads)?;
     let samples = cfg.samples;
     let (result, evaluation) = run_detached(py, all, &interrupt, move || {
         let mut planner = k.planned().planner(cfg)?;
@@ -680,7 +683,7 @@ impl Problem {
         let samples = plan.samples;
         let shapes = kind.shapes();
         let interrupt = Arc::new(AtomicBool::new(false));
-        let all = threads_or_all(threads);
+        let all = threads_or_all(threads)?;
         let (certified, c, evaluation) = run_detached(py, all, &interrupt, move || {
             let (certified, c) = match &*kind {
                 Kind::Arm { study, .. } => {
@@ -740,7 +743,7 @@ impl Problem {
         let result = plan.result.clone();
         let ev = plan.evaluation.clone();
         let interrupt = Arc::new(AtomicBool::new(false));
-        let all = threads_or_all(threads);
+        let all = threads_or_all(threads)?;
         let (report, limits, second) = run_detached(py, all, &interrupt, move || {
             let pb = kind.planned();
             match &*kind {

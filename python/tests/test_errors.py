@@ -56,7 +56,7 @@ def test_bad_problem(ur10e: str, kwargs: dict, words: str) -> None:
 def test_bad_plan_settings(ur10e: str) -> None:
     pb = st.ArmProblem(st.Arm.from_urdf(ur10e))
     for kwargs in ({"samples": 0}, {"iterations": 0}, {"sigma0": -1.0}, {"path": "warp"},
-                   {"time_budget": 0.0}):
+                   {"time_budget": 0.0}, {"threads": 10**6}):
         with pytest.raises(st.InvalidInputError):
             pb.plan(**kwargs)
 
