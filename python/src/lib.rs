@@ -79,7 +79,7 @@ impl<T> OrPy<T> for Result<T, Error> {
 // ---------------------------------------------------------------------------------------------
 // arguments
 
-fn integrator(name: &str) -> PyResult<Integrator> {
+fn parse_integrator(name: &str) -> PyResult<Integrator> {
     name.parse::<Integrator>()
         .map_err(|e| invalid(format!("integrator: {e} (euler or rk4)")))
 }
@@ -1021,7 +1021,7 @@ impl ArmProblem {
             qf,
             tf,
             ts,
-            integrator: integrator_arg(integrator)?,
+            integrator: parse_integrator(integrator)?,
         };
         let (limit, limit_source) = match limit {
             None => (TorqueLimit::PaperRule, "rule".to_string()),
@@ -1120,10 +1120,6 @@ impl ArmProblem {
     }
 }
 
-fn integrator_arg(name: &str) -> PyResult<Integrator> {
-    integrator(name)
-}
-
 /// The paper's 3D point mass (Sec. IV-A): a degree-8 reference per axis (`control_points`
 /// per axis; more: a clamped B-spline) from rest at the origin to rest at the goal in 5 s,
 /// `t_s` = 5 ms; mass and damping uncertain by ±25 % (paper eq. 2); objective
@@ -1151,7 +1147,7 @@ impl MassProblem {
         joint: bool,
     ) -> PyResult<PyClassInitializer<Self>> {
         TubeShape::superquadric(k).py()?;
-        let mut pb = mass::paper_problem(integrator_arg(integrator)?, control_points).py()?;
+        let mut pb = mass::paper_problem(parse_integrator(integrator)?, control_points).py()?;
         let gaussian = match uncertainty {
             "box" => None,
             "gaussian" => {

@@ -53,7 +53,7 @@ from collections.abc import Sequence
 from typing import Any, Callable, Optional
 
 from . import _core
-from .errors import Error
+from .errors import Error, InvalidInputError
 
 __all__ = [
     "COLUMNS",
@@ -123,10 +123,10 @@ def problem_of(spec: dict[str, Any]) -> _core.ArmProblem:
     """The :class:`ArmProblem` of a library line (``urdf`` resolved as given)."""
     unknown = set(spec) - _ARM_KEYS - _MOTION_KEYS - _RUN_KEYS
     if unknown:
-        raise _core_invalid(f"unknown keys {sorted(unknown)}")
+        raise InvalidInputError(f"unknown keys {sorted(unknown)}")
     u = spec.get("uncertainty", {})
     if not isinstance(u, dict) or set(u) - _UNCERTAINTY_KEYS:
-        raise _core_invalid(
+        raise InvalidInputError(
             f"uncertainty must be an object with keys among {sorted(_UNCERTAINTY_KEYS)}"
         )
     friction = spec.get("friction")
@@ -141,12 +141,6 @@ def problem_of(spec: dict[str, Any]) -> _core.ArmProblem:
     for k, v in u.items():
         kwargs[k] = tuple(v) if k in ("payload_com", "payload_cylinder", "friction_delta") else v
     return _core.ArmProblem(arm, **kwargs)
-
-
-def _core_invalid(message: str) -> Exception:
-    from .errors import InvalidInputError
-
-    return InvalidInputError(message)
 
 
 def _row(spec_id: str, line: int, seed: Optional[int], error: Optional[str]) -> dict[str, Any]:
@@ -425,11 +419,11 @@ def monte_carlo(
     ``violations``, ``rate``, ``ci_low``, ``ci_high`` (Clopper-Pearson, ``confidence``),
     ``worst_excess``, per input the same, and the run's facts."""
     if draws < 1 or chunk < 1:
-        raise _core_invalid("draws and chunk must be at least 1")
+        raise InvalidInputError("draws and chunk must be at least 1")
     s = json.loads(pathlib.Path(summary).read_text())
     spec = s.get("motion_spec")
     if not isinstance(spec, dict):
-        raise _core_invalid(
+        raise InvalidInputError(
             f"{summary}: no motion_spec (a summary written by `sensitivity_tubes.batch plan`)"
         )
     ny = int(s["model"]["dof"])
