@@ -152,3 +152,25 @@ fn wrong_pairings_are_typed_errors() {
         Err(Error::DimensionMismatch { .. })
     ));
 }
+
+/// The paper authors' UR5e (point-mass links, link 6 with `I_zz` only: not consistent at the
+/// nominal parameters already) is accepted at run-time sizes, as the `ur10e --model
+/// ur5e-paper` example builds it; a box that makes a mass negative is still refused.
+#[test]
+fn the_authors_ur5e_model_passes_the_vertex_check() {
+    use sensitivity_tubes::rbd::Model as ArmModel;
+    use sensitivity_tubes::robots::serial_arm::link_masses;
+    let model = ArmModel::from_dh(&sensitivity_tubes::robots::ur::ur5e_paper()).unwrap();
+    let motion = ur::paper_motion(Integrator::Euler);
+    let limits = [23.0; 6];
+    let masses = link_masses(&model, ur::UR_MASS_UNCERTAINTY);
+    assert!(
+        AnyProblem::arm_point_to_point(model.clone(), None, &masses, &motion, Some(&limits))
+            .is_ok()
+    );
+    let too_wide = link_masses(&model, 1.5);
+    assert!(matches!(
+        AnyProblem::arm_point_to_point(model, None, &too_wide, &motion, Some(&limits)),
+        Err(Error::OutOfRange { .. })
+    ));
+}

@@ -496,7 +496,11 @@ impl<const NP: usize> ArmLoop<NP> {
     /// negative armature or friction, at every vertex. `π(p)` is affine in every parameter but
     /// the payload's, and the payload (a solid of positive mass) is consistent wherever it is,
     /// so by convexity the whole box is then consistent: the Monte Carlo's draws in it are
-    /// physical arms.
+    /// physical arms. A body that is not consistent at the nominal parameters already is the
+    /// model's own choice, not the box's (the paper authors' UR5e,
+    /// [`ur5e_paper`](crate::robots::ur::ur5e_paper), gives link 6 an `I_zz` with
+    /// `I_xx = I_yy = 0`, which breaks the triangle inequality): such a body is only required
+    /// to keep a positive mass at every vertex.
     ///
     /// Errors: [`Error::OutOfRange`] naming the first offending body or joint (its index), or
     /// more than 20 uncertain parameters (2²⁰ vertices).
@@ -522,10 +526,21 @@ impl<const NP: usize> ArmLoop<NP> {
                 });
             }
         }
+        let nominal = self.parameters_at(uncertainty.nominal());
+        let own: Vec<bool> = nominal
+            .bodies
+            .iter()
+            .map(|b| is_physically_consistent(b, 1e-12))
+            .collect();
         for v in uncertainty.vertices() {
             let params = self.parameters_at(&v);
             for (k, b) in params.bodies.iter().enumerate() {
-                if !is_physically_consistent(b, 1e-12) {
+                let ok = if own[k] {
+                    is_physically_consistent(b, 1e-12)
+                } else {
+                    b[0] > 0.0
+                };
+                if !ok {
                     return Err(Error::OutOfRange {
                         what: "index of the first body that is not physically consistent (a mass or an inertia that is not positive) at a vertex of the box",
                         value: k as f64,
