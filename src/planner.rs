@@ -82,7 +82,13 @@ pub struct PlannerConfig {
     pub samples: usize,
     /// Iteration budget.
     pub max_iterations: usize,
-    /// Wall-time budget (`None`: unlimited).
+    /// Wall-time budget (`None`: unlimited), from the first iteration's start. It is a
+    /// deadline: no iteration starts after it, and the iteration in progress when it runs out
+    /// stops starting candidates ([`Scorer::score_batch_until`]) and moves nothing but the
+    /// best-so-far, so the run ends at most one block of candidates after it (then the plan's
+    /// re-check on the generic path, [`PlannerConfig::recheck_all`]). Which candidates the
+    /// last iteration scored depends on timing: with a time budget the plan is not
+    /// reproducible.
     pub time_budget: Option<Duration>,
     /// Initial exploration scale `σ₀`, in the units of the free coordinates.
     pub sigma0: f64,
@@ -384,6 +390,8 @@ pub struct Planner<'p, Sys, const NP: usize> {
     iteration: usize,
     rollouts: usize,
     interrupt: Option<Arc<AtomicBool>>,
+    /// An absolute deadline ([`Planner::set_deadline`]).
+    deadline: Option<Instant>,
     /// When the first iteration started.
     start: Option<Instant>,
     history: Vec<IterationStats>,
@@ -458,6 +466,7 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
             iteration: 0,
             rollouts: 0,
             interrupt: None,
+            deadline: None,
             start: None,
             history: Vec::new(),
             lp: LoopState::default(),
@@ -558,6 +567,24 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
         self.interrupt = Some(flag);
     }
 
+    /// Stop sampling at `deadline` (`None`: no deadline), an instant on the caller's clock (a
+    /// real-time loop's cycle end, less what it does after planning), as
+    /// [`PlannerConfig::time_budget`] does from the first iteration's start: no iteration
+    /// starts after it, and the one in progress stops starting candidates. The earlier of the
+    /// two applies.
+    pub fn set_deadline(&mut self, deadline: Option<Instant>) {
+        self.deadline = deadline;
+    }
+
+    /// The earlier of the time budget's end and the deadline.
+    fn deadline(&self) -> Option<Instant> {
+        let budget = self.cfg.time_budget.zip(self.start).map(|(t, s)| s + t);
+        match (budget, self.deadline) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        }
+    }
+
     /// The best candidate so far (feasible first, then least penalised cost).
     pub fn best(&self) -> Option<(&[f64], Score)> {
         self.best.as_ref().map(|(f, s)| (f.as_slice(), *s))
@@ -610,8 +637,18 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
             Some((w, _)) if warming => w,
             _ => &self.scorer,
         };
-        scorer.score_batch(self.cfg.shape, self.cfg.penalty, &cand, &mut scores)?;
-        self.rollouts += k;
+        // the time budget also cuts the iteration in progress: candidates that would start
+        // after it are not scored
+        let deadline = self.deadline();
+        let scored = scorer.score_batch_until(
+            self.cfg.shape,
+            self.cfg.penalty,
+            &cand,
+            &mut scores,
+            deadline,
+        )?;
+        let cut = scored < k;
+        self.rollouts += scored;
 
         // bookkeeping: best feasible and least violation
         for (c, s) in scores.iter().enumerate() {
@@ -678,7 +715,10 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
                 negative = raw.into_iter().map(|(c, w)| (c, w / total)).collect();
             }
         }
-        if m > 0 {
+        if cut {
+            // an iteration cut short by the time budget is the run's last: its candidates
+            // compete for the plan but do not move the search
+        } else if m > 0 {
             self.update(&cand, &weights, ess, &negative);
         } else {
             // every candidate diverged: shrink the exploration around the mean
@@ -709,7 +749,8 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
                 finite.iter().map(|s| s.cost).sum::<f64>() / finite.len() as f64
             },
             max_violation: scores.iter().map(|s| s.violation).fold(0.0, f64::max),
-            feasible_fraction: scores.iter().filter(|s| s.feasible()).count() as f64 / k as f64,
+            feasible_fraction: scores.iter().filter(|s| s.feasible()).count() as f64
+                / scored.max(1) as f64,
             ess,
             temperature: self.temperature,
             sigma: self.sigma * self.d.max(),
@@ -784,9 +825,7 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Planner<'p, Sys, NP> {
         if self.cfg.max_iterations > 0 && self.iteration >= self.cfg.max_iterations {
             return Some(StopReason::Iterations);
         }
-        if let (Some(t), Some(start)) = (self.cfg.time_budget, self.start)
-            && start.elapsed() >= t
-        {
+        if self.deadline().is_some_and(|d| Instant::now() >= d) {
             return Some(StopReason::Time);
         }
         if self

@@ -209,6 +209,7 @@ fn the_harness_is_deterministic_for_any_number_of_plant_threads() {
             goal_states: vec![0, 1, 2],
             goal_weight: 0.0,
             guard_switch: false,
+            deadline: None,
         },
         output_states: vec![0, 1, 2],
         obstacles: vec![],
@@ -236,7 +237,7 @@ fn the_harness_is_deterministic_for_any_number_of_plant_threads() {
         }
     }
     assert!(one[2].vertex && !one[1].vertex);
-    let s = harness::summarise(&one, cfg.controller.period, 0.0);
+    let s = harness::summarise(&one, &cfg.controller, 0.0);
     assert_eq!(s.plants, 6);
     assert_eq!(s.cycles, 24);
     assert!(s.final_error.1 < 1e-2);
@@ -289,6 +290,7 @@ fn the_pulse_back_off_is_the_worst_response_of_the_full_closed_loop() {
             goal_states: vec![0, 1, 2],
             goal_weight: 0.0,
             guard_switch: false,
+            deadline: None,
         },
         output_states: vec![0, 1, 2],
         obstacles: vec![],
@@ -482,6 +484,7 @@ fn the_controller_refuses_bad_measurements_and_stops_near_the_end() {
         goal_states: vec![0, 1, 2],
         goal_weight: 1.0,
         guard_switch: true,
+        deadline: None,
     };
     let mut mpc = Mpc::new(&pb, settings.clone(), &initial, 0).unwrap();
     let x = vec![0.0; 6];
@@ -525,6 +528,45 @@ fn the_controller_refuses_bad_measurements_and_stops_near_the_end() {
     }));
     assert!(bad(MpcSettings {
         goal_weight: -1.0,
-        ..settings
+        ..settings.clone()
     }));
+    for d in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        assert!(bad(MpcSettings {
+            deadline: Some(d),
+            ..settings.clone()
+        }));
+    }
+}
+
+/// Deadline mode: a cycle with no time left keeps the reference in force without planning
+/// (and says so), one with time plans as many iterations as fit, with no iteration cap.
+#[test]
+fn a_cycle_in_deadline_mode_plans_while_there_is_time_and_else_keeps_the_reference() {
+    use sensitivity_tubes::online::Mpc;
+    let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    let initial = mass::paper_solution(&mass::RES_SQ).unwrap();
+    let settings = |deadline: f64| MpcSettings {
+        period: 0.1,
+        planner: MpcSettings::cycle_planner(16, 0, 0.05),
+        min_horizon: 1.0,
+        window: Some(1.5),
+        constraints: Constraints::Tube,
+        carry_sensitivity: false,
+        back_off: vec![],
+        goal_states: vec![0, 1, 2],
+        goal_weight: 1.0,
+        guard_switch: true,
+        deadline: Some(deadline),
+    };
+    let x = vec![0.0; 6];
+    let mut none = Mpc::new(&pb, settings(1e-9), &initial, 0).unwrap();
+    let c = none.replan(0.5, &x, &[]).unwrap().unwrap();
+    assert_eq!(c.stats.rollouts, 0);
+    assert!(c.stats.kept_previous && !c.stats.feasible);
+    assert!(c.stats.deadline_missed);
+    assert_eq!(none.reference().segments().len(), 1);
+    // half a second is many iterations of 16 candidates (an iteration cap of 0: none)
+    let mut some = Mpc::new(&pb, settings(0.5), &initial, 0).unwrap();
+    let c = some.replan(0.5, &x, &[]).unwrap().unwrap();
+    assert!(c.stats.rollouts > 16, "{}", c.stats.rollouts);
 }

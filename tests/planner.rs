@@ -285,6 +285,67 @@ fn batch_evaluation_matches_single_evaluation() {
     }
 }
 
+/// A deadline in the past scores nothing (every candidate unscored, weight 0), none scores
+/// all of them exactly as `score_batch`, on every path of the mass.
+#[test]
+fn scoring_until_a_deadline_stops_starting_candidates() {
+    use std::time::{Duration, Instant};
+    let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    let g = pb.family().min_norm_guess().unwrap();
+    let cands: Vec<f64> = (0..19)
+        .flat_map(|k| g.iter().map(move |v| v + 0.01 * k as f64))
+        .collect();
+    for path in [Path::Generic, Path::Hand, Path::Lanes, Path::Affine] {
+        let scorer = Scorer::new(&pb, path).unwrap();
+        let mut all = vec![Score::DIVERGED; 19];
+        scorer
+            .score_batch(TubeShape::Hyperbox, 1e3, &cands, &mut all)
+            .unwrap();
+        let mut s = vec![Score::DIVERGED; 19];
+        let n = scorer
+            .score_batch_until(TubeShape::Hyperbox, 1e3, &cands, &mut s, None)
+            .unwrap();
+        assert_eq!((n, &s), (19, &all), "{path}");
+        let past = Instant::now() - Duration::from_millis(1);
+        let n = scorer
+            .score_batch_until(TubeShape::Hyperbox, 1e3, &cands, &mut s, Some(past))
+            .unwrap();
+        assert_eq!(n, 0, "{path}");
+        assert!(s.iter().all(|s| *s == Score::DIVERGED), "{path}");
+    }
+}
+
+/// A time budget cuts the iteration in progress: the run ends soon after it (here, with 1 µs,
+/// within the first iteration), counting only the rollouts it made, with a plan.
+#[test]
+fn a_time_budget_cuts_the_iteration_in_progress() {
+    use std::time::Duration;
+    let pb = mass::paper_problem(Integrator::Euler, 9).unwrap();
+    let mut p = Planner::new(
+        &pb,
+        PlannerConfig {
+            samples: 256,
+            max_iterations: 0,
+            time_budget: Some(Duration::from_micros(1)),
+            ..small_cfg()
+        },
+    )
+    .unwrap();
+    let plan = p.optimise(&mut NoObserver).unwrap();
+    assert_eq!(plan.stop, planner::StopReason::Time);
+    assert_eq!(plan.iterations, 1);
+    assert!(plan.rollouts < 256, "{}", plan.rollouts);
+    // a deadline already past: no iteration at all, and still a (re-checked) plan
+    let mut p = Planner::new(&pb, small_cfg()).unwrap();
+    p.set_deadline(Some(std::time::Instant::now()));
+    let plan = p.optimise(&mut NoObserver).unwrap();
+    assert_eq!(
+        (plan.stop, plan.iterations, plan.rollouts),
+        (planner::StopReason::Time, 0, 0)
+    );
+    assert!(plan.score.objective.is_finite());
+}
+
 #[test]
 fn an_interrupt_stops_at_the_next_iteration_with_the_best_plan_so_far() {
     use std::sync::Arc;

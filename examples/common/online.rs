@@ -74,11 +74,14 @@ pub fn print_modes<const NP: usize>(rows: &ModeRows<NP>, unit: &str) {
     );
     println!(
         "{:<34}{}",
-        "rollouts per cycle (median)",
-        cell(&|s| if s.cycles == 0 {
-            "-".into()
-        } else {
-            format!("{:.0}", s.rollouts_per_cycle)
+        "rollouts per cycle p50 (/ p1 / min)",
+        cell(&|s| match (s.cycles, s.deadline) {
+            (0, _) => "-".into(),
+            (_, None) => format!("{:.0}", s.rollouts_per_cycle),
+            (_, Some(_)) => format!(
+                "{:.0}/{:.0}/{:.0}",
+                s.rollouts_per_cycle, s.rollouts_p1_min.0, s.rollouts_p1_min.1
+            ),
         })
     );
     println!("{:<34}{}", "cycles", cell(&|s| s.cycles.to_string()));
@@ -169,6 +172,12 @@ pub struct OnlineArgs {
     /// force on the rest of the motion (no switch guard).
     #[arg(long)]
     pub unguarded: bool,
+    /// Deadline mode: every cycle ends within D ms of its start (prediction, planning, the
+    /// plan's checks), sampling as many iterations as fit (--iterations no longer caps them);
+    /// the best candidate that passes the checks is used, else the reference in force is kept.
+    /// Without it each cycle has the fixed budget --samples x --iterations (deterministic).
+    #[arg(long)]
+    pub deadline_ms: Option<f64>,
     /// Seed of the plans, the plants and the cycles.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -216,9 +225,14 @@ impl OnlineArgs {
         output_states: Vec<usize>,
         back_off: Vec<f64>,
     ) -> HarnessConfig<NP> {
+        let iterations = if self.deadline_ms.is_some() {
+            0
+        } else {
+            cycle.iterations
+        };
         let controller = MpcSettings {
             period: cycle.period,
-            planner: MpcSettings::cycle_planner(cycle.samples, cycle.iterations, cycle.sigma),
+            planner: MpcSettings::cycle_planner(cycle.samples, iterations, cycle.sigma),
             min_horizon: cycle.min_horizon,
             window: (cycle.window > 0.0).then_some(cycle.window),
             constraints: Constraints::Tube,
@@ -227,6 +241,7 @@ impl OnlineArgs {
             goal_states: output_states.clone(),
             goal_weight: self.goal_weight,
             guard_switch: !self.unguarded,
+            deadline: self.deadline_ms.map(|d| d * 1e-3),
         };
         HarnessConfig {
             plant_threads: self.plant_threads,
@@ -268,6 +283,7 @@ impl OnlineArgs {
             "sensitivity_at_switch": if self.carry_sensitivity { "carried over" } else { "zero" },
             "goal_weight": self.goal_weight,
             "guard_switch": !self.unguarded,
+            "deadline_ms": self.deadline_ms,
             "certification": plans.certification.as_ref().map(sensitivity_tubes::eval::certify::Certification::to_json),
             "offline": modes["offline"],
             "nominal": modes["nominal"],

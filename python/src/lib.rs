@@ -584,7 +584,8 @@ impl Problem {
     /// `samples`: candidates per iteration; `iterations`: the budget; `sigma0`: the initial
     /// exploration (m or rad; default: the problem's); `path`: how candidates are scored
     /// (`auto`, `generic`, `hand`, `lanes`, `affine`: every path is exact); `time_budget`:
-    /// seconds (None: none). `progress(iteration, stats)` is called after every iteration;
+    /// seconds (None: none), a deadline that also stops the iteration in progress starting
+    /// candidates (so a timed plan is not reproducible). `progress(iteration, stats)` is called after every iteration;
     /// returning `False` stops early with the best plan so far. Ctrl-C stops within one
     /// iteration and raises `KeyboardInterrupt`. The GIL is released while planning.
     #[pyo3(signature = (*, seed=0, threads=0, samples=None, iterations=None, sigma0=None, path="auto", time_budget=None, progress=None))]

@@ -520,8 +520,7 @@ pub fn run_plants<Sys: ClosedLoop<NP> + Clone + Send, const NP: usize>(
     cfg: &HarnessConfig<NP>,
     seed: u64,
 ) -> Result<Vec<PlantOutcome<NP>>> {
-    cfg.controller.steps_per_period(problem.grid())?;
-    cfg.controller.planner.validate()?;
+    cfg.controller.validate(problem)?;
     let one = |j: usize| -> Result<PlantOutcome<NP>> {
         let mut o = run_plant(
             problem,
@@ -731,7 +730,7 @@ pub fn run_modes<Sys: ClosedLoop<NP> + Clone + Send, const NP: usize>(
         let initial = c.plans.initial(mode);
         let t = Instant::now();
         let out = run_plants(c.problem, mode, initial, c.plants, c.config, c.seed)?;
-        let summary = summarise(&out, c.config.controller.period, 0.0);
+        let summary = summarise(&out, &c.config.controller, 0.0);
         let wall = t.elapsed();
         let shown = c
             .shown
@@ -792,9 +791,15 @@ pub struct ModeSummary {
     pub cycle_ms: (f64, f64, f64),
     /// Median rollouts per cycle.
     pub rollouts_per_cycle: f64,
+    /// The cycles' deadline (s) in deadline mode ([`MpcSettings::deadline`]), `None` with the
+    /// fixed budget.
+    pub deadline: Option<f64>,
+    /// Rollouts of the 1 % of cycles that achieved the fewest (the first percentile) and the
+    /// fewest of any cycle: what a deadline left the planner.
+    pub rollouts_p1_min: (f64, f64),
     /// Cycles in all.
     pub cycles: usize,
-    /// Cycles whose planning time exceeded the period.
+    /// Cycles whose planning time exceeded the deadline (the period with the fixed budget).
     pub deadline_misses: usize,
     /// Cycles that kept the previous reference (no feasible plan, or refused by the guard).
     pub kept_previous: usize,
@@ -807,8 +812,9 @@ impl ModeSummary {
     /// The summary as JSON (one mode's entry in the online examples'
     /// `logs/mpc_*.summary.json`): every count and figure, the median and max pairs as
     /// `{"median", "max"}`, the cycle times as `{"p50", "p99", "max"}` (non-finite values,
-    /// as without cycles, as `null`), and `obstacle_hits` and `worst_penetration` only when
-    /// [`Self::obstacles`].
+    /// as without cycles, as `null`), in deadline mode `deadline_ms` and the rollouts per cycle
+    /// as `{"p50", "p1", "min"}` (else their median), and `obstacle_hits` and
+    /// `worst_penetration` only when [`Self::obstacles`].
     pub fn to_json(&self) -> Value {
         let mut v = json!({
             "plants": self.plants,
@@ -827,6 +833,14 @@ impl ModeSummary {
             "kept_previous": self.kept_previous,
             "guard_rejected": self.guard_rejected,
         });
+        if let Some(d) = self.deadline {
+            v["deadline_ms"] = json!(d * 1e3);
+            v["rollouts_per_cycle"] = json!({
+                "p50": finite_or_null(self.rollouts_per_cycle),
+                "p1": finite_or_null(self.rollouts_p1_min.0),
+                "min": finite_or_null(self.rollouts_p1_min.1),
+            });
+        }
         if self.obstacles {
             v["obstacle_hits"] = json!(self.obstacle_hits);
             v["worst_penetration"] = json!(self.worst_penetration);
@@ -839,14 +853,15 @@ fn finite_or_null(v: f64) -> Value {
     if v.is_finite() { json!(v) } else { Value::Null }
 }
 
-/// Summarise `outcomes` (the limits of `tolerance` above: an excess at most `tolerance` is
-/// not counted as a violation, 0 for the strict count; a cycle longer than `period` (s) is a
-/// deadline miss).
+/// Summarise `outcomes` of a controller with `settings` (the limits of `tolerance` above: an
+/// excess at most `tolerance` is not counted as a violation, 0 for the strict count; a cycle
+/// longer than the deadline, or without one the period, is a deadline miss).
 pub fn summarise<const NP: usize>(
     outcomes: &[PlantOutcome<NP>],
-    period: f64,
+    settings: &MpcSettings,
     tolerance: f64,
 ) -> ModeSummary {
+    let limit_ms = settings.deadline.unwrap_or(settings.period) * 1e3;
     let cyc: Vec<&CycleStats> = outcomes.iter().flat_map(|o| &o.cycles).collect();
     let ms: Vec<f64> = cyc.iter().map(|c| c.planning_ms).collect();
     let fe: Vec<f64> = outcomes.iter().map(|o| o.final_error).collect();
@@ -876,8 +891,13 @@ pub fn summarise<const NP: usize>(
             ms.iter().copied().fold(f64::NAN, f64::max),
         ),
         rollouts_per_cycle: median(&ro),
+        deadline: settings.deadline,
+        rollouts_p1_min: (
+            quantile(&ro, 0.01),
+            ro.iter().copied().fold(f64::NAN, f64::min),
+        ),
         cycles: cyc.len(),
-        deadline_misses: ms.iter().filter(|&&m| m > period * 1e3).count(),
+        deadline_misses: ms.iter().filter(|&&m| m > limit_ms).count(),
         kept_previous: cyc.iter().filter(|c| c.kept_previous).count(),
         guard_rejected: cyc.iter().filter(|c| c.guard_rejected).count(),
     }

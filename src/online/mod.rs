@@ -35,10 +35,12 @@
 //!   rejoins the reference in force at its end ([`Schedule::piece`] gives the warm start).
 //! * **Budget, anytime.** Each cycle runs the planner with a fixed budget
 //!   ([`PlannerConfig::samples`] × [`PlannerConfig::max_iterations`] rollouts, and optionally
-//!   [`PlannerConfig::time_budget`]); the best feasible candidate found is used. When none is
-//!   feasible the previous reference stays in force and the cycle is counted
-//!   ([`CycleStats::kept_previous`]). Planning time above `T_r` is a deadline miss
-//!   ([`CycleStats::deadline_missed`]).
+//!   [`PlannerConfig::time_budget`]), deterministic but as long as the machine makes it, or in
+//!   deadline mode ([`MpcSettings::deadline`]) until a wall-clock deadline on the whole cycle,
+//!   the same on any machine but with as many rollouts as it allows. The best feasible
+//!   candidate found is used. When none is feasible the previous reference stays in force and
+//!   the cycle is counted ([`CycleStats::kept_previous`]). Planning time above the deadline
+//!   (or `T_r`) is a deadline miss ([`CycleStats::deadline_missed`]).
 //! * **Terminal goal and switch guard.** With `Π = 0` at the measurement the kernel does not
 //!   see the tracking error already there; a goal cost on the nominal rollout's end
 //!   ([`MpcSettings::goal_weight`]) does. A plan replaces the reference in force only if it is
@@ -74,6 +76,7 @@
 //!     goal_states: vec![0, 1, 2],
 //!     goal_weight: 1.0,
 //!     guard_switch: true,
+//!     deadline: None,
 //! };
 //! let mut mpc = Mpc::new(&problem, settings, &offline, 0)?;
 //! let (x, xi) = (vec![0.0; 6], vec![]); // measured at t = 0.5 s
@@ -93,7 +96,7 @@ mod schedule;
 pub use cycle::{Constraints, CycleStart, cycle_problem, nominal_problem};
 pub use schedule::{Schedule, StartAt};
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use crate::closed_loop::{ClosedLoop, Grid, Tangent, Trajectory, has_hand_tangent};
 use crate::error::{Error, Result, check_len};
@@ -153,6 +156,17 @@ pub struct MpcSettings {
     /// side on the system's hand tangent when it has one (the tangent the cycle's lanes or
     /// hand path scored its candidates with), else on AD.
     pub guard_switch: bool,
+    /// Deadline mode: each whole cycle (prediction, set-up, planning, the plan's re-check and
+    /// the guard) ends within this many seconds of its start (`None`: the fixed budget of
+    /// [`MpcSettings::planner`], whatever time it takes; deterministic). The planner gets
+    /// what is left after the set-up, less a reserve for what follows it (the guard's score
+    /// of the reference in force, taken before planning and timed, and the plan's re-check,
+    /// timed on the last cycles), as its deadline ([`Planner::set_deadline`]), which stops it
+    /// sampling mid-iteration; the best candidate so far is used if it passes the same exact
+    /// checks (feasible on the generic path, the guard), else the reference in force is kept.
+    /// [`PlannerConfig::max_iterations`] still caps the iterations (0: none). Planning time
+    /// above the deadline is a [`CycleStats::deadline_missed`].
+    pub deadline: Option<f64>,
 }
 
 impl MpcSettings {
@@ -201,7 +215,20 @@ impl MpcSettings {
         problem: &Problem<Sys, NP>,
     ) -> Result<()> {
         self.steps_per_period(problem.grid())?;
-        self.planner.validate()?;
+        if let Some(d) = self.deadline
+            && !(d.is_finite() && d > 0.0)
+        {
+            return Err(Error::OutOfRange {
+                what: "cycle deadline (s, must be positive and finite)",
+                value: d,
+            });
+        }
+        // in deadline mode the deadline is the planner's time budget (no iteration cap needed)
+        let mut planner = self.planner.clone();
+        if let Some(d) = self.deadline {
+            planner.time_budget = Some(Duration::from_secs_f64(d));
+        }
+        planner.validate()?;
         let dims = problem.system().dims();
         for &s in &self.goal_states {
             if s >= dims.nx {
@@ -232,7 +259,8 @@ pub struct CycleStats {
     /// Wall time of the whole cycle: prediction, problem set-up, planning, plan selection
     /// (ms).
     pub planning_ms: f64,
-    /// The planning time exceeded the period `T_r`.
+    /// The planning time exceeded the deadline ([`MpcSettings::deadline`], else the period
+    /// `T_r`).
     pub deadline_missed: bool,
     /// Rollouts spent.
     pub rollouts: usize,
@@ -301,6 +329,13 @@ pub struct Mpc<Sys, const NP: usize> {
     /// (state rows; the controller-state rows are not carried) at `carried_t`.
     carried: (Vec<f64>, Vec<f64>),
     carried_t: f64,
+    /// Deadline mode: the reserve for the plan's re-check on the generic path (s), a
+    /// decaying maximum of the last cycles' (`None` until the first cycle times it).
+    recheck_s: Option<f64>,
+    /// Deadline mode: the margin (s) the planner stops before what the timings predict, fed
+    /// back from the cycles' lengths (what the timings do not see: the last block of
+    /// candidates, the threads' wake-ups, the switch's bookkeeping).
+    margin_s: Option<f64>,
 }
 
 impl<Sys: ClosedLoop<NP> + Clone, const NP: usize> Mpc<Sys, NP> {
@@ -351,6 +386,8 @@ impl<Sys: ClosedLoop<NP> + Clone, const NP: usize> Mpc<Sys, NP> {
             cycles: 0,
             carried: (z, pi),
             carried_t: 0.0,
+            recheck_s: None,
+            margin_s: None,
         })
     }
 
@@ -477,72 +514,147 @@ impl<Sys: ClosedLoop<NP> + Clone, const NP: usize> Mpc<Sys, NP> {
             .transpose()?;
         let mut pcfg = cfg.planner.clone();
         pcfg.seed = mix(self.seed, self.cycles);
-        // a fixed window keeps the affine model's columns: rebase the last one
-        let scorer = Scorer::reusing(&pb, pcfg.path, self.model.as_ref())?;
-        let mut planner = Planner::with_scorer(scorer, pcfg)?;
-        planner.reset(&warm)?;
-        let res = planner.optimise(&mut NoObserver)?;
-        let model = planner.scorer().affine_model().cloned();
+        // the problem the guard scores the switch on: the rest of the motion, to t_f
+        let whole = (cfg.guard_switch && t_end < g.tf - 0.5 * g.ts)
+            .then(|| cycle(g.tf, pi0.clone()))
+            .transpose()?;
+        let full = whole.as_ref().unwrap_or(&pb);
+        let guard_score = |s: &Schedule| {
+            let r = Shifted {
+                schedule: s,
+                t0: t_switch,
+            };
+            crate::scoring::evaluate_reference(
+                full,
+                cfg.planner.shape,
+                cfg.planner.penalty,
+                &r,
+                self.guard_tangent,
+            )
+        };
+        let deadline = cfg.deadline.map(|d| {
+            // the planner's own budget can be no longer than the cycle (and is then never 0)
+            let d = Duration::from_secs_f64(d);
+            pcfg.time_budget = Some(pcfg.time_budget.map_or(d, |t| t.min(d)));
+            started + d
+        });
+        // deadline mode: the guard's score of the reference in force is taken now, and timed
+        // (the plan's own costs as much); the re-check's reserve is timed on the first cycle
+        let mut old_score = None;
+        let mut reserve = Duration::ZERO;
+        if deadline.is_some() {
+            if cfg.guard_switch {
+                let t0 = Instant::now();
+                old_score = Some(guard_score(schedule)?);
+                reserve += t0.elapsed();
+            }
+            let recheck = match self.recheck_s {
+                Some(r) => r,
+                None => {
+                    let t0 = Instant::now();
+                    let mut scratch = crate::scoring::Scratch::new(&pb)?;
+                    crate::scoring::evaluate(&pb, pcfg.shape, pcfg.penalty, &warm, &mut scratch);
+                    t0.elapsed().as_secs_f64()
+                }
+            };
+            self.recheck_s = Some(recheck);
+            let margin = *self
+                .margin_s
+                .get_or_insert(MARGIN_MIN * cfg.deadline.unwrap_or(0.0));
+            reserve = (reserve + Duration::from_secs_f64(recheck)).mul_f64(1.2)
+                + Duration::from_secs_f64(margin);
+        }
+        // the planner stops sampling at the deadline less the reserve
+        let stop_at = deadline.map(|d| d.checked_sub(reserve).unwrap_or(started));
+        let mut res = None;
+        let mut model = None;
+        if stop_at.is_none_or(|s| Instant::now() < s) {
+            // a fixed window keeps the affine model's columns: rebase the last one
+            let scorer = Scorer::reusing(&pb, pcfg.path, self.model.as_ref())?;
+            let mut planner = Planner::with_scorer(scorer, pcfg)?;
+            planner.reset(&warm)?;
+            planner.set_deadline(stop_at);
+            let stop = loop {
+                if let Some(stop) = planner.stop_reason() {
+                    break stop;
+                }
+                planner.step(&mut NoObserver)?;
+            };
+            let t0 = Instant::now();
+            res = Some(planner.result(stop)?);
+            if let Some(r) = &mut self.recheck_s {
+                *r = t0.elapsed().as_secs_f64().max(0.9 * *r);
+            }
+            model = planner.scorer().affine_model().cloned();
+        }
+        let feasible = res.as_ref().is_some_and(|r| r.feasible);
         let mut next = schedule.clone();
-        if res.feasible {
-            next.push(t_switch, tabled(res.reference.clone(), g.ts)?)?;
+        if let Some(r) = res.as_ref().filter(|r| r.feasible) {
+            next.push(t_switch, tabled(r.reference.clone(), g.ts)?)?;
             if let Some(rest) = after {
                 next.push(t_end, rest)?;
             }
         }
         // the guard: the switch must not make the rest of the motion, to t_f, worse than
         // the reference in force (both scored from the same predicted state)
-        let accepted = res.feasible
+        let accepted = feasible
             && (!cfg.guard_switch || {
-                let whole;
-                let full = if t_end < g.tf - 0.5 * g.ts {
-                    whole = cycle(g.tf, pi0)?;
-                    &whole
-                } else {
-                    &pb
+                let (new, old) = match old_score {
+                    Some(old) => (guard_score(&next), Ok(old)),
+                    None => rayon::join(|| guard_score(&next), || guard_score(schedule)),
                 };
-                let score = |s: &Schedule| {
-                    let r = Shifted {
-                        schedule: s,
-                        t0: t_switch,
-                    };
-                    crate::scoring::evaluate_reference(
-                        full,
-                        cfg.planner.shape,
-                        cfg.planner.penalty,
-                        &r,
-                        self.guard_tangent,
-                    )
-                };
-                let (new, old) = rayon::join(|| score(&next), || score(schedule));
                 let (new, old) = (new?, old?);
                 new.feasible() && (!old.feasible() || new.objective <= old.objective)
             });
         let planning_ms = started.elapsed().as_secs_f64() * 1e3;
+        if let (Some(d), Some(m)) = (cfg.deadline, &mut self.margin_s) {
+            // feedback on the cycle's end: a late cycle moves the planner's stop earlier by
+            // its lateness, an early one later by a tenth of its earliness
+            let late = planning_ms * 1e-3 - TARGET * d;
+            let step = if late > 0.0 { late } else { 0.1 * late };
+            *m = (*m + step).clamp(MARGIN_MIN * d, 0.5 * d);
+        }
+        // without a plan (no time left to plan) the warm start is what the cycle has
+        let plan = match &res {
+            Some(r) => r.reference.clone(),
+            None => pb.family().curve(&warm)?,
+        };
         let stats = CycleStats {
             t_measure: t,
             t_switch,
             planning_ms,
-            deadline_missed: planning_ms > cfg.period * 1e3,
-            rollouts: res.rollouts,
-            feasible: res.feasible,
+            deadline_missed: planning_ms > cfg.deadline.unwrap_or(cfg.period) * 1e3,
+            rollouts: res.as_ref().map_or(0, |r| r.rollouts),
+            feasible,
             kept_previous: !accepted,
-            guard_rejected: res.feasible && !accepted,
-            cost: res.score.objective,
-            violation: res.score.violation,
-            path: res.path,
+            guard_rejected: feasible && !accepted,
+            cost: res.as_ref().map_or(f64::INFINITY, |r| r.score.objective),
+            violation: res.as_ref().map_or(f64::INFINITY, |r| r.score.violation),
+            path: res.as_ref().map_or(pcfg_path(cfg), |r| r.path),
         };
         if accepted {
             self.schedule = next;
         }
-        self.model = model;
+        if model.is_some() {
+            self.model = model;
+        }
         self.cycles += 1;
         Ok(Some(Cycle {
             stats,
-            plan: res.reference,
+            plan,
             problem: pb,
         }))
     }
+}
+
+/// Deadline mode: where a cycle aims to end, as a fraction of the deadline.
+const TARGET: f64 = 0.95;
+/// Deadline mode: the least margin, as a fraction of the deadline.
+const MARGIN_MIN: f64 = 0.02;
+
+/// The path a cycle asked for (what a cycle that had no time to plan reports).
+fn pcfg_path(cfg: &MpcSettings) -> Path {
+    cfg.planner.path
 }
 
 /// `Π` of sample `k` of `tr` as a [`StartAt::pi0`] seed (row-major `n_z × NP`): the state

@@ -44,6 +44,8 @@ use crate::error::{Error, Result};
 use crate::problem::Problem;
 use crate::tube::TubeShape;
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
 
 /// The score of one candidate.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -173,6 +175,9 @@ pub struct Scorer<'p, Sys, const NP: usize> {
     template: Scratch<NP>,
     lanes: Option<LaneScratch<NP>>,
     affine: Option<AffineModel<NP>>,
+    /// How long one block of candidates takes (ns): the longest of the last blocks scored
+    /// against a deadline, decaying by 1/8 per block ([`Scorer::score_batch_until`]).
+    block_ns: AtomicU64,
 }
 
 impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Scorer<'p, Sys, NP> {
@@ -245,6 +250,7 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Scorer<'p, Sys, NP> {
                 .then(|| LaneScratch::new(problem))
                 .transpose()?,
             affine,
+            block_ns: AtomicU64::new(0),
         })
     }
 
@@ -292,6 +298,29 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Scorer<'p, Sys, NP> {
         candidates: &[f64],
         scores: &mut [Score],
     ) -> Result<()> {
+        self.score_batch_until(shape, penalty, candidates, scores, None)
+            .map(|_| ())
+    }
+
+    /// [`score_batch`](Self::score_batch) that stops starting candidates before `deadline`:
+    /// each block of candidates (one rollout, a [`LANES`] batch or an affine block) that
+    /// would not finish by it, as far as the blocks scored so far tell (the longest of the
+    /// last ones, decaying by 1/8 per block), is not scored and gets [`Score::DIVERGED`]
+    /// (weight 0), so the call returns about at `deadline`. Returns how many candidates were
+    /// scored (all of them for `deadline = None`, and then the scores are those of
+    /// [`score_batch`](Self::score_batch) bit for bit). Which blocks were scored depends on
+    /// the threads' timing: a deadline trades the thread-count independence for the bound
+    /// on time.
+    ///
+    /// Errors: as [`score_batch`](Self::score_batch).
+    pub fn score_batch_until(
+        &self,
+        shape: TubeShape,
+        penalty: f64,
+        candidates: &[f64],
+        scores: &mut [Score],
+        deadline: Option<Instant>,
+    ) -> Result<usize> {
         let n = self.problem.family().n_free();
         if n == 0 || candidates.len() != n * scores.len() {
             return Err(Error::DimensionMismatch {
@@ -301,33 +330,77 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Scorer<'p, Sys, NP> {
             });
         }
         self.problem.uncertainty().check_shape(shape)?;
+        let skipped = AtomicUsize::new(0);
+        // `Ok(start)` (`None` without a deadline) when the block can finish before the
+        // deadline, else `Err` (and the block marked unscored)
+        let start = |s: &mut [Score]| -> std::result::Result<Option<Instant>, ()> {
+            let Some(d) = deadline else {
+                return Ok(None);
+            };
+            let now = Instant::now();
+            let block = Duration::from_nanos(self.block_ns.load(Ordering::Relaxed));
+            if now + block < d {
+                return Ok(Some(now));
+            }
+            s.fill(Score::DIVERGED);
+            skipped.fetch_add(s.len(), Ordering::Relaxed);
+            Err(())
+        };
+        // with a deadline, the block's time updates the estimate
+        let done = |t0: Option<Instant>| {
+            if let Some(t0) = t0 {
+                let dt = t0.elapsed().as_nanos() as u64;
+                let est = self.block_ns.load(Ordering::Relaxed);
+                self.block_ns
+                    .store(dt.max(est - est / 8), Ordering::Relaxed);
+            }
+        };
         if let Some(model) = &self.affine {
             // one block per task: K = 64 keeps both cores busy
             let per_task = affine::BLOCK;
-            return scores
+            scores
                 .par_chunks_mut(per_task)
                 .zip(candidates.par_chunks(n * per_task))
                 .try_for_each_init(
                     || model.scratch(),
-                    |scratch, (s, c)| model.score_with(scratch, shape, penalty, c, s),
-                );
-        }
-        if let Some(template) = &self.lanes {
-            return scores
+                    |scratch, (s, c)| {
+                        let Ok(t0) = start(s) else {
+                            return Ok(());
+                        };
+                        let r = model.score_with(scratch, shape, penalty, c, s);
+                        done(t0);
+                        r
+                    },
+                )?;
+        } else if let Some(template) = &self.lanes {
+            scores
                 .par_chunks_mut(LANES)
                 .zip(candidates.par_chunks(n * LANES))
                 .try_for_each_init(
                     || template.clone(),
-                    |scratch, (s, c)| evaluate_lanes(self.problem, shape, penalty, c, scratch, s),
+                    |scratch, (s, c)| {
+                        let Ok(t0) = start(s) else {
+                            return Ok(());
+                        };
+                        let r = evaluate_lanes(self.problem, shape, penalty, c, scratch, s);
+                        done(t0);
+                        r
+                    },
+                )?;
+        } else {
+            scores
+                .par_chunks_mut(1)
+                .zip(candidates.par_chunks(n))
+                .for_each_init(
+                    || self.template.clone(),
+                    |sc, (score, c)| {
+                        if let Ok(t0) = start(score) {
+                            score[0] = evaluate(self.problem, shape, penalty, c, sc);
+                            done(t0);
+                        }
+                    },
                 );
         }
-        scores
-            .par_iter_mut()
-            .zip(candidates.par_chunks(n))
-            .for_each_init(
-                || self.template.clone(),
-                |s, (score, c)| *score = evaluate(self.problem, shape, penalty, c, s),
-            );
-        Ok(())
+        Ok(scores.len() - skipped.into_inner())
     }
 }
