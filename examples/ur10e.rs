@@ -56,6 +56,10 @@ struct Args {
     /// Iteration budget (warm-up and paper grid together).
     #[arg(long, default_value_t = 1300)]
     iterations: usize,
+    /// Rollout budget: stop at N rollouts (the iterations are N / --samples, rounded down, at
+    /// least one; overrides --iterations). The default, 1300 x 32, is 41,600.
+    #[arg(long)]
+    budget: Option<usize>,
     /// Coarse-to-fine: the first --warmup iterations score candidates on a time grid this many
     /// times coarser than the paper's (1: off, the default; 2, 4, 5, 8, 10 divide the
     /// horizon); the rest, and the plan, on the paper's grid. Measured in docs/history.md: it helps
@@ -195,9 +199,14 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     } else {
         println!("torque limits: {:?} Nm", limits);
     }
+    let iterations = match args.budget {
+        Some(0) => return Err("--budget must be at least 1 rollout".into()),
+        Some(n) => (n / args.samples.max(1)).max(1),
+        None => args.iterations,
+    };
     let cfg = PlannerConfig {
         samples: args.samples,
-        max_iterations: args.iterations,
+        max_iterations: iterations,
         time_budget: (args.time_budget > 0.0).then(|| Duration::from_secs_f64(args.time_budget)),
         sigma0: args
             .sigma0
@@ -211,7 +220,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     };
     let coarse = pb.coarsened(args.coarse.max(1))?;
     let warmup = if args.coarse > 1 {
-        args.warmup.min(args.iterations)
+        args.warmup.min(iterations)
     } else {
         0
     };
@@ -233,12 +242,9 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(flag) = common::ctrl_c() {
         planner.set_interrupt(flag);
     }
-    let plan = planner.optimise(&mut common::watch(
-        args.iterations,
-        family,
-        rec.as_mut(),
-        |q| arm_model::tip_pose(model, &q[..6]).translation,
-    )?)?;
+    let plan = planner.optimise(&mut common::watch(iterations, family, rec.as_mut(), |q| {
+        arm_model::tip_pose(model, &q[..6]).translation
+    })?)?;
 
     let shapes = [
         TubeShape::Hyperbox,
