@@ -630,7 +630,7 @@ impl<Sys: ClosedLoop<NP> + Clone, const NP: usize> Mpc<Sys, NP> {
             guard_rejected: feasible && !accepted,
             cost: res.as_ref().map_or(f64::INFINITY, |r| r.score.objective),
             violation: res.as_ref().map_or(f64::INFINITY, |r| r.score.violation),
-            path: res.as_ref().map_or(pcfg_path(cfg), |r| r.path),
+            path: res.as_ref().map_or(cfg.planner.path, |r| r.path),
         };
         if accepted {
             self.schedule = next;
@@ -651,11 +651,6 @@ impl<Sys: ClosedLoop<NP> + Clone, const NP: usize> Mpc<Sys, NP> {
 const TARGET: f64 = 0.95;
 /// Deadline mode: the least margin, as a fraction of the deadline.
 const MARGIN_MIN: f64 = 0.02;
-
-/// The path a cycle asked for (what a cycle that had no time to plan reports).
-fn pcfg_path(cfg: &MpcSettings) -> Path {
-    cfg.planner.path
-}
 
 /// `Π` of sample `k` of `tr` as a [`StartAt::pi0`] seed (row-major `n_z × NP`): the state
 /// rows, the controller-state rows 0.
