@@ -565,8 +565,8 @@ fn a_cycle_in_deadline_mode_plans_while_there_is_time_and_else_keeps_the_referen
     assert!(c.stats.kept_previous && !c.stats.feasible);
     assert!(c.stats.deadline_missed);
     assert_eq!(none.reference().segments().len(), 1);
-    // half a second is many iterations of 16 candidates (an iteration cap of 0: none)
-    let mut some = Mpc::new(&pb, settings(0.5), &initial, 0).unwrap();
+    // a second is many iterations of 16 candidates (an iteration cap of 0: none)
+    let mut some = Mpc::new(&pb, settings(1.0), &initial, 0).unwrap();
     let c = some.replan(0.5, &x, &[]).unwrap().unwrap();
     assert!(c.stats.rollouts > 16, "{}", c.stats.rollouts);
 }

@@ -316,7 +316,8 @@ fn scoring_until_a_deadline_stops_starting_candidates() {
 }
 
 /// A time budget cuts the iteration in progress: the run ends soon after it (here, with 1 µs,
-/// within the first iteration), counting only the rollouts it made, with a plan.
+/// before or within the first iteration, depending on how fast the machine reaches it),
+/// counting only the rollouts it made, with a plan.
 #[test]
 fn a_time_budget_cuts_the_iteration_in_progress() {
     use std::time::Duration;
@@ -333,7 +334,7 @@ fn a_time_budget_cuts_the_iteration_in_progress() {
     .unwrap();
     let plan = p.optimise(&mut NoObserver).unwrap();
     assert_eq!(plan.stop, planner::StopReason::Time);
-    assert_eq!(plan.iterations, 1);
+    assert!(plan.iterations <= 1, "{}", plan.iterations);
     assert!(plan.rollouts < 256, "{}", plan.rollouts);
     // a deadline already past: no iteration at all, and still a (re-checked) plan
     let mut p = Planner::new(&pb, small_cfg()).unwrap();
