@@ -532,12 +532,12 @@ impl<Sys: ClosedLoop<NP> + Clone, const NP: usize> Mpc<Sys, NP> {
                 self.guard_tangent,
             )
         };
-        let deadline = cfg.deadline.map(|d| {
+        let deadline = cfg.deadline.map(|d| started + Duration::from_secs_f64(d));
+        if let Some(d) = cfg.deadline {
             // the planner's own budget can be no longer than the cycle (and is then never 0)
             let d = Duration::from_secs_f64(d);
             pcfg.time_budget = Some(pcfg.time_budget.map_or(d, |t| t.min(d)));
-            started + d
-        });
+        }
         // deadline mode: the guard's score of the reference in force is taken now, and timed
         // (the plan's own costs as much); the re-check's reserve is timed on the first cycle
         let mut old_score = None;

@@ -330,30 +330,10 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Scorer<'p, Sys, NP> {
             });
         }
         self.problem.uncertainty().check_shape(shape)?;
-        let skipped = AtomicUsize::new(0);
-        // `Ok(start)` (`None` without a deadline) when the block can finish before the
-        // deadline, else `Err` (and the block marked unscored)
-        let start = |s: &mut [Score]| -> std::result::Result<Option<Instant>, ()> {
-            let Some(d) = deadline else {
-                return Ok(None);
-            };
-            let now = Instant::now();
-            let block = Duration::from_nanos(self.block_ns.load(Ordering::Relaxed));
-            if now + block < d {
-                return Ok(Some(now));
-            }
-            s.fill(Score::DIVERGED);
-            skipped.fetch_add(s.len(), Ordering::Relaxed);
-            Err(())
-        };
-        // with a deadline, the block's time updates the estimate
-        let done = |t0: Option<Instant>| {
-            if let Some(t0) = t0 {
-                let dt = t0.elapsed().as_nanos() as u64;
-                let est = self.block_ns.load(Ordering::Relaxed);
-                self.block_ns
-                    .store(dt.max(est - est / 8), Ordering::Relaxed);
-            }
+        let clock = BlockClock {
+            deadline,
+            block_ns: &self.block_ns,
+            skipped: AtomicUsize::new(0),
         };
         if let Some(model) = &self.affine {
             // one block per task: K = 64 keeps both cores busy
@@ -364,12 +344,7 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Scorer<'p, Sys, NP> {
                 .try_for_each_init(
                     || model.scratch(),
                     |scratch, (s, c)| {
-                        let Ok(t0) = start(s) else {
-                            return Ok(());
-                        };
-                        let r = model.score_with(scratch, shape, penalty, c, s);
-                        done(t0);
-                        r
+                        clock.run(s, |s| model.score_with(scratch, shape, penalty, c, s))
                     },
                 )?;
         } else if let Some(template) = &self.lanes {
@@ -379,28 +354,58 @@ impl<'p, Sys: ClosedLoop<NP>, const NP: usize> Scorer<'p, Sys, NP> {
                 .try_for_each_init(
                     || template.clone(),
                     |scratch, (s, c)| {
-                        let Ok(t0) = start(s) else {
-                            return Ok(());
-                        };
-                        let r = evaluate_lanes(self.problem, shape, penalty, c, scratch, s);
-                        done(t0);
-                        r
+                        clock.run(s, |s| {
+                            evaluate_lanes(self.problem, shape, penalty, c, scratch, s)
+                        })
                     },
                 )?;
         } else {
             scores
                 .par_chunks_mut(1)
                 .zip(candidates.par_chunks(n))
-                .for_each_init(
+                .try_for_each_init(
                     || self.template.clone(),
-                    |sc, (score, c)| {
-                        if let Ok(t0) = start(score) {
-                            score[0] = evaluate(self.problem, shape, penalty, c, sc);
-                            done(t0);
-                        }
+                    |sc, (s, c)| {
+                        clock.run(s, |s| {
+                            s[0] = evaluate(self.problem, shape, penalty, c, sc);
+                            Ok(())
+                        })
                     },
-                );
+                )?;
         }
-        Ok(scores.len() - skipped.into_inner())
+        Ok(scores.len() - clock.skipped.into_inner())
+    }
+}
+
+/// The deadline of one [`Scorer::score_batch_until`] call, applied block by block.
+struct BlockClock<'a> {
+    deadline: Option<Instant>,
+    /// The scorer's estimate of one block's time (ns).
+    block_ns: &'a AtomicU64,
+    /// Candidates left unscored.
+    skipped: AtomicUsize,
+}
+
+impl BlockClock<'_> {
+    /// Score the block `s` with `score` if, by the estimate, it finishes before the deadline
+    /// (always without one), timing it to update the estimate (the longest of the last
+    /// blocks, decaying by 1/8 per block); else mark it unscored ([`Score::DIVERGED`]).
+    fn run(&self, s: &mut [Score], score: impl FnOnce(&mut [Score]) -> Result<()>) -> Result<()> {
+        let Some(deadline) = self.deadline else {
+            return score(s);
+        };
+        let t0 = Instant::now();
+        let est = self.block_ns.load(Ordering::Relaxed);
+        if t0 + Duration::from_nanos(est) >= deadline {
+            s.fill(Score::DIVERGED);
+            self.skipped.fetch_add(s.len(), Ordering::Relaxed);
+            return Ok(());
+        }
+        let r = score(s);
+        let dt = t0.elapsed().as_nanos() as u64;
+        let est = self.block_ns.load(Ordering::Relaxed);
+        self.block_ns
+            .store(dt.max(est - est / 8), Ordering::Relaxed);
+        r
     }
 }
