@@ -15,7 +15,6 @@ use sensitivity_tubes::planner::{Planner, PlannerConfig};
 use sensitivity_tubes::record::summary::{PlanRun, PlanSummary};
 use sensitivity_tubes::record::{record_montecarlo, record_plan};
 use sensitivity_tubes::scoring::Path;
-use sensitivity_tubes::task::Obstacle;
 use sensitivity_tubes::{Integrator, TubeShape};
 use serde_json::json;
 
@@ -193,14 +192,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     mc["worst_penetration"] = json!(rep.worst_penetration);
     mc["min_obstacle_distance"] = json!(rep.min_obstacle_distance);
     mc["linearisation_error_m"] = json!(inside_tube);
-    let spheres: Vec<_> = obstacles
-        .obstacles
-        .iter()
-        .map(|o| match o {
-            Obstacle::Sphere { center, radius } => json!({"center": center, "radius": radius}),
-            Obstacle::Aabb { min, max } => json!({"min": min, "max": max}),
-        })
-        .collect();
+    let spheres: Vec<_> = obstacles.obstacles.iter().map(|o| o.to_json()).collect();
     let summary = json!({
         "obstacles": spheres,
         "guess": {

@@ -484,6 +484,7 @@ fn examples(kind: TermKind) -> Vec<(TaskTerm<2>, bool)> {
                 TerminalKernel {
                     norm: KernelNorm::Spectral,
                     weight: 0.5,
+                    states: None,
                 }
                 .into(),
                 true,

@@ -123,6 +123,7 @@ fn subscribed_client_receives_plan_inputs() {
             u: &v,
             u_tubes: tubes,
             limit: &limit,
+            limit_lower: None,
             nx: 1,
             x: &v,
             x_tubes: tubes,

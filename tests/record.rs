@@ -136,6 +136,7 @@ fn plan(s: &Synthetic) -> PlanTrace<'_> {
         u: &s.u,
         u_tubes: bounds(&s.ub),
         limit: &LIMIT,
+        limit_lower: None,
         nx: NX,
         x: &s.x,
         x_tubes: bounds(&s.xb),

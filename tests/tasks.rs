@@ -252,11 +252,29 @@ fn obstacle_distance_matches_brute_force() {
             min: [-0.05, -0.05, -0.05],
             max: [0.05, 0.05, 0.05],
         },
+        Obstacle::Cylinder {
+            center: [0.6, 0.2],
+            radius: 0.25,
+        },
+        Obstacle::Cylinder {
+            center: [0.1, 0.1],
+            radius: 0.05,
+        },
+        Obstacle::Cylinder {
+            center: [1.2, 1.05],
+            radius: 0.1,
+        },
     ];
     let n = 40;
     for (p, a) in cases {
         for o in obstacles {
             let d = o.signed_distance(&p, &a);
+            // the broad phase never calls apart what is not
+            for clearance in [0.0, 0.05] {
+                if o.clearly_apart(&p, &a, clearance) {
+                    assert!(d > clearance, "{o:?} at {p:?}: apart but d = {d}");
+                }
+            }
             // points of the box on a grid
             let mut best = f64::INFINITY;
             let mut inside = false;
@@ -273,13 +291,17 @@ fn obstacle_distance_matches_brute_force() {
                                 let r: f64 = (0..3).map(|q| (x[q] - center[q]).powi(2)).sum();
                                 r.sqrt() - radius
                             }
+                            Obstacle::Cylinder { center, radius } => {
+                                let r: f64 = (0..2).map(|q| (x[q] - center[q]).powi(2)).sum();
+                                r.sqrt() - radius
+                            }
                             Obstacle::Aabb { min, max } => (0..3)
                                 .map(|q| (min[q] - x[q]).max(x[q] - max[q]).max(0.0).powi(2))
                                 .sum::<f64>()
                                 .sqrt(),
                         };
                         let hit = match o {
-                            Obstacle::Sphere { .. } => dist < 0.0,
+                            Obstacle::Sphere { .. } | Obstacle::Cylinder { .. } => dist < 0.0,
                             Obstacle::Aabb { min, max } => {
                                 (0..3).all(|q| x[q] > min[q] && x[q] < max[q])
                             }

@@ -45,8 +45,9 @@
 //! | `/scene/plan` | `foxglove.SceneUpdate` | [`Recorder::scene`] | one: entities `plan_path` (line strip) and `plan_tube` (one box per sample, at most [`MAX_TUBE_BOXES`], subsampled) |
 //! | `/scene/marker` | `foxglove.SceneUpdate` | [`Recorder::scene`] | one per sample, entity `marker`: sphere, heading arrow and current tube box |
 //! | `/tf` | `foxglove.FrameTransforms` | [`Recorder::scene`] | one per sample: `world` → `marker` (position on the path, x axis along the tangent) |
-//! | `/scene/obstacles` | `foxglove.SceneUpdate` | [`Recorder::obstacles`] (by [`record_plan`] for a task with obstacles) | one: entity `obstacles` (spheres and boxes) |
+//! | `/scene/obstacles` | `foxglove.SceneUpdate` | [`Recorder::obstacles`] (by [`record_plan`] for a task with obstacles) | one: entity `obstacles` (spheres, vertical cylinders and boxes) |
 //! | `/scene/arm` | `foxglove.SceneUpdate` | [`Recorder::arm`] | one per sample, entity `arm`: joints as spheres, links as cylinders, link frames as axes |
+//! | `/scene/vehicle` | `foxglove.SceneUpdate` | [`Recorder::vehicle`] | one per sample, entity `vehicle`: a quadrotor's body, arms and four rotors at its pose |
 //! | `/optim/stats` | `iterationstats.IterationStats` | [`Recorder::iteration`] | one per iteration |
 //! | `/optim/rollouts` | `foxglove.SceneUpdate` | [`Recorder::iteration`] | one per iteration: entity `rollouts` (one `LINE_LIST`, per-point colours by weight) and `best_rollout` (line strip) |
 //! | `/montecarlo/draw_<d>` | `montecarlosample.MonteCarloSample` | [`Recorder::montecarlo`] | one per sample of draw `d` (at most [`MAX_DRAW_TOPICS`] draws) |
@@ -337,8 +338,11 @@ pub struct PlanTrace<'a> {
     pub u: &'a [f64],
     /// Input tubes, flat `N × nu` each.
     pub u_tubes: TubeBounds<'a>,
-    /// Actuator limits `u_max`, `nu` entries.
+    /// Actuator limits `u_max` (the upper bounds), `nu` entries.
     pub limit: &'a [f64],
+    /// The lower bounds, `nu` entries, for limits that are not symmetric (a rotor's
+    /// `f_min`); `None`: `−u_max`.
+    pub limit_lower: Option<&'a [f64]>,
     /// Number of states `nx`.
     pub nx: usize,
     /// Nominal states, flat `N × nx`.
@@ -528,8 +532,11 @@ fn tangent(path: &[DVec3], i: usize) -> DVec3 {
     b - a
 }
 
-/// The entity `obstacles` at `ns` in `world`: spheres as spheres, boxes as cubes, red and
-/// half transparent.
+/// How tall the scene draws a vertical cylinder (which has no end), from the ground up (m).
+pub const CYLINDER_HEIGHT: f64 = 4.0;
+
+/// The entity `obstacles` at `ns` in `world`: spheres as spheres, boxes as cubes, vertical
+/// cylinders as cylinders from `z = 0` to [`CYLINDER_HEIGHT`], red and half transparent.
 fn obstacle_entity(ns: u64, obstacles: &[crate::task::Obstacle]) -> SceneEntity {
     use crate::task::Obstacle;
     let color = rgba(0.9, 0.15, 0.1, 0.45);
@@ -544,6 +551,20 @@ fn obstacle_entity(ns: u64, obstacles: &[crate::task::Obstacle]) -> SceneEntity 
             Obstacle::Sphere { center, radius } => entity.spheres.push(SpherePrimitive {
                 pose: pose(DVec3::from_array(center), DQuat::IDENTITY),
                 size: Some(vec3(DVec3::splat(2.0 * radius))),
+                color,
+            }),
+            Obstacle::Cylinder { center, radius } => entity.cylinders.push(CylinderPrimitive {
+                pose: pose(
+                    DVec3::new(center[0], center[1], 0.5 * CYLINDER_HEIGHT),
+                    DQuat::IDENTITY,
+                ),
+                size: Some(vec3(DVec3::new(
+                    2.0 * radius,
+                    2.0 * radius,
+                    CYLINDER_HEIGHT,
+                ))),
+                bottom_scale: 1.0,
+                top_scale: 1.0,
                 color,
             }),
             Obstacle::Aabb { min, max } => {
@@ -574,6 +595,7 @@ pub struct Recorder {
     scene_marker: Channel<SceneUpdate>,
     tf: Channel<FrameTransforms>,
     scene_arm: Channel<SceneUpdate>,
+    scene_vehicle: Channel<SceneUpdate>,
     scene_obstacles: Channel<SceneUpdate>,
     stats: Channel<IterationStats>,
     rollouts: Channel<SceneUpdate>,
@@ -636,6 +658,7 @@ impl Recorder {
             scene_marker: ctx.channel_builder("/scene/marker").build(),
             tf: ctx.channel_builder("/tf").build(),
             scene_arm: ctx.channel_builder("/scene/arm").build(),
+            scene_vehicle: ctx.channel_builder("/scene/vehicle").build(),
             scene_obstacles: ctx.channel_builder("/scene/obstacles").build(),
             stats: ctx.channel_builder("/optim/stats").build(),
             rollouts: ctx.channel_builder("/optim/rollouts").build(),
@@ -706,6 +729,9 @@ impl Recorder {
         check_len("plan inputs u (N x nu)", n * plan.nu, plan.u.len())?;
         plan.u_tubes.check(n * plan.nu)?;
         check_len("actuator limits (nu)", plan.nu, plan.limit.len())?;
+        if let Some(l) = plan.limit_lower {
+            check_len("actuator lower limits (nu)", plan.nu, l.len())?;
+        }
         check_len("plan states x (N x nx)", n * plan.nx, plan.x.len())?;
         plan.x_tubes.check(n * plan.nx)?;
         let Some(&t0) = plan.t.first() else {
@@ -713,7 +739,10 @@ impl Recorder {
         };
         self.check_clock("/plan/inputs", sim_ns(t0))?;
         self.check_clock("/plan/states", sim_ns(t0))?;
-        let limit_lower: Vec<f64> = plan.limit.iter().map(|l| -l).collect();
+        let limit_lower: Vec<f64> = match plan.limit_lower {
+            Some(l) => l.to_vec(),
+            None => plan.limit.iter().map(|l| -l).collect(),
+        };
         let (nu, nx) = (plan.nu, plan.nx);
         for (i, &t) in plan.t.iter().enumerate() {
             let ns = sim_ns(t);
@@ -1174,6 +1203,85 @@ impl Recorder {
         self.check_io()
     }
 
+    /// Records a quadrotor flying the plan on `/scene/vehicle`: at each `t[i]` the entity
+    /// `vehicle` at position `poses[i].0` with attitude `poses[i].1` (body to world): a
+    /// central body, two crossed arms of half-length `arm_length` along the body's `x` and `y`
+    /// axes, and four rotor discs at their ends (rotor 1, on `+x`, the front, in red; the
+    /// others grey). Errors as for [`plan`](Self::plan), and a non-positive or non-finite arm
+    /// length ([`Error::OutOfRange`]).
+    pub fn vehicle(
+        &mut self,
+        t: &[f64],
+        poses: &[(DVec3, DQuat)],
+        arm_length: f64,
+    ) -> crate::Result<()> {
+        let n = t.len();
+        check_times(t)?;
+        check_len("vehicle poses (N)", n, poses.len())?;
+        if !(arm_length.is_finite() && arm_length > 0.0) {
+            return Err(Error::OutOfRange {
+                what: "vehicle arm length (must be positive and finite)",
+                value: arm_length,
+            });
+        }
+        for (p, q) in poses {
+            check_finite("vehicle pose", &[p.x, p.y, p.z, q.x, q.y, q.z, q.w])?;
+        }
+        let Some(&t0) = t.first() else {
+            return Ok(());
+        };
+        self.check_clock("/scene/vehicle", sim_ns(t0))?;
+        let d = arm_length;
+        let rotor = 0.4 * d;
+        for (i, &ti) in t.iter().enumerate() {
+            let ns = sim_ns(ti);
+            let (p, q) = poses[i];
+            let q = q.normalize();
+            let at = |local: DVec3| p + q * local;
+            let body = CubePrimitive {
+                pose: pose(p, q),
+                size: Some(vec3(DVec3::new(0.35 * d, 0.35 * d, 0.15 * d))),
+                color: rgba(0.2, 0.2, 0.25, 1.0),
+            };
+            let arms = [DVec3::X, DVec3::Y].map(|axis| CubePrimitive {
+                pose: pose(p, q),
+                size: Some(vec3(2.0 * d * axis + 0.06 * d * (DVec3::ONE - axis))),
+                color: rgba(0.45, 0.45, 0.5, 1.0),
+            });
+            let cylinders = [DVec3::X, DVec3::Y, -DVec3::X, -DVec3::Y]
+                .iter()
+                .enumerate()
+                .map(|(k, &dir)| CylinderPrimitive {
+                    pose: pose(at(d * dir + DVec3::new(0.0, 0.0, 0.06 * d)), q),
+                    size: Some(vec3(DVec3::new(2.0 * rotor, 2.0 * rotor, 0.03 * d))),
+                    bottom_scale: 1.0,
+                    top_scale: 1.0,
+                    color: if k == 0 {
+                        rgba(0.9, 0.2, 0.15, 0.85)
+                    } else {
+                        rgba(0.6, 0.6, 0.65, 0.85)
+                    },
+                })
+                .collect();
+            let mut cubes = vec![body];
+            cubes.extend(arms);
+            let update = SceneUpdate {
+                deletions: Vec::new(),
+                entities: vec![SceneEntity {
+                    timestamp: Some(stamp(ns)),
+                    frame_id: "world".into(),
+                    id: "vehicle".into(),
+                    cubes,
+                    cylinders,
+                    ..Default::default()
+                }],
+            };
+            self.scene_vehicle.log_with_time(&update, ns);
+            self.note("/scene/vehicle", ns);
+        }
+        self.check_io()
+    }
+
     /// Records one optimisation iteration: `stats` on `/optim/stats` and the candidate
     /// rollouts on `/optim/rollouts`, both at `EPOCH_NS + stats.iteration · ITERATION_STEP_NS`.
     ///
@@ -1559,23 +1667,29 @@ pub fn record_plan<Sys: crate::ClosedLoop<NP>, const NP: usize>(
         .iter()
         .chain(&eu[0].lower)
         .fold(0.0f64, |m, v| m.max(v.abs()));
-    let limit: Vec<f64> = match problem.input_limits() {
+    // the bounds as they are (an open side drawn at the tube's peak)
+    let (lower, upper): (Vec<f64>, Vec<f64>) = match problem.input_limits() {
         Some(l) => {
             l.0.lower()
                 .iter()
                 .zip(l.0.upper())
-                .map(|(lo, hi)| lo.abs().max(hi.abs()))
-                .map(|l| if l.is_finite() { l } else { peak })
-                .collect()
+                .map(|(&lo, &hi)| {
+                    (
+                        if lo.is_finite() { lo } else { -peak },
+                        if hi.is_finite() { hi } else { peak },
+                    )
+                })
+                .unzip()
         }
-        None => vec![peak; d.nu],
+        None => (vec![-peak; d.nu], vec![peak; d.nu]),
     };
     rec.plan(&PlanTrace {
         t: &traj.t,
         nu: d.nu,
         u: &traj.u,
         u_tubes: bounds(&eu),
-        limit: &limit,
+        limit: &upper,
+        limit_lower: Some(&lower),
         nx: d.nx,
         x: &traj.x,
         x_tubes: bounds(&ex),

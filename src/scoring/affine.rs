@@ -626,8 +626,7 @@ impl<const NP: usize> AffineModel<NP> {
                             }
                         }
                         for k in &self.kernels {
-                            objective +=
-                                k.weight * self.uncertainty.kernel_norm(k.norm, term.iter());
+                            objective += k.value(&self.uncertainty, term);
                         }
                     }
                     if self.peak {
@@ -897,7 +896,8 @@ impl<const NP: usize> AffineModel<NP> {
                             let reach = radius + o.clearance;
                             d - reach - 1e-8 * (1.0 + d + reach + r0)
                         }
-                        Obstacle::Aabb { .. } => f64::NEG_INFINITY,
+                        // no broad phase for these: every sample goes to the exact test
+                        Obstacle::Aabb { .. } | Obstacle::Cylinder { .. } => f64::NEG_INFINITY,
                     });
                 }
                 [clear - r0, g]
@@ -960,7 +960,7 @@ impl<const NP: usize> AffineModel<NP> {
                                 far &= d2 > reach * reach;
                             }
                         }
-                        Obstacle::Aabb { .. } => far = false,
+                        Obstacle::Aabb { .. } | Obstacle::Cylinder { .. } => far = false,
                     }
                 }
                 if far {

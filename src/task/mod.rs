@@ -164,19 +164,36 @@ pub trait Term<const NP: usize>: Send + Sync {
     }
 }
 
-/// `w ‖Π(t_f) W Π(t_f)ᵀ‖_γ`, the paper's objective (eq. 46), Frobenius or spectral.
+/// `w ‖Π(t_f) W Π(t_f)ᵀ‖_γ`, the paper's objective (eq. 46), Frobenius or spectral; with
+/// [`states`](Self::states) the kernel of those rows of `Π(t_f)` only (a position).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TerminalKernel {
     /// Matrix norm.
     pub norm: KernelNorm,
     /// Weight `w > 0`.
     pub weight: f64,
+    /// The three states whose sensitivity rows enter the kernel (a position, as the
+    /// quadrotor's), or `None` for every state (the paper's objective).
+    pub states: Option<[usize; 3]>,
 }
 
 impl TerminalKernel {
-    /// Weight 1.
+    /// Weight 1, every state.
     pub fn new(norm: KernelNorm) -> Self {
-        Self { norm, weight: 1.0 }
+        Self {
+            norm,
+            weight: 1.0,
+            states: None,
+        }
+    }
+    /// `‖·‖` of the kernel of the rows `pi` of `Π(t_f)` (all of them, or those of
+    /// [`states`](Self::states)), weighted.
+    pub fn value<const NP: usize>(&self, unc: &Uncertainty<NP>, pi: &[[f64; NP]]) -> f64 {
+        self.weight
+            * match self.states {
+                None => unc.kernel_norm(self.norm, pi.iter()),
+                Some(s) => unc.kernel_norm(self.norm, s.iter().map(|&k| &pi[k])),
+            }
     }
 }
 
@@ -186,9 +203,12 @@ impl<const NP: usize> Term<NP> for TerminalKernel {
     }
     #[inline]
     fn terminal(&self, s: &TerminalView<'_, NP>, acc: &mut Accumulator) {
-        acc.cost += self.weight * s.uncertainty.kernel_norm(self.norm, s.pi.iter());
+        acc.cost += self.value(s.uncertainty, s.pi);
     }
-    fn validate(&self, _dims: Dims) -> Result<()> {
+    fn validate(&self, dims: Dims) -> Result<()> {
+        if let Some(s) = &self.states {
+            check_states(s, dims)?;
+        }
         check_weight(self.weight)
     }
 }
@@ -304,6 +324,42 @@ impl Bounds {
             return Self::symmetric(upper);
         }
         let lower = self.lower.iter().zip(by).map(|(l, b)| l + b).collect();
+        Self::new(lower, upper)
+    }
+    /// The bounds moved inwards by `lower_by_i ≥ 0` from below and `upper_by_i ≥ 0` from
+    /// above: `[lower_i + lower_by_i, upper_i − upper_by_i]` (a back-off for one side only,
+    /// such as a rotor's upper thrust). Symmetric bounds stay symmetric only when both
+    /// back-offs are equal.
+    ///
+    /// Errors: as [`tightened`](Self::tightened).
+    pub fn tightened_sides(&self, lower_by: &[f64], upper_by: &[f64]) -> Result<Self> {
+        check_len("back-off", self.len(), lower_by.len())?;
+        check_len("back-off", self.len(), upper_by.len())?;
+        if lower_by == upper_by {
+            return self.tightened(upper_by);
+        }
+        if let Some(&b) = lower_by
+            .iter()
+            .chain(upper_by)
+            .find(|b| b.is_nan() || **b < 0.0)
+        {
+            return Err(Error::OutOfRange {
+                what: "back-off (must be non-negative)",
+                value: b,
+            });
+        }
+        let upper = self
+            .upper
+            .iter()
+            .zip(upper_by)
+            .map(|(u, b)| u - b)
+            .collect();
+        let lower = self
+            .lower
+            .iter()
+            .zip(lower_by)
+            .map(|(l, b)| l + b)
+            .collect();
         Self::new(lower, upper)
     }
     /// Lower bounds.

@@ -1,5 +1,6 @@
 //! Obstacles in the space of a position output, and the obstacle term: the signed distance
-//! between the hyperbox tube `p ± α` of a position and a sphere or an axis-aligned box, the
+//! between the hyperbox tube `p ± α` of a position and a sphere, a vertical cylinder or an
+//! axis-aligned box, the
 //! cheap test that they are clearly apart, and the position tube of a rollout.
 
 use super::{Accumulator, Channels, SampleView, Term, check_states};
@@ -14,6 +15,14 @@ pub enum Obstacle {
     Sphere {
         /// Centre.
         center: [f64; 3],
+        /// Radius (> 0).
+        radius: f64,
+    },
+    /// A vertical cylinder, infinite along `z` (a tree, a pillar): the points whose
+    /// horizontal distance to `center` is below `radius`.
+    Cylinder {
+        /// Axis position `(x, y)`.
+        center: [f64; 2],
         /// Radius (> 0).
         radius: f64,
     },
@@ -33,33 +42,15 @@ impl Obstacle {
     ///
     /// * Sphere: with `q = clamp(c, p − a, p + a)` the box's point nearest to the centre,
     ///   `d = |c − q| − r` when `c` is outside the box, else `−(r + min_k (a_k − |c_k − p_k|))`.
+    /// * Cylinder: the sphere's formula in the horizontal plane (the box's `x–y` rectangle
+    ///   against the disc), as the cylinder has no end.
     /// * Box: the gaps `g_k = max(lo_k − (p_k + a_k), (p_k − a_k) − hi_k)` per axis give
     ///   `d = |g₊|` when some `g_k > 0`, else `max_k g_k ≤ 0`.
     #[inline]
     pub fn signed_distance(&self, p: &[f64; 3], a: &[f64; 3]) -> f64 {
         match *self {
-            Obstacle::Sphere { center, radius } => {
-                let mut outside = 0.0f64;
-                let mut inside = f64::INFINITY;
-                for k in 0..3 {
-                    let (lo, hi) = (p[k] - a[k], p[k] + a[k]);
-                    let c = center[k];
-                    let g = if c < lo {
-                        lo - c
-                    } else if c > hi {
-                        c - hi
-                    } else {
-                        0.0
-                    };
-                    outside += g * g;
-                    inside = inside.min(a[k] - (c - p[k]).abs());
-                }
-                if outside > 0.0 {
-                    outside.sqrt() - radius
-                } else {
-                    -(radius + inside)
-                }
-            }
+            Obstacle::Sphere { center, radius } => ball_distance(p, a, &center, radius),
+            Obstacle::Cylinder { center, radius } => ball_distance(p, a, &center, radius),
             Obstacle::Aabb { min, max } => {
                 let mut outside = 0.0f64;
                 let mut deepest = f64::NEG_INFINITY;
@@ -81,7 +72,8 @@ impl Obstacle {
     /// A cheap test that the box `p ± a` is more than `clearance` away from the obstacle
     /// (true only when [`signed_distance`](Self::signed_distance) `> clearance`, with a
     /// relative slack of 1e-9 against round-off; false says nothing). Sphere: the box lies
-    /// within `‖a‖₁` of `p`, so `|p − c| ≥ r + clearance + ‖a‖₁` suffices; box: one axis gap
+    /// within `‖a‖₁` of `p`, so `|p − c| ≥ r + clearance + ‖a‖₁` suffices (for a cylinder in
+    /// the horizontal plane, with `|a_x| + |a_y|`); box: one axis gap
     /// `g_k > clearance` suffices.
     #[inline]
     pub fn clearly_apart(&self, p: &[f64; 3], a: &[f64; 3], clearance: f64) -> bool {
@@ -94,16 +86,35 @@ impl Obstacle {
                     (radius + clearance + a[0].abs() + a[1].abs() + a[2].abs()) * (1.0 + 1e-9);
                 d2 > reach * reach
             }
+            Obstacle::Cylinder { center, radius } => {
+                let d2 = (p[0] - center[0]).powi(2) + (p[1] - center[1]).powi(2);
+                let reach = (radius + clearance + a[0].abs() + a[1].abs()) * (1.0 + 1e-9);
+                d2 > reach * reach
+            }
             Obstacle::Aabb { min, max } => (0..3).any(|k| {
                 let g = (min[k] - (p[k] + a[k])).max((p[k] - a[k]) - max[k]);
                 g > clearance * (1.0 + 1e-9) + 1e-12 * (max[k] - min[k])
             }),
         }
     }
+    /// The obstacle as JSON, for summaries: `{"kind": "sphere", "center", "radius"}`,
+    /// `{"kind": "cylinder", "center": [x, y], "radius"}` or `{"kind": "box", "min", "max"}`.
+    pub fn to_json(&self) -> serde_json::Value {
+        use serde_json::json;
+        match *self {
+            Obstacle::Sphere { center, radius } => {
+                json!({"kind": "sphere", "center": center, "radius": radius})
+            }
+            Obstacle::Cylinder { center, radius } => {
+                json!({"kind": "cylinder", "center": center, "radius": radius})
+            }
+            Obstacle::Aabb { min, max } => json!({"kind": "box", "min": min, "max": max}),
+        }
+    }
     /// The length that makes a penetration relative: the radius, or the smallest half extent.
     pub fn size(&self) -> f64 {
         match *self {
-            Obstacle::Sphere { radius, .. } => radius,
+            Obstacle::Sphere { radius, .. } | Obstacle::Cylinder { radius, .. } => radius,
             Obstacle::Aabb { min, max } => (0..3)
                 .map(|k| 0.5 * (max[k] - min[k]))
                 .fold(f64::INFINITY, f64::min),
@@ -111,15 +122,8 @@ impl Obstacle {
     }
     pub(crate) fn validate(&self) -> Result<()> {
         match *self {
-            Obstacle::Sphere { center, radius } => {
-                crate::error::check_finite("obstacle centre", &center)?;
-                if !(radius.is_finite() && radius > 0.0) {
-                    return Err(Error::OutOfRange {
-                        what: "obstacle radius (must be positive and finite)",
-                        value: radius,
-                    });
-                }
-            }
+            Obstacle::Sphere { center, radius } => check_ball(&center, radius)?,
+            Obstacle::Cylinder { center, radius } => check_ball(&center, radius)?,
             Obstacle::Aabb { min, max } => {
                 crate::error::check_finite("obstacle box corners", &min)?;
                 crate::error::check_finite("obstacle box corners", &max)?;
@@ -133,6 +137,50 @@ impl Obstacle {
         }
         Ok(())
     }
+}
+
+/// The signed distance between the box `p ± a` and the ball of radius `r` about `c` in the
+/// first `c.len()` coordinates (a sphere in 3D, a vertical cylinder's disc in 2D): with `q`
+/// the box's point nearest to `c`, `|c − q| − r` when `c` is outside the box, else
+/// `−(r + min_k (a_k − |c_k − p_k|))`.
+#[inline(always)]
+fn ball_distance<const D: usize>(
+    p: &[f64; 3],
+    a: &[f64; 3],
+    center: &[f64; D],
+    radius: f64,
+) -> f64 {
+    let mut outside = 0.0f64;
+    let mut inside = f64::INFINITY;
+    for k in 0..D {
+        let (lo, hi) = (p[k] - a[k], p[k] + a[k]);
+        let c = center[k];
+        let g = if c < lo {
+            lo - c
+        } else if c > hi {
+            c - hi
+        } else {
+            0.0
+        };
+        outside += g * g;
+        inside = inside.min(a[k] - (c - p[k]).abs());
+    }
+    if outside > 0.0 {
+        outside.sqrt() - radius
+    } else {
+        -(radius + inside)
+    }
+}
+
+fn check_ball(center: &[f64], radius: f64) -> Result<()> {
+    crate::error::check_finite("obstacle centre", center)?;
+    if !(radius.is_finite() && radius > 0.0) {
+        return Err(Error::OutOfRange {
+            what: "obstacle radius (must be positive and finite)",
+            value: radius,
+        });
+    }
+    Ok(())
 }
 
 /// Obstacle clearance of a position tube: the position `p = (x_{s0}, x_{s1}, x_{s2})` (three
