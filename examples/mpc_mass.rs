@@ -145,6 +145,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
                 )
             }),
             step: None,
+            rate: None,
         },
         ..args
             .online

@@ -216,6 +216,7 @@ fn the_harness_is_deterministic_for_any_number_of_plant_threads() {
         disturbance: Disturbance {
             pulse: Some((1.5, 0.2, vec![0.0, 0.0, 2.0])),
             step: None,
+            rate: None,
         },
         saturate: false,
         plant_threads: 1,
@@ -294,7 +295,11 @@ fn the_pulse_back_off_is_the_worst_response_of_the_full_closed_loop() {
         },
         output_states: vec![0, 1, 2],
         obstacles: vec![],
-        disturbance: Disturbance { pulse, step: None },
+        disturbance: Disturbance {
+            pulse,
+            step: None,
+            rate: None,
+        },
         saturate: false,
         plant_threads: 1,
         keep_plans: false,

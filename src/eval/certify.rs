@@ -17,11 +17,11 @@
 use crate::closed_loop::ClosedLoop;
 use crate::closed_loop::second_order::rollout_second_order;
 use crate::error::{Error, Result};
-use crate::eval::montecarlo::{MonteCarlo, Report, validate};
+use crate::eval::montecarlo::{MonteCarlo, Report, validate_bounds};
 use crate::planner::{NoObserver, PlanResult, Planner, PlannerConfig};
 use crate::problem::Problem;
 use crate::seed::mix;
-use crate::task::InputLimits;
+use crate::task::{Bounds, InputLimits};
 use crate::tube::TubeShape;
 
 /// Settings of [`certify`].
@@ -128,14 +128,59 @@ pub fn certify<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
 ) -> Result<(PlanResult, Certification)> {
     let nu = problem.system().dims().nu;
     crate::error::check_len("input limits", nu, limits.len())?;
+    certify_bounds(
+        problem,
+        plan,
+        &Bounds::symmetric(limits.to_vec())?,
+        shape,
+        cfg,
+    )
+}
+
+/// [`certify`] against input bounds `lower_i ≤ u_i ≤ upper_i` that need not be symmetric
+/// (a rotor's `[f_min, f_max]`). Each side has its own tightening: an excess over the upper
+/// bound moves only the upper bound inwards, one under the lower bound only the lower
+/// ([`Bounds::tightened_sides`]); symmetric limits are tightened on both sides by the larger
+/// of the two, so they stay symmetric. [`Certification::tightening`] reports, per input, the
+/// larger of its two tightenings.
+///
+/// Errors: as [`certify`].
+pub fn certify_bounds<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
+    problem: &Problem<Sys, NP>,
+    plan: &PlanResult,
+    limits: &Bounds,
+    shape: TubeShape,
+    cfg: &CertifyConfig,
+) -> Result<(PlanResult, Certification)> {
+    let nu = problem.system().dims().nu;
+    crate::error::check_len("input limits", nu, limits.len())?;
+    let symmetric = limits.symmetric_limits().is_some();
     let first = problem.evaluate(&plan.reference, &[shape])?;
     let mut current = plan.clone();
-    let mut tight = vec![0.0; nu];
+    // per input, the tightening of the lower and of the upper bound
+    let (mut tight_lo, mut tight_hi) = (vec![0.0f64; nu], vec![0.0f64; nu]);
+    // per input, the excess under the lower and over the upper bound of a report
+    let sides = |rep: &Report| -> (Vec<f64>, Vec<f64>) {
+        if symmetric {
+            let e: Vec<f64> = rep
+                .lower_excess_per_input
+                .iter()
+                .zip(&rep.upper_excess_per_input)
+                .map(|(a, b)| a.max(*b))
+                .collect();
+            (e.clone(), e)
+        } else {
+            (
+                rep.lower_excess_per_input.clone(),
+                rep.upper_excess_per_input.clone(),
+            )
+        }
+    };
     let mut rounds = 0;
     let mut sets = 0;
     let run = |p: &PlanResult, samples: usize, seed: u64| -> Result<Report> {
         let ev = problem.evaluate(&p.reference, &[shape])?;
-        validate(
+        validate_bounds(
             problem.system(),
             &p.reference,
             problem.grid(),
@@ -153,17 +198,19 @@ pub fn certify<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
         )
     };
     loop {
-        let excess: Vec<f64> = if cfg.second_order {
-            second_order_deficit(problem, &current, limits)?
+        let (below, above) = if cfg.second_order {
+            second_order_deficit(problem, &current, limits, symmetric)?
         } else {
-            let rep = run(&current, cfg.draws, mix(cfg.seed, rounds as u64))?;
-            rep.max_abs_u_per_input
-                .iter()
-                .zip(limits)
-                .map(|(m, l)| m - l)
-                .collect()
+            sides(&run(&current, cfg.draws, mix(cfg.seed, rounds as u64))?)
         };
-        if excess.iter().all(|&e| e <= 0.0) {
+        let grow = |tight: &mut [f64], excess: &[f64]| {
+            for (t, e) in tight.iter_mut().zip(excess) {
+                if *e > 0.0 {
+                    *t += (1.0 + cfg.margin) * e;
+                }
+            }
+        };
+        if below.iter().chain(&above).all(|&e| e <= 0.0) {
             // a fresh set decides
             let val = run(&current, cfg.validation_draws, mix(!cfg.seed, sets as u64))?;
             sets += 1;
@@ -178,25 +225,23 @@ pub fn certify<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
                     validation_worst_excess: val.worst_limit_excess,
                     cost_first_order: first.cost,
                     cost_certified: ev.cost,
-                    tightening: tight,
+                    tightening: tight_lo
+                        .iter()
+                        .zip(&tight_hi)
+                        .map(|(a, b)| a.max(*b))
+                        .collect(),
                     certified: val.limit_violations == 0,
                 };
                 return Ok((current, cert));
             }
             // the fresh set found what the rounds missed: tighten by its excess on the next
             // round's draws (the set itself is spent and never used again)
-            for (i, m) in val.max_abs_u_per_input.iter().enumerate() {
-                let e = m - limits[i];
-                if e > 0.0 {
-                    tight[i] += (1.0 + cfg.margin) * e;
-                }
-            }
+            let (below, above) = sides(&val);
+            grow(&mut tight_lo, &below);
+            grow(&mut tight_hi, &above);
         } else {
-            for (t, e) in tight.iter_mut().zip(&excess) {
-                if *e > 0.0 {
-                    *t += (1.0 + cfg.margin) * e;
-                }
-            }
+            grow(&mut tight_lo, &below);
+            grow(&mut tight_hi, &above);
         }
         if rounds >= cfg.max_rounds {
             return Err(Error::Exhausted {
@@ -207,17 +252,20 @@ pub fn certify<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
             });
         }
         rounds += 1;
-        current = replan(problem, &current, limits, &tight, shape, cfg)?;
+        let bounds = limits.tightened_sides(&tight_lo, &tight_hi)?;
+        current = replan(problem, &current, bounds, shape, cfg)?;
     }
 }
 
-/// Per input, `max_i (|u| + α₁ + q) − u_max`: how far the second-order bound of the plan
-/// exceeds each limit (≤ 0 where it holds).
+/// Per input, how far the second-order bound `u ± (α₁ + q)` of the plan goes under the lower
+/// and over the upper bound (≤ 0 where it holds), the larger of both for each side when
+/// `symmetric`.
 fn second_order_deficit<Sys: ClosedLoop<NP>, const NP: usize>(
     problem: &Problem<Sys, NP>,
     plan: &PlanResult,
-    limits: &[f64],
-) -> Result<Vec<f64>> {
+    limits: &Bounds,
+    symmetric: bool,
+) -> Result<(Vec<f64>, Vec<f64>)> {
     let unc = problem.uncertainty();
     if unc.is_gaussian() {
         return Err(Error::Unsupported {
@@ -226,34 +274,31 @@ fn second_order_deficit<Sys: ClosedLoop<NP>, const NP: usize>(
     }
     let so = rollout_second_order(problem.system(), &plan.reference, problem.grid())?;
     let nu = limits.len();
-    let mut out = vec![f64::NEG_INFINITY; nu];
+    let (mut below, mut above) = (vec![f64::NEG_INFINITY; nu], vec![f64::NEG_INFINITY; nu]);
     for i in problem.tube_skip()..so.len() {
         for c in 0..nu {
             let r = so.input_radius(unc, i, c);
-            let peak = so.u_at(i)[c].abs() + r.linear + r.quadratic;
-            out[c] = out[c].max(peak - limits[c]);
+            let (u, a) = (so.u_at(i)[c], r.linear + r.quadratic);
+            below[c] = below[c].max(limits.lower()[c] - (u - a));
+            above[c] = above[c].max((u + a) - limits.upper()[c]);
         }
     }
-    Ok(out)
+    if symmetric {
+        let e: Vec<f64> = below.iter().zip(&above).map(|(a, b)| a.max(*b)).collect();
+        return Ok((e.clone(), e));
+    }
+    Ok((below, above))
 }
 
-/// Re-plan with limits `limits − tight`, warm-started from `current`.
+/// Re-plan with the tightened `bounds`, warm-started from `current`.
 fn replan<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
     problem: &Problem<Sys, NP>,
     current: &PlanResult,
-    limits: &[f64],
-    tight: &[f64],
+    bounds: Bounds,
     shape: TubeShape,
     cfg: &CertifyConfig,
 ) -> Result<PlanResult> {
-    let tightened: Vec<f64> = limits.iter().zip(tight).map(|(l, t)| l - t).collect();
-    if let Some((index, &value)) = tightened.iter().enumerate().find(|(_, v)| **v <= 0.0) {
-        return Err(Error::ImpossibleLimit { index, value });
-    }
-    let pb = problem
-        .to_builder()
-        .set(InputLimits::symmetric(tightened)?)
-        .build()?;
+    let pb = problem.to_builder().set(InputLimits(bounds)).build()?;
     let mut planner = Planner::new(
         &pb,
         PlannerConfig {

@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 
 use crate::closed_loop::{ClosedLoop, Dims, Grid, Integrator, RefPoint, Trajectory};
 use crate::error::{Error, Result, check_finite, check_len};
-use crate::eval::certify::{Certification, CertifyConfig, certify};
+use crate::eval::certify::{Certification, CertifyConfig, certify_bounds};
 use crate::eval::stats::{median, quantile};
 use crate::online::{Constraints, CycleStats, Mpc, MpcSettings, Schedule, nominal_problem};
 use crate::planner::{NoObserver, PlanResult, Planner, PlannerConfig};
@@ -69,10 +69,19 @@ pub struct Disturbance<const NP: usize> {
     /// A step in the parameters `(time, Δp)`: from `time` on the plant has `p + Δp` (a payload
     /// picked up).
     pub step: Option<(f64, [f64; NP])>,
+    /// A pulse on the state's rate `(start, duration, a)`: the plant's `ẋ` gets `+ a` (one
+    /// entry per state) over `[start, start + duration)`. A force `F` on a body of mass `m` is
+    /// `F/m` on its velocity states: a wind gust on the quadrotor.
+    pub rate: Option<(f64, f64, Vec<f64>)>,
 }
 
 impl<const NP: usize> Disturbance<NP> {
-    fn validate(&self, nu: usize) -> Result<()> {
+    fn validate(&self, nu: usize, nx: usize) -> Result<()> {
+        if let Some((t, d, a)) = &self.rate {
+            check_len("state-rate pulse", nx, a.len())?;
+            check_finite("state-rate pulse", &[*t, *d])?;
+            check_finite("state-rate pulse", a)?;
+        }
         if let Some((t, d, u)) = &self.pulse {
             check_len("disturbance pulse input", nu, u.len())?;
             check_finite("disturbance pulse", &[*t, *d])?;
@@ -134,7 +143,8 @@ pub struct PlantOutcome<const NP: usize> {
     pub vertex: bool,
     /// Peak `|u_i|` of the commanded input per input.
     pub peak_u: Vec<f64>,
-    /// `max_{t,i} (|u_i| − u_max,i)₊` (0: within the limits).
+    /// `max_{t,i} max(u_i − upper_i, lower_i − u_i)₊` (0: within the limits; for symmetric
+    /// limits `(|u_i| − u_max,i)₊`).
     pub limit_excess: f64,
     /// Min over time and obstacles of the signed distance of the true position (negative: a
     /// hit); `+∞` without obstacles.
@@ -200,14 +210,14 @@ impl<const NP: usize> PlantSet<NP> {
     }
 }
 
-/// Symmetric input limits of the problem (`+∞` where none).
-fn limits_of<Sys: ClosedLoop<NP>, const NP: usize>(pb: &Problem<Sys, NP>) -> Vec<f64> {
+/// The input bounds of the problem, `(lower, upper)` (`∓∞` where none).
+fn limits_of<Sys: ClosedLoop<NP>, const NP: usize>(
+    pb: &Problem<Sys, NP>,
+) -> (Vec<f64>, Vec<f64>) {
     let nu = pb.system().dims().nu;
     match pb.input_limits() {
-        Some(l) => (0..nu)
-            .map(|i| l.0.upper()[i].max(-l.0.lower()[i]))
-            .collect(),
-        None => vec![f64::INFINITY; nu],
+        Some(l) => (l.0.lower().to_vec(), l.0.upper().to_vec()),
+        None => (vec![f64::NEG_INFINITY; nu], vec![f64::INFINITY; nu]),
     }
 }
 
@@ -219,7 +229,7 @@ struct TrueLoop<'a, Sys, const NP: usize> {
     dims: Dims,
     ts: f64,
     integrator: Integrator,
-    limits: Option<&'a [f64]>,
+    limits: Option<(&'a [f64], &'a [f64])>,
     y: Vec<f64>,
     dy: Vec<f64>,
     ddy: Vec<f64>,
@@ -231,7 +241,7 @@ struct TrueLoop<'a, Sys, const NP: usize> {
 }
 
 impl<'a, Sys: ClosedLoop<NP>, const NP: usize> TrueLoop<'a, Sys, NP> {
-    fn new(sys: &'a Sys, grid: &Grid, limits: Option<&'a [f64]>) -> Self {
+    fn new(sys: &'a Sys, grid: &Grid, limits: Option<(&'a [f64], &'a [f64])>) -> Self {
         let dims = sys.dims();
         let nz = dims.nx + dims.nxi;
         Self {
@@ -257,7 +267,7 @@ impl<'a, Sys: ClosedLoop<NP>, const NP: usize> TrueLoop<'a, Sys, NP> {
         z: &[f64],
         r: &dyn Reference,
         p: &[f64; NP],
-        pulse: Option<&[f64]>,
+        (pulse, rate): (Option<&[f64]>, Option<&[f64]>),
         slot: usize,
     ) {
         let nx = self.dims.nx;
@@ -270,9 +280,9 @@ impl<'a, Sys: ClosedLoop<NP>, const NP: usize> TrueLoop<'a, Sys, NP> {
         let (x, xi) = z.split_at(nx);
         self.sys.control(t, xi, x, &rp, &mut self.uc);
         self.up.copy_from_slice(&self.uc);
-        if let Some(l) = self.limits {
-            for (v, &m) in self.up.iter_mut().zip(l) {
-                *v = v.clamp(-m, m);
+        if let Some((lo, hi)) = self.limits {
+            for ((v, &l), &h) in self.up.iter_mut().zip(lo).zip(hi) {
+                *v = v.clamp(l, h);
             }
         }
         if let Some(d) = pulse {
@@ -282,6 +292,11 @@ impl<'a, Sys: ClosedLoop<NP>, const NP: usize> TrueLoop<'a, Sys, NP> {
         }
         let (dx, dxi) = self.k[slot].split_at_mut(nx);
         self.sys.plant(x, &self.up, p, dx);
+        if let Some(a) = rate {
+            for (v, &e) in dx.iter_mut().zip(a) {
+                *v += e;
+            }
+        }
         self.sys.controller_state(t, xi, x, &rp, dxi);
     }
 
@@ -292,7 +307,7 @@ impl<'a, Sys: ClosedLoop<NP>, const NP: usize> TrueLoop<'a, Sys, NP> {
         z: &mut [f64],
         r: &dyn Reference,
         p: &[f64; NP],
-        pulse: impl Fn(f64) -> Option<&'d [f64]>,
+        pulse: impl Fn(f64) -> (Option<&'d [f64]>, Option<&'d [f64]>),
         u_out: &mut [f64],
     ) {
         let ts = self.ts;
@@ -364,7 +379,7 @@ pub fn run_plant<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
         ..cfg.controller.clone()
     };
     let per = settings.steps_per_period(&g)?;
-    cfg.disturbance.validate(dims.nu)?;
+    cfg.disturbance.validate(dims.nu, dims.nx)?;
     for &s in &cfg.output_states {
         if s >= dims.nx {
             return Err(Error::OutOfRange {
@@ -376,7 +391,9 @@ pub fn run_plant<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
     check_len("output states", dims.ny, cfg.output_states.len())?;
     settings.validate(problem)?;
     let limits = limits_of(problem);
-    let sat = cfg.saturate.then_some(limits.as_slice());
+    let sat = cfg
+        .saturate
+        .then_some((limits.0.as_slice(), limits.1.as_slice()));
     let mut tl = TrueLoop::<Sys, NP>::new(sys, &g, sat);
     let (mut x0, mut xi0) = (vec![0.0; dims.nx], vec![0.0; dims.nxi]);
     sys.initial_state(&mut x0, &mut xi0);
@@ -386,11 +403,15 @@ pub fn run_plant<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
         Mode::Offline => Driver::Offline(Schedule::tabled(initial.clone(), g.ts)?),
         _ => Driver::Online(Box::new(Mpc::new(problem, settings, initial, plant_seed)?)),
     };
+    fn window(w: &Option<(f64, f64, Vec<f64>)>, t: f64) -> Option<&[f64]> {
+        w.as_ref()
+            .and_then(|(s, d, v)| (t >= *s && t < s + d).then_some(v.as_slice()))
+    }
     let pulse = |t: f64| {
-        cfg.disturbance
-            .pulse
-            .as_ref()
-            .and_then(|(s, d, u)| (t >= *s && t < s + d).then_some(u.as_slice()))
+        (
+            window(&cfg.disturbance.pulse, t),
+            window(&cfg.disturbance.rate, t),
+        )
     };
     let params = |t: f64| match cfg.disturbance.step {
         Some((ts, dp)) if t >= ts => std::array::from_fn(|j| p[j] + dp[j]),
@@ -449,7 +470,7 @@ fn finish_outcome<Sys: ClosedLoop<NP>, const NP: usize>(
     problem: &Problem<Sys, NP>,
     cfg: &HarnessConfig<NP>,
     p: [f64; NP],
-    limits: &[f64],
+    (lower, upper): &(Vec<f64>, Vec<f64>),
     run: Run<NP>,
 ) -> Result<PlantOutcome<NP>> {
     let Run {
@@ -463,16 +484,13 @@ fn finish_outcome<Sys: ClosedLoop<NP>, const NP: usize>(
     let x_final = &x[x.len() - problem.system().dims().nx..];
     let dims = problem.system().dims();
     let mut peak_u = vec![0.0f64; dims.nu];
+    let mut limit_excess = 0.0f64;
     for row in u.chunks(dims.nu) {
-        for (m, v) in peak_u.iter_mut().zip(row) {
+        for (c, (m, v)) in peak_u.iter_mut().zip(row).enumerate() {
             *m = m.max(v.abs());
+            limit_excess = limit_excess.max(v - upper[c]).max(lower[c] - v);
         }
     }
-    let limit_excess = peak_u
-        .iter()
-        .zip(limits)
-        .map(|(m, l)| (m - l).max(0.0))
-        .fold(0.0, f64::max);
     let mut obstacle_distance = f64::INFINITY;
     for o in &cfg.obstacles {
         for row in x.chunks(dims.nx) {
@@ -613,7 +631,7 @@ impl OfflinePlans {
 /// every tube radius zero ([`nominal_problem`]) and no back-off.
 ///
 /// Errors: those of the planner and of [`certify`]; certification of a problem without
-/// symmetric input limits ([`Error::Unsupported`]).
+/// input limits ([`Error::Unsupported`]).
 pub fn offline_plans<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
     pb: &Problem<Sys, NP>,
     disturbance: &[f64],
@@ -638,16 +656,18 @@ pub fn offline_plans<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
     if certify_plan {
         let t0 = Instant::now();
         let limits = robust_pb
-            .symmetric_input_limits()
+            .input_limits()
             .ok_or(Error::Unsupported {
-                what: "certification without symmetric input limits",
+                what: "certification without input limits",
             })?
-            .to_vec();
+            .0
+            .clone();
         let cc = CertifyConfig {
             seed,
             ..CertifyConfig::default()
         };
-        let (certified, c) = certify(&robust_pb, &robust, &limits, TubeShape::Hyperbox, &cc)?;
+        let (certified, c) =
+            certify_bounds(&robust_pb, &robust, &limits, TubeShape::Hyperbox, &cc)?;
         certification_wall = Some(t0.elapsed());
         for (b, t) in back_off.iter_mut().zip(&c.tightening) {
             *b += t;

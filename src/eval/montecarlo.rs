@@ -26,7 +26,7 @@ use crate::closed_loop::{
 use crate::error::{Error, Result, check_len};
 use crate::reference::Reference;
 use crate::seed::mix;
-use crate::task::Obstacles;
+use crate::task::{Bounds, Obstacles};
 use crate::tube::{Envelope, TubeShape, Uncertainty};
 use rand::SeedableRng;
 use rand::distr::{Distribution, Uniform};
@@ -246,14 +246,24 @@ pub struct Report {
     pub diverged: usize,
     /// Largest `|u_i|` over all draws and samples.
     pub max_abs_u: f64,
+    /// Largest `u_i` over all draws, samples and inputs (signed; `∞` when a draw diverged).
+    pub max_u: f64,
+    /// Smallest `u_i` over all draws, samples and inputs (signed; `−∞` when a draw diverged).
+    pub min_u: f64,
     /// Largest `|u_i|` per input channel `i` (same draws and samples).
     pub max_abs_u_per_input: Vec<f64>,
+    /// Largest `u_i − upper_i` per input channel `i` over all draws and samples (≤ 0 where
+    /// the channel keeps its upper bound).
+    pub upper_excess_per_input: Vec<f64>,
+    /// Largest `lower_i − u_i` per input channel `i` over all draws and samples (≤ 0 where
+    /// the channel keeps its lower bound).
+    pub lower_excess_per_input: Vec<f64>,
     /// The peak `max_k |u_i(t_k)|` of every draw and input channel, row-major `draws × n_u`
     /// (random draws first, then the vertices; `∞` for a diverged draw).
     pub peaks: Vec<f64>,
-    /// Draws with some `|u_i| > u_max,i`.
+    /// Draws with some input beyond its bounds (`|u_i| > u_max,i` for symmetric limits).
     pub limit_violations: usize,
-    /// Largest `|u_i| − u_max,i` (≤ 0 when none exceeds).
+    /// Largest excess `max(u_i − upper_i, lower_i − u_i)` (≤ 0 when none exceeds).
     pub worst_limit_excess: f64,
     /// Per shape, in the order given.
     pub shapes: Vec<ShapeStats>,
@@ -445,10 +455,10 @@ impl Report {
 }
 
 /// [`validate`] the tubes of `evaluation`, the evaluation of `reference` on `problem`,
-/// against the problem's own symmetric input limits: the problem passed whole instead of its
-/// pieces.
+/// against the problem's own input limits (symmetric or not, [`validate_bounds`]): the
+/// problem passed whole instead of its pieces.
 ///
-/// Errors: the problem has no symmetric input limits ([`Error::Unsupported`]), and those of
+/// Errors: the problem has no input limits ([`Error::Unsupported`]), and those of
 /// [`validate`].
 pub fn validate_plan<Sys, const NP: usize, R>(
     problem: &crate::problem::Problem<Sys, NP>,
@@ -460,16 +470,16 @@ where
     Sys: ClosedLoop<NP>,
     R: Reference + ?Sized,
 {
-    let limits = problem.symmetric_input_limits().ok_or(Error::Unsupported {
-        what: "a Monte Carlo validation without symmetric input limits",
+    let limits = problem.input_limits().ok_or(Error::Unsupported {
+        what: "a Monte Carlo validation without input limits",
     })?;
-    validate(
+    validate_bounds(
         problem.system(),
         reference,
         problem.grid(),
         &evaluation.trajectory,
         problem.uncertainty(),
-        limits,
+        &limits.0,
         cfg,
     )
 }
@@ -589,6 +599,12 @@ struct DrawResult {
     limit_excess: f64,
     /// per shape: (strict, 2pct, worst excess pct)
     per_shape: Vec<(bool, bool, f64)>,
+    /// Per input, the largest excess over the upper and under the lower bound.
+    above: Vec<f64>,
+    below: Vec<f64>,
+    /// Signed extremes of the inputs.
+    max_u: f64,
+    min_u: f64,
     hyper_ok: bool,
     kept: Option<Draw>,
     obstacle_distance: f64,
@@ -611,7 +627,8 @@ pub fn draw<const NP: usize>(unc: &Uncertainty<NP>, seed: u64, index: u64) -> [f
     unc.point(&c)
 }
 
-/// Run the campaign around the nominal rollout `nominal` (with its sensitivity).
+/// Run the campaign around the nominal rollout `nominal` (with its sensitivity), against the
+/// symmetric input limits `|u_i| ≤ limits_i` ([`validate_bounds`] with `−limits ≤ u ≤ limits`).
 ///
 /// Errors: mismatched sizes, non-positive limits, no draws (a Gaussian needs
 /// [`MonteCarlo::samples`] > 0: it has no vertices), shapes that do not fit the uncertainty
@@ -631,13 +648,33 @@ where
     Sys: ClosedLoop<NP> + ?Sized,
     R: Reference + ?Sized,
 {
+    check_len("input limits", sys.dims().nu, limits.len())?;
+    let bounds = Bounds::symmetric(limits.to_vec())?;
+    validate_bounds(sys, reference, grid, nominal, unc, &bounds, cfg)
+}
+
+/// Run the campaign around the nominal rollout `nominal` against the input bounds
+/// `lower_i ≤ u_i ≤ upper_i` (one-sided limits such as a rotor's `[f_min, f_max]`): the
+/// limit checks, the excess `max(u − upper, lower − u)` and the saturation use both sides.
+///
+/// Errors: as [`validate`].
+#[allow(clippy::too_many_arguments)]
+pub fn validate_bounds<const NP: usize, Sys, R>(
+    sys: &Sys,
+    reference: &R,
+    grid: &Grid,
+    nominal: &Trajectory<NP>,
+    unc: &Uncertainty<NP>,
+    bounds: &Bounds,
+    cfg: &MonteCarlo,
+) -> Result<Report>
+where
+    Sys: ClosedLoop<NP> + ?Sized,
+    R: Reference + ?Sized,
+{
     let dims = sys.dims();
-    check_len("input limits", dims.nu, limits.len())?;
-    for (index, &value) in limits.iter().enumerate() {
-        if value.is_nan() || value <= 0.0 {
-            return Err(Error::ImpossibleLimit { index, value });
-        }
-    }
+    check_len("input limits", dims.nu, bounds.len())?;
+    let (lower, upper) = (bounds.lower(), bounds.upper());
     check_len("nominal trajectory samples", grid.samples, nominal.len())?;
     let gaussian = unc.is_gaussian();
     if cfg.samples == 0 && (!cfg.vertices || gaussian) {
@@ -680,7 +717,7 @@ where
             } else {
                 (unc.radius(TubeShape::Ellipsoid, th), unc.radius(chance, th))
             };
-            let margin = limits[idx % nu] - (u.abs() + radius);
+            let margin = bounds.margin(idx % nu, u, radius);
             if margin < best.2 {
                 best = (idx, sigma, margin);
             }
@@ -740,8 +777,7 @@ where
     let nv = vertices.len();
     let total = cfg.samples + nv;
     let active_idx = active.map(|((idx, _, _), _)| idx);
-    let negative: Vec<f64> = limits.iter().map(|l| -l).collect();
-    let sat = cfg.saturate.then_some((negative.as_slice(), limits));
+    let sat = cfg.saturate.then_some((lower, upper));
     for o in &cfg.obstacles {
         if let Some(&k) = o.position.iter().find(|&&k| k >= dims.nx) {
             return Err(Error::OutOfRange {
@@ -765,7 +801,10 @@ where
                 let (xs, us) = (&run.x, &run.u);
                 let diverged = !matches!(out, Outcome::Completed);
                 let mut max_abs_u = 0.0f64;
+                let (mut max_u, mut min_u) = (f64::NEG_INFINITY, f64::INFINITY);
                 let mut max_per_input = vec![0.0f64; nu];
+                let mut above = vec![f64::NEG_INFINITY; nu];
+                let mut below = vec![f64::NEG_INFINITY; nu];
                 let mut limit_excess = f64::NEG_INFINITY;
                 let mut per_shape = vec![(diverged, diverged, f64::NEG_INFINITY); envs.len()];
                 let keep = s < cfg.keep;
@@ -777,7 +816,10 @@ where
                 };
                 if diverged {
                     max_abs_u = f64::INFINITY;
+                    (max_u, min_u) = (f64::INFINITY, f64::NEG_INFINITY);
                     max_per_input.fill(f64::INFINITY);
+                    above.fill(f64::INFINITY);
+                    below.fill(f64::INFINITY);
                     limit_excess = f64::INFINITY;
                     for ps in per_shape.iter_mut() {
                         ps.2 = f64::INFINITY;
@@ -786,8 +828,12 @@ where
                     for (idx, (&up, &un)) in us.iter().zip(&nominal.u).enumerate() {
                         let c = idx % nu;
                         max_abs_u = max_abs_u.max(up.abs());
+                        (max_u, min_u) = (max_u.max(up), min_u.min(up));
                         max_per_input[c] = max_per_input[c].max(up.abs());
-                        limit_excess = limit_excess.max(up.abs() - limits[c]);
+                        let (a, b) = (up - upper[c], lower[c] - up);
+                        above[c] = above[c].max(a);
+                        below[c] = below[c].max(b);
+                        limit_excess = limit_excess.max(a.max(b));
                         if idx / nu < cfg.tube_skip {
                             // no tube is defined there (radius forced to 0 by convention)
                             continue;
@@ -832,8 +878,9 @@ where
                     }
                 }
                 let hyper_ok = hyper_idx.is_some_and(|h| !per_shape[h].1);
-                let active_violated =
-                    active_idx.is_some_and(|idx| diverged || us[idx].abs() > limits[idx % nu]);
+                let active_violated = active_idx.is_some_and(|idx| {
+                    diverged || us[idx] > upper[idx % nu] || us[idx] < lower[idx % nu]
+                });
                 left.truncate(n_shapes);
                 let kept = keep.then(|| Draw {
                     p: p.to_vec(),
@@ -844,7 +891,11 @@ where
                 DrawResult {
                     diverged,
                     max_abs_u,
+                    max_u,
+                    min_u,
                     max_per_input,
+                    above,
+                    below,
                     limit_excess,
                     per_shape,
                     hyper_ok,
@@ -868,7 +919,7 @@ where
             outside_2pct: 0.0,
             paper_invalid: 0.0,
             worst_excess_pct: f64::NEG_INFINITY,
-            margin: envs[k].margin(limits),
+            margin: envs[k].margin_bounds(lower, upper),
             max_radius: max_r[k].clone(),
         })
         .collect();
@@ -877,7 +928,11 @@ where
         vertices: nv,
         diverged: 0,
         max_abs_u: 0.0,
+        max_u: f64::NEG_INFINITY,
+        min_u: f64::INFINITY,
         max_abs_u_per_input: vec![0.0; nu],
+        upper_excess_per_input: vec![f64::NEG_INFINITY; nu],
+        lower_excess_per_input: vec![f64::NEG_INFINITY; nu],
         peaks: Vec::with_capacity(total * nu),
         limit_violations: 0,
         worst_limit_excess: f64::NEG_INFINITY,
@@ -894,7 +949,15 @@ where
         active_count += r.active_violated as usize;
         report.diverged += r.diverged as usize;
         report.max_abs_u = report.max_abs_u.max(r.max_abs_u);
+        report.max_u = report.max_u.max(r.max_u);
+        report.min_u = report.min_u.min(r.min_u);
         for (m, v) in report.max_abs_u_per_input.iter_mut().zip(&r.max_per_input) {
+            *m = m.max(*v);
+        }
+        for (m, v) in report.upper_excess_per_input.iter_mut().zip(&r.above) {
+            *m = m.max(*v);
+        }
+        for (m, v) in report.lower_excess_per_input.iter_mut().zip(&r.below) {
             *m = m.max(*v);
         }
         report.peaks.extend_from_slice(&r.max_per_input);
@@ -929,12 +992,12 @@ where
     if let Some(((idx, sigma, margin), chance)) = active {
         let eps = cfg.epsilon;
         let (lo, hi) = binomial_interval(total as u64, eps, 0.99)?;
-        let (u, limit) = (nominal.u[idx], limits[idx % nu]);
+        let (u, l, h) = (nominal.u[idx], lower[idx % nu], upper[idx % nu]);
         let predicted = if sigma > 0.0 {
             let phi = Normal::standard();
-            phi.sf((limit - u) / sigma) + phi.cdf((-limit - u) / sigma)
+            phi.sf((h - u) / sigma) + phi.cdf((l - u) / sigma)
         } else {
-            (u.abs() > limit) as u8 as f64
+            (u > h || u < l) as u8 as f64
         };
         report.gaussian = Some(GaussianStats {
             target_rate: eps,
