@@ -7,10 +7,12 @@
 //!
 //! Implementation paths (`scoring::Path`), every one a system supports: `generic`
 //! (forward-mode AD through plant and controller), `hand` (the system's hand-written tangent,
-//! docs/DESIGN.md §9.5) and `affine` (superposition, 8 candidates per SIMD register, for closed loops
-//! affine in the reference); for the UR10e also `implicit` (generic, with the plant's forward
-//! dynamics differentiated by the implicit-function theorem). Each system in the paper's
-//! discretisation (Euler) and in RK4; RK4 keys end in `_rk4`.
+//! docs/DESIGN.md §9.5), `lanes` (the hand tangent on a SIMD batch of candidates) and
+//! `affine` (superposition, 8 candidates per SIMD register, for closed loops affine in the
+//! reference); for the UR10e also `implicit` (generic, with the plant's forward dynamics
+//! differentiated by the implicit-function theorem). Each arm system in the paper's
+//! discretisation (Euler) and in RK4 (RK4 keys end in `_rk4`); the quadrotor in RK4 only, with
+//! `lanes_over_generic`, the ratio of the two paths' rates in the same run.
 
 mod common;
 
@@ -23,7 +25,7 @@ use sensitivity_tubes::paper::arm::{PointToPoint, default_start, quarter_turn};
 use sensitivity_tubes::paper::{mass, ur as paper};
 use sensitivity_tubes::rbd::urdf;
 use sensitivity_tubes::robots::serial_arm::{Parameter, Payload, link_masses};
-use sensitivity_tubes::robots::spring_chain;
+use sensitivity_tubes::robots::{quadrotor, spring_chain};
 use sensitivity_tubes::scoring::{Path, Score};
 use sensitivity_tubes::task::InputLimits;
 use sensitivity_tubes::{Integrator, TubeShape};
@@ -36,7 +38,9 @@ enum SystemArg {
     Mass,
     /// The UR10e (201 samples).
     Ur10e,
-    /// Both.
+    /// The quadrotor through the forest (RK4, 601 samples).
+    Quadrotor,
+    /// All three.
     All,
 }
 
@@ -260,6 +264,11 @@ fn report_paths(
         ("affine", Path::Affine),
     ] {
         match problem.scorer(path) {
+            // a path the problem's task does not fit falls back to another: not this path
+            Ok(s) if s.path() != path => println!(
+                "{name:<22} {key:<8} not applicable: the task falls back to {}",
+                s.path()
+            ),
             Ok(_) => {
                 let v = report(name, key, path, problem, args, all)?;
                 out.insert(format!("{key}{suffix}"), v);
@@ -381,7 +390,8 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         args.threads
     };
     let mut out = Map::new();
-    if args.system != SystemArg::Ur10e {
+    let wants = |s: SystemArg| args.system == s || args.system == SystemArg::All;
+    if wants(SystemArg::Mass) {
         let mut m = Map::new();
         for integ in [Integrator::Euler, Integrator::Rk4] {
             let pb = mass::paper_problem(integ, 9)?;
@@ -390,7 +400,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         }
         out.insert("mass".into(), Value::Object(m));
     }
-    if args.system != SystemArg::Mass {
+    if wants(SystemArg::Ur10e) {
         let mut m = Map::new();
         for integ in [Integrator::Euler, Integrator::Rk4] {
             let pb = paper::ur10e_problem(integ)?
@@ -419,6 +429,31 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             m.insert(key.into(), v);
         }
         out.insert("ur10e".into(), Value::Object(m));
+    }
+    if wants(SystemArg::Quadrotor) {
+        // the quadrotor example's problem: 7 parameters, four rotors, RK4 on 10 ms
+        let forest = quadrotor::Forest::default();
+        let unc =
+            quadrotor::parameter_box(&quadrotor::QuadrotorParams::default(), 0.2, 0.2, 0.2, 0.01)?;
+        let pb = quadrotor::forest_problem(&forest, unc)?;
+        let name = format!("quadrotor Rk4 {}", pb.grid().samples);
+        let mut m = Map::new();
+        report_paths(&name, &AnyProblem::new(pb), &args, all, &mut m)?;
+        if let (Some(g), Some(l)) = (m.get("generic_rk4"), m.get("lanes_rk4")) {
+            let ratio =
+                |k: &str| l[k].as_f64().unwrap_or(f64::NAN) / g[k].as_f64().unwrap_or(f64::NAN);
+            println!(
+                "{:<22} lanes / generic: {:.2}x on 1 thread, {:.2}x on {all}",
+                "",
+                ratio("threads_1"),
+                ratio("threads_all")
+            );
+            m.insert(
+                "lanes_over_generic".into(),
+                json!({"threads_1": ratio("threads_1"), "threads_all": ratio("threads_all")}),
+            );
+        }
+        out.insert("quadrotor".into(), Value::Object(m));
     }
     if !args.urdf.is_empty() {
         out.insert("urdf".into(), report_urdfs(&args, all)?);

@@ -88,7 +88,7 @@ use crate::record::Recorder;
 use crate::record::export::{ExportLabels, PlanSamples};
 use crate::reference::{CurveFamily, Reference, SplineReference};
 use crate::robots::serial_arm::{self, ArmLoop, ArmView, PARAMETER_CAPACITIES, Parameter, Payload};
-use crate::robots::{PointMass, SpringChain, UrArm, ur};
+use crate::robots::{PointMass, Quadrotor, SpringChain, UrArm, quadrotor, ur};
 use crate::scoring::{Path, Score, Scorer};
 use crate::task::{InputLimits, StateLimits, TaskTerm, TubePeak};
 use crate::tube::{TubeShape, Uncertainty};
@@ -124,6 +124,31 @@ impl Robot<2> for PointMass {
     fn draw(&self, rec: &mut Recorder, tr: &Trajectory<2>, unc: &Uncertainty<2>) -> Result<()> {
         let (path, half) = crate::paper::mass::position_tube(tr, unc);
         rec.scene(&tr.t, &path, &half)
+    }
+}
+
+/// The quadrotor: the path with its position tube and the vehicle (body and four rotors) at
+/// its attitude along the path.
+impl Robot<{ quadrotor::NP }> for Quadrotor {
+    fn draw(
+        &self,
+        rec: &mut Recorder,
+        tr: &Trajectory<{ quadrotor::NP }>,
+        unc: &Uncertainty<{ quadrotor::NP }>,
+    ) -> Result<()> {
+        let (path, half) =
+            crate::task::position_tube(tr, unc, quadrotor::POSITION, TubeShape::Hyperbox, 0);
+        rec.scene(&tr.t, &path, &half)?;
+        let poses: Vec<_> = (0..tr.len())
+            .map(|i| {
+                let x = tr.x_at(i);
+                (
+                    glam::DVec3::new(x[0], x[1], x[2]),
+                    glam::DQuat::from_xyzw(x[7], x[8], x[9], x[6]),
+                )
+            })
+            .collect();
+        rec.vehicle(&tr.t, &poses, self.nominal.arm_length)
     }
 }
 

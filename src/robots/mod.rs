@@ -13,11 +13,13 @@
 //! settings and published solutions are in [`crate::paper`].
 
 pub mod point_mass;
+pub mod quadrotor;
 pub mod serial_arm;
 pub mod spring_chain;
 pub mod ur;
 
 pub use point_mass::PointMass;
+pub use quadrotor::Quadrotor;
 pub use serial_arm::ArmLoop;
 pub use spring_chain::SpringChain;
 pub use ur::UrArm;
