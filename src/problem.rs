@@ -232,6 +232,18 @@ impl<Sys: ClosedLoop<NP> + Clone, const NP: usize> Problem<Sys, NP> {
         let tight = InputLimits(limits.0.tightened(back_off)?);
         self.to_builder().set(tight).build()
     }
+    /// The same problem with its input bounds moved inwards by `lower_by` from below and
+    /// `upper_by` from above ([`Bounds::tightened_sides`](crate::task::Bounds::tightened_sides)):
+    /// a back-off per side, for one-sided limits such as a rotor's thrust.
+    ///
+    /// Errors: [`Error::Unsupported`] without input limits, and `tightened_sides`'s.
+    pub fn with_input_back_off_sides(&self, lower_by: &[f64], upper_by: &[f64]) -> Result<Self> {
+        let limits = self.input_limits().ok_or(Error::Unsupported {
+            what: "an input back-off on a problem without input limits",
+        })?;
+        let tight = InputLimits(limits.0.tightened_sides(lower_by, upper_by)?);
+        self.to_builder().set(tight).build()
+    }
     /// The same problem on a time grid `factor` times coarser (same horizon and integrator;
     /// `tube_skip` scaled to cover the same time), for the cheap first iterations of a
     /// coarse-to-fine plan ([`Planner::with_warmup`](crate::planner::Planner::with_warmup)).

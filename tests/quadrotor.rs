@@ -240,3 +240,62 @@ fn the_straight_line_through_the_forest_is_infeasible() {
     );
     assert!(ev.violation > 0.0);
 }
+
+#[test]
+fn the_monte_carlo_counts_both_sides_of_the_rotor_bounds() {
+    use sensitivity_tubes::eval::montecarlo::{MonteCarlo, validate_plan};
+    // bounds about hover so tight that draws cross both
+    let (lo, hi) = (10.3, 11.0);
+    let pb = problem(Forest {
+        tf: 2.0,
+        goal: [1.5, 0.5, 1.8, 0.4],
+        rotor_limits: [lo, hi],
+        ..Forest::default()
+    });
+    let r = pb
+        .family()
+        .curve(&pb.family().min_norm_guess().unwrap())
+        .unwrap();
+    let ev = pb.evaluate(&r, &[TubeShape::Hyperbox]).unwrap();
+    for saturate in [false, true] {
+        let mc = MonteCarlo {
+            samples: 6,
+            vertices: false,
+            keep: 6,
+            saturate,
+            ..MonteCarlo::default()
+        };
+        let rep = validate_plan(&pb, &r, &ev, &mc).unwrap();
+        // the same figures from the kept draws' inputs
+        let (mut above, mut below) = ([f64::NEG_INFINITY; 4], [f64::NEG_INFINITY; 4]);
+        let (mut max_u, mut min_u, mut beyond) = (f64::NEG_INFINITY, f64::INFINITY, 0);
+        for d in &rep.kept {
+            let mut out = false;
+            for row in d.u.chunks(4) {
+                for (c, &u) in row.iter().enumerate() {
+                    above[c] = above[c].max(u - hi);
+                    below[c] = below[c].max(lo - u);
+                    (max_u, min_u) = (max_u.max(u), min_u.min(u));
+                    out |= u > hi || u < lo;
+                }
+            }
+            beyond += out as usize;
+        }
+        assert_eq!(rep.upper_excess_per_input, above.to_vec());
+        assert_eq!(rep.lower_excess_per_input, below.to_vec());
+        assert_eq!((rep.max_u, rep.min_u), (max_u, min_u));
+        assert_eq!(rep.limit_violations, beyond);
+        if !saturate {
+            assert!(
+                above.iter().chain(&below).all(|&e| e > 0.0),
+                "{above:?} {below:?}"
+            );
+        }
+        if saturate {
+            assert!(
+                lo <= min_u && max_u <= hi,
+                "saturated inputs in [{min_u}, {max_u}]"
+            );
+        }
+    }
+}

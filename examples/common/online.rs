@@ -238,6 +238,7 @@ impl OnlineArgs {
             constraints: Constraints::Tube,
             carry_sensitivity: self.carry_sensitivity,
             back_off,
+            back_off_lower: vec![],
             goal_states: output_states.clone(),
             goal_weight: self.goal_weight,
             guard_switch: !self.unguarded,

@@ -87,8 +87,15 @@ pub struct Certification {
     pub cost_first_order: f64,
     /// Objective of the certified plan (on the problem with the true limits).
     pub cost_certified: f64,
-    /// Tightening `t_i` per input (the planner's limits were `u_max − t`).
+    /// Tightening `t_i` per input (the planner's limits were `u_max − t`): the larger of the
+    /// two sides'.
     pub tightening: Vec<f64>,
+    /// Tightening of each input's lower bound (equal to [`tightening`](Self::tightening) for
+    /// symmetric limits).
+    pub tightening_lower: Vec<f64>,
+    /// Tightening of each input's upper bound (equal to [`tightening`](Self::tightening) for
+    /// symmetric limits).
+    pub tightening_upper: Vec<f64>,
     /// Whether the deciding validation set showed no excess.
     pub certified: bool,
 }
@@ -108,6 +115,8 @@ impl Certification {
             "cost_certified": self.cost_certified,
             "cost_ratio": self.cost_certified / self.cost_first_order,
             "tightening": self.tightening,
+            "tightening_lower": self.tightening_lower,
+            "tightening_upper": self.tightening_upper,
             "certified": self.certified,
         })
     }
@@ -230,6 +239,8 @@ pub fn certify_bounds<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
                         .zip(&tight_hi)
                         .map(|(a, b)| a.max(*b))
                         .collect(),
+                    tightening_lower: tight_lo,
+                    tightening_upper: tight_hi,
                     certified: val.limit_violations == 0,
                 };
                 return Ok((current, cert));

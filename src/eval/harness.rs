@@ -211,9 +211,7 @@ impl<const NP: usize> PlantSet<NP> {
 }
 
 /// The input bounds of the problem, `(lower, upper)` (`∓∞` where none).
-fn limits_of<Sys: ClosedLoop<NP>, const NP: usize>(
-    pb: &Problem<Sys, NP>,
-) -> (Vec<f64>, Vec<f64>) {
+fn limits_of<Sys: ClosedLoop<NP>, const NP: usize>(pb: &Problem<Sys, NP>) -> (Vec<f64>, Vec<f64>) {
     let nu = pb.system().dims().nu;
     match pb.input_limits() {
         Some(l) => (l.0.lower().to_vec(), l.0.upper().to_vec()),
@@ -388,7 +386,13 @@ pub fn run_plant<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
             });
         }
     }
-    check_len("output states", dims.ny, cfg.output_states.len())?;
+    if cfg.output_states.is_empty() || cfg.output_states.len() > dims.ny {
+        return Err(Error::DimensionMismatch {
+            what: "output states (one per output, the first of them when an output is not a state)",
+            expected: dims.ny,
+            got: cfg.output_states.len(),
+        });
+    }
     settings.validate(problem)?;
     let limits = limits_of(problem);
     let sat = cfg
@@ -596,8 +600,11 @@ pub struct OfflinePlans {
     pub robust: PlanResult,
     /// The nominal plan (every tube radius zero): the start of [`Mode::Nominal`].
     pub nominal: PlanResult,
-    /// The tube cycles' back-off per input.
+    /// The tube cycles' back-off per input (of the upper bounds, when it differs by side).
     pub back_off: Vec<f64>,
+    /// The tube cycles' back-off of the lower bounds per input (equal to
+    /// [`back_off`](Self::back_off) for symmetric limits; [`MpcSettings::back_off_lower`]).
+    pub back_off_lower: Vec<f64>,
     /// The certification of the robust plan.
     pub certification: Option<Certification>,
     /// With a certification: the robust plan before it, on the first-order tubes.
@@ -625,13 +632,14 @@ impl OfflinePlans {
 ///
 /// The robust plan is made on `pb` with its input limits backed off by `disturbance` (per
 /// input: what an unmodelled disturbance can add to `u`) and, with `certify_plan`, certified
-/// against the first-order tube's linearisation error ([`certify`]: the true closed loop at
-/// the box's vertices and fresh draws, without the disturbance); the back-off is then
-/// `disturbance` plus the certification's tightening. The nominal plan is made on `pb` with
+/// against the first-order tube's linearisation error ([`certify_bounds`]: the true closed
+/// loop at the box's vertices and fresh draws, without the disturbance); the back-off is then
+/// `disturbance` plus the certification's tightening, per side ([`OfflinePlans::back_off`] and
+/// [`OfflinePlans::back_off_lower`]). The nominal plan is made on `pb` with
 /// every tube radius zero ([`nominal_problem`]) and no back-off.
 ///
-/// Errors: those of the planner and of [`certify`]; certification of a problem without
-/// input limits ([`Error::Unsupported`]).
+/// Errors: those of the planner and of [`certify_bounds`]; certification of a problem
+/// without input limits ([`Error::Unsupported`]).
 pub fn offline_plans<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
     pb: &Problem<Sys, NP>,
     disturbance: &[f64],
@@ -652,6 +660,7 @@ pub fn offline_plans<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
     let nominal = Planner::new(&nominal_pb, cfg)?.optimise(&mut NoObserver)?;
     let planning_wall = t0.elapsed();
     let mut back_off = disturbance.to_vec();
+    let mut back_off_lower = disturbance.to_vec();
     let (mut certification, mut certification_wall, mut first_order) = (None, None, None);
     if certify_plan {
         let t0 = Instant::now();
@@ -669,7 +678,11 @@ pub fn offline_plans<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
         let (certified, c) =
             certify_bounds(&robust_pb, &robust, &limits, TubeShape::Hyperbox, &cc)?;
         certification_wall = Some(t0.elapsed());
-        for (b, t) in back_off.iter_mut().zip(&c.tightening) {
+        // per side: an excess over the upper bound backs off only the upper bound
+        for (b, t) in back_off.iter_mut().zip(&c.tightening_upper) {
+            *b += t;
+        }
+        for (b, t) in back_off_lower.iter_mut().zip(&c.tightening_lower) {
             *b += t;
         }
         first_order = Some(std::mem::replace(&mut robust, certified));
@@ -679,6 +692,7 @@ pub fn offline_plans<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
         robust,
         nominal,
         back_off,
+        back_off_lower,
         certification,
         first_order,
         planning_wall,

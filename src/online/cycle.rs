@@ -94,7 +94,9 @@ pub(crate) fn with_goal<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
     if weight == 0.0 {
         return Ok(pb);
     }
-    let target = pb.family().boundaries().1.y.clone();
+    // the first outputs, one per goal state (an output that is no state, the quadrotor's
+    // yaw, comes last and has no goal)
+    let target = pb.family().boundaries().1.y[..states.len()].to_vec();
     pb.to_builder()
         .term(Goal {
             states: states.to_vec(),

@@ -73,6 +73,7 @@
 //!     constraints: Constraints::Tube,
 //!     carry_sensitivity: false,
 //!     back_off: vec![],
+//!     back_off_lower: vec![],
 //!     goal_states: vec![0, 1, 2],
 //!     goal_weight: 1.0,
 //!     guard_switch: true,
@@ -137,7 +138,14 @@ pub struct MpcSettings {
     /// linearisation error (as [`certify`](crate::eval::certify::certify) measures it) and a
     /// bounded disturbance the planner does not model. Nominal cycles never back off.
     pub back_off: Vec<f64>,
-    /// The tracked outputs' states (`y = x[goal_states]`, one per output) of the goal cost.
+    /// Back-off of the lower input bounds, per input, when it differs from
+    /// [`back_off`](Self::back_off) (empty: the same): for one-sided bounds such as a rotor's
+    /// `[f_min, f_max]`, whose certification tightens each side by its own excess
+    /// ([`Problem::with_input_back_off_sides`]).
+    pub back_off_lower: Vec<f64>,
+    /// The tracked outputs' states (`y = x[goal_states]`, one per output) of the goal cost;
+    /// the first outputs only when the last are not states (the quadrotor's position, not its
+    /// yaw).
     pub goal_states: Vec<usize>,
     /// Weight `w` of a terminal goal cost added to every cycle (0: none): `w ‖y(t_e) − y_e‖²`
     /// on the nominal rollout from the measured state, with `y = x[goal_states]` and `y_e`
@@ -238,7 +246,13 @@ impl MpcSettings {
                 });
             }
         }
-        check_len("output states", dims.ny, self.goal_states.len())?;
+        if self.goal_states.is_empty() || self.goal_states.len() > dims.ny {
+            return Err(Error::DimensionMismatch {
+                what: "output states (one per output, the first of them when an output is not a state)",
+                expected: dims.ny,
+                got: self.goal_states.len(),
+            });
+        }
         if !(self.goal_weight.is_finite() && self.goal_weight >= 0.0) {
             return Err(Error::OutOfRange {
                 what: "goal weight (must be >= 0 and finite)",
@@ -353,8 +367,15 @@ impl<Sys: ClosedLoop<NP> + Clone, const NP: usize> Mpc<Sys, NP> {
     ) -> Result<Self> {
         settings.validate(problem)?;
         let per = settings.steps_per_period(problem.grid())?;
-        let planning = if settings.constraints == Constraints::Tube && !settings.back_off.is_empty()
-        {
+        let tube = settings.constraints == Constraints::Tube;
+        let planning = if tube && !settings.back_off_lower.is_empty() {
+            let nu = problem.system().dims().nu;
+            let upper = match settings.back_off.is_empty() {
+                true => vec![0.0; nu],
+                false => settings.back_off.clone(),
+            };
+            problem.with_input_back_off_sides(&settings.back_off_lower, &upper)?
+        } else if tube && !settings.back_off.is_empty() {
             problem.with_input_back_off(&settings.back_off)?
         } else {
             problem.clone()

@@ -42,12 +42,14 @@ pub fn record_mpc<const NP: usize>(
     let output_states = &cfg.output_states;
     let ny = output_states.len();
     let (mut y, mut y_ref, mut path) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut r, mut dr, mut ddr) = (vec![0.0; ny], vec![0.0; ny], vec![0.0; ny]);
+    // the reference has every output; the first `ny` are the states' ([`crate::online::MpcSettings::goal_states`])
+    let nr = outcome.schedule.ny();
+    let (mut r, mut dr, mut ddr) = (vec![0.0; nr], vec![0.0; nr], vec![0.0; nr]);
     for (i, &t) in outcome.t.iter().enumerate() {
         let x = &outcome.x[i * nx..(i + 1) * nx];
         y.extend(output_states.iter().map(|&s| x[s]));
         outcome.schedule.eval(t, &mut r, &mut dr, &mut ddr);
-        y_ref.extend_from_slice(&r);
+        y_ref.extend_from_slice(&r[..ny]);
         path.push((drawing.point3d)(x));
     }
     let tubes: Vec<Tube3d> = outcome
