@@ -11,7 +11,7 @@ mod common;
 use clap::Parser;
 use sensitivity_tubes::eval::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::paper::mass;
-use sensitivity_tubes::planner::{Planner, PlannerConfig};
+use sensitivity_tubes::planner::PlannerConfig;
 use sensitivity_tubes::record::summary::{PlanRun, PlanSummary};
 use sensitivity_tubes::record::{record_montecarlo, record_plan};
 use sensitivity_tubes::scoring::Path;
@@ -72,7 +72,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         .to_builder()
         .term(obstacles.clone())
         .build()?;
-    let mut planner = Planner::new(
+    let (plan, rec) = common::plan_watched(
         &pb,
         PlannerConfig {
             samples: args.samples,
@@ -82,21 +82,10 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             path: args.path,
             ..PlannerConfig::default()
         },
-    )?;
-    println!("scoring path: {}", planner.path());
-    if let Some(why) = planner.fallback() {
-        println!("  ({why})");
-    }
-    let mut rec = common::recorder(&args.out, args.no_log)?;
-    if let Some(flag) = common::ctrl_c() {
-        planner.set_interrupt(flag);
-    }
-    let plan = planner.optimise(&mut common::watch(
-        args.iterations,
-        pb.family(),
-        rec.as_mut(),
+        &args.out,
+        args.no_log,
         |y| [y[0], y[1], y[2]],
-    )?)?;
+    )?;
 
     let shapes = [
         TubeShape::Hyperbox,

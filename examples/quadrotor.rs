@@ -13,7 +13,7 @@ use clap::Parser;
 use sensitivity_tubes::dynamic::Robot;
 use sensitivity_tubes::eval::certify::{CertifyConfig, certify_bounds};
 use sensitivity_tubes::eval::montecarlo::{self, MonteCarlo, Report};
-use sensitivity_tubes::planner::{Planner, PlannerConfig};
+use sensitivity_tubes::planner::PlannerConfig;
 use sensitivity_tubes::record::summary::{PlanRun, PlanSummary};
 use sensitivity_tubes::record::{record_montecarlo, record_plan};
 use sensitivity_tubes::robots::quadrotor::{self, Forest, QuadrotorParams};
@@ -129,7 +129,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let nominal = QuadrotorParams::default();
     let unc = quadrotor::parameter_box(&nominal, args.mass, args.inertia, args.c_tau_f, args.com)?;
     let pb = quadrotor::forest_problem(&forest, unc)?;
-    let mut planner = Planner::new(
+    let (plan, rec) = common::plan_watched(
         &pb,
         PlannerConfig {
             samples: args.samples,
@@ -139,21 +139,10 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             path: args.path,
             ..PlannerConfig::default()
         },
-    )?;
-    println!("scoring path: {}", planner.path());
-    if let Some(why) = planner.fallback() {
-        println!("  ({why})");
-    }
-    let mut rec = common::recorder(&args.out, args.no_log)?;
-    if let Some(flag) = common::ctrl_c() {
-        planner.set_interrupt(flag);
-    }
-    let plan = planner.optimise(&mut common::watch(
-        args.iterations,
-        pb.family(),
-        rec.as_mut(),
+        &args.out,
+        args.no_log,
         |y| [y[0], y[1], y[2]],
-    )?)?;
+    )?;
 
     let bounds = pb.input_limits().expect("rotor limits").0.clone();
     let (plan, certification) = if args.certify {

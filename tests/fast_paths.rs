@@ -8,9 +8,7 @@
 
 mod common;
 
-use common::{PidPendulum, pendulum_grid, pendulum_reference, rel_err};
-use rand::SeedableRng;
-use rand_distr::{Distribution, Normal};
+use common::{PidPendulum, candidates, pendulum_grid, pendulum_reference, rel_err};
 use sensitivity_tubes::closed_loop::{Tangent, rollout_with};
 use sensitivity_tubes::paper::mass;
 use sensitivity_tubes::paper::ur::ur10e_problem;
@@ -30,25 +28,6 @@ use sensitivity_tubes::{
 };
 
 const TOL: f64 = 1e-12;
-
-/// `K` candidates around the min-norm guess, spread `sd`.
-fn candidates<Sys: ClosedLoop<NP>, const NP: usize>(
-    pb: &Problem<Sys, NP>,
-    k: usize,
-    sd: f64,
-    seed: u64,
-) -> Vec<f64> {
-    let g = pb.family().min_norm_guess().unwrap();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let noise = Normal::new(0.0, sd).unwrap();
-    (0..k)
-        .flat_map(|_| {
-            g.iter()
-                .map(|v| v + noise.sample(&mut rng))
-                .collect::<Vec<_>>()
-        })
-        .collect()
-}
 
 fn scores<Sys: ClosedLoop<NP>, const NP: usize>(
     pb: &Problem<Sys, NP>,

@@ -5,9 +5,7 @@
 
 mod common;
 
-use common::rel_err;
-use rand::SeedableRng;
-use rand_distr::{Distribution, Normal};
+use common::{candidates, rel_err};
 use sensitivity_tubes::closed_loop::{
     Outcome, Rollout, Tangent, Workspace, rollout_with, simulate_perturbed,
 };
@@ -176,19 +174,6 @@ fn tracking_converges_at_hover_and_every_vertex_settles() {
     }
 }
 
-fn candidates(pb: &ForestProblem, k: usize, sd: f64) -> Vec<f64> {
-    let g = pb.family().min_norm_guess().unwrap();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-    let noise = Normal::new(0.0, sd).unwrap();
-    (0..k)
-        .flat_map(|_| {
-            g.iter()
-                .map(|v| v + noise.sample(&mut rng))
-                .collect::<Vec<_>>()
-        })
-        .collect()
-}
-
 fn scores(pb: &ForestProblem, path: Path, cands: &[f64]) -> Vec<Score> {
     let scorer = Scorer::new(pb, path).unwrap();
     assert_eq!(scorer.path(), path);
@@ -202,7 +187,7 @@ fn scores(pb: &ForestProblem, path: Path, cands: &[f64]) -> Vec<Score> {
 #[test]
 fn hand_tangent_equals_ad_and_lanes_equal_hand_bit_for_bit() {
     let pb = short();
-    let c = candidates(&pb, 6, 0.3);
+    let c = candidates(&pb, 6, 0.3, 7);
     let r = pb.family().curve(&c[..pb.family().n_free()]).unwrap();
     let ad = rollout(pb.system(), &r, pb.grid()).unwrap();
     let hand = rollout_with(pb.system(), &r, pb.grid(), Tangent::Hand).unwrap();

@@ -155,6 +155,32 @@ impl Observer for Watch<'_> {
     }
 }
 
+/// Plan `problem` with `config` as the planning examples do: print the scoring path (and why
+/// a faster one was not taken), stop at Ctrl-C with the best plan so far, show the progress
+/// bar and, unless `no_log`, record every iteration to the log at `out` (the heaviest
+/// candidates as 3D paths of their reference through `map`). Returns the plan and the
+/// recorder, for the example to add its plots and close.
+pub fn plan_watched<Sys: sensitivity_tubes::ClosedLoop<NP>, const NP: usize>(
+    problem: &sensitivity_tubes::Problem<Sys, NP>,
+    config: sensitivity_tubes::PlannerConfig,
+    out: &str,
+    no_log: bool,
+    map: impl Fn(&[f64]) -> [f64; 3],
+) -> Result<(PlanResult, Option<sensitivity_tubes::record::Recorder>), Error> {
+    let iterations = config.max_iterations;
+    let mut planner = sensitivity_tubes::Planner::new(problem, config)?;
+    println!("scoring path: {}", planner.path());
+    if let Some(why) = planner.fallback() {
+        println!("  ({why})");
+    }
+    let mut rec = recorder(out, no_log)?;
+    if let Some(flag) = ctrl_c() {
+        planner.set_interrupt(flag);
+    }
+    let plan = planner.optimise(&mut watch(iterations, problem.family(), rec.as_mut(), map)?)?;
+    Ok((plan, rec))
+}
+
 /// Run an example's `run`, printing an error with its message (not its debug form) and
 /// exiting with status 1 on failure.
 pub fn main_with(run: impl FnOnce() -> Result<(), Box<dyn std::error::Error>>) -> ExitCode {

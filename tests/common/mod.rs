@@ -97,3 +97,25 @@ pub fn rel_err(a: &[f64], b: &[f64]) -> f64 {
         .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
         / scale
 }
+
+/// `k` candidates (free control points, flat) around the min-norm guess of `pb`, Gaussian
+/// noise of spread `sd`, seeded by `seed`.
+pub fn candidates<Sys: ClosedLoop<NP>, const NP: usize>(
+    pb: &sensitivity_tubes::Problem<Sys, NP>,
+    k: usize,
+    sd: f64,
+    seed: u64,
+) -> Vec<f64> {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    let g = pb.family().min_norm_guess().unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let noise = Normal::new(0.0, sd).unwrap();
+    (0..k)
+        .flat_map(|_| {
+            g.iter()
+                .map(|v| v + noise.sample(&mut rng))
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
