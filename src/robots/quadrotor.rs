@@ -383,11 +383,6 @@ impl Quadrotor {
         dx[11] = (m2 - (j1 - j3) * w3 * w1) / j2;
         dx[12] = (m3 - (j2 - j1) * w1 * w2) / j3;
     }
-
-    /// The thrusts the controller commands at state `x` for the reference point `r`, on `f64`.
-    pub fn thrusts(&self, x: &[f64; 13], r: &RefPoint<'_>) -> [f64; 4] {
-        self.control_law(x, &Self::rotation(&x[6..10]), r)
-    }
 }
 
 impl ClosedLoop<NP> for Quadrotor {
