@@ -165,6 +165,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     };
     let drawing = MpcDrawing {
         limits: &limits,
+        limits_lower: None,
         point3d: &|x: &[f64]| [x[0], x[1], x[2]],
         tube3d: &|tr: &sensitivity_tubes::Trajectory<2>| mass::position_tube(tr, pb.uncertainty()),
     };

@@ -4,7 +4,8 @@
 //! offline robust plan without replanning, online MPPI with nominal constraints, online MPPI
 //! with hyperbox tubes.
 //!
-//! `cargo run --release --example mpc_quadrotor -- --help`
+//! `cargo run --release --example mpc_quadrotor -- --help`; open `logs/mpc_quadrotor.mcap` in
+//! Foxglove with the layout `examples/foxglove/mpc_quadrotor.json`.
 
 mod common;
 
@@ -131,10 +132,11 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         seed: args.online.seed,
         shown: rec.is_some().then_some(args.plants),
     };
-    let limits = vec![f_max; 4];
+    let (limits, lower) = (vec![f_max; 4], vec![f_min; 4]);
     let unc = pb.uncertainty();
     let drawing = MpcDrawing {
         limits: &limits,
+        limits_lower: Some(&lower),
         point3d: &|x: &[f64]| [x[0], x[1], x[2]],
         tube3d: &|tr: &Trajectory<7>| position_tube(tr, unc, POSITION, TubeShape::Hyperbox, 0),
     };

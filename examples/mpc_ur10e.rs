@@ -162,6 +162,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     };
     let drawing = MpcDrawing {
         limits: &limits,
+        limits_lower: None,
         point3d: &|x: &[f64]| tip_pose(pb.system().model(), &x[..6]).translation,
         tube3d: &|tr: &sensitivity_tubes::Trajectory<7>| {
             tip_tube(pb.system().model(), tr, pb.uncertainty())

@@ -46,6 +46,23 @@ struct InputTubeMirror {
     limit_lower: Vec<f64>,
 }
 
+/// Mirror of `MpcSample`.
+#[derive(Clone, PartialEq, prost::Message)]
+struct MpcSampleMirror {
+    #[prost(double, tag = "1")]
+    t: f64,
+    #[prost(double, repeated, tag = "2")]
+    y: Vec<f64>,
+    #[prost(double, repeated, tag = "3")]
+    y_ref: Vec<f64>,
+    #[prost(double, repeated, tag = "4")]
+    u: Vec<f64>,
+    #[prost(double, repeated, tag = "5")]
+    limit: Vec<f64>,
+    #[prost(double, repeated, tag = "6")]
+    limit_lower: Vec<f64>,
+}
+
 /// Mirror of `MonteCarloSample`.
 #[derive(Clone, PartialEq, prost::Message)]
 struct DrawMirror {
@@ -796,6 +813,7 @@ fn an_online_run_reads_back() {
         y_ref: &y,
         u: &u,
         limit: &[2.0],
+        limit_lower: None,
         path: &path3,
         cycles: &cycles,
         obstacles: &[],
@@ -819,6 +837,9 @@ fn an_online_run_reads_back() {
     assert_eq!(done.counts["/mpc/tube/scene"], 3);
     let back = read_back(&path);
     assert_eq!(back["/mpc/tube/true"].len(), 5);
+    // symmetric limits: the lower bounds are −limit
+    let m = MpcSampleMirror::decode(back["/mpc/tube/true"][2].1.as_slice()).unwrap();
+    assert_eq!((m.limit, m.limit_lower), (vec![2.0], vec![-2.0]));
     assert_eq!(back["/mpc/tube/cycle"][1].0, sim_ns(0.2));
     let scene = SceneUpdate::decode(back["/mpc/tube/scene"][0].1.as_slice()).unwrap();
     let ids: Vec<&str> = scene.entities.iter().map(|e| e.id.as_str()).collect();
@@ -880,6 +901,7 @@ fn an_online_run_shows_its_obstacles() {
         y_ref: &y,
         u: &u,
         limit: &[2.0; 3],
+        limit_lower: Some(&[-1.0, 0.5, -2.0]),
         path: &path3,
         cycles: &cycles,
         obstacles: &obstacles,
@@ -907,6 +929,9 @@ fn an_online_run_shows_its_obstacles() {
     let done = rec.finish().unwrap();
     assert!(!done.counts.contains_key("/mpc/nominal/scene"));
     let back = read_back(&path);
+    // one-sided limits: the lower bounds as given
+    let m = MpcSampleMirror::decode(back["/mpc/tube/true"][0].1.as_slice()).unwrap();
+    assert_eq!(m.limit_lower, [-1.0, 0.5, -2.0]);
     // tube: one scene at the start (the first cycle is later), one per cycle, one at the end
     let scenes = &back["/mpc/tube/scene"];
     assert_eq!(scenes.len(), 4);

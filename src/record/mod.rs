@@ -211,8 +211,10 @@ pub struct MpcSample {
     pub y_ref: Vec<f64>,
     /// Commanded input.
     pub u: Vec<f64>,
-    /// Input limits.
+    /// Input limits (the upper bounds).
     pub limit: Vec<f64>,
+    /// The lower bounds (`−limit` for symmetric limits; a rotor's `f_min`).
+    pub limit_lower: Vec<f64>,
 }
 
 /// One replanning cycle, on `/mpc/<mode>/cycle`.
@@ -265,8 +267,11 @@ pub struct MpcTrace<'a> {
     pub y_ref: &'a [f64],
     /// Commanded inputs (`N × nu`).
     pub u: &'a [f64],
-    /// Input limits (`nu`).
+    /// Input limits (`nu`): the upper bounds.
     pub limit: &'a [f64],
+    /// The lower bounds (`nu`), for limits that are not symmetric (a rotor's `f_min`);
+    /// `None`: `−limit`.
+    pub limit_lower: Option<&'a [f64]>,
     /// The true path in 3D (`N` points: the mass, the tool tip).
     pub path: &'a [[f64; 3]],
     /// The cycles, by measurement time.
@@ -927,6 +932,9 @@ impl Recorder {
         check_len("reference outputs (N x ny)", n * run.ny, run.y_ref.len())?;
         check_len("commanded inputs (N x nu)", n * run.nu, run.u.len())?;
         check_len("input limits (nu)", run.nu, run.limit.len())?;
+        if let Some(l) = run.limit_lower {
+            check_len("lower input limits (nu)", run.nu, l.len())?;
+        }
         check_len("true path (N points)", n, run.path.len())?;
         for o in run.obstacles {
             o.validate()?;
@@ -962,6 +970,10 @@ impl Recorder {
             .entry(topics[2].clone())
             .or_insert_with(|| Arc::new(ctx.channel_builder(topics[2].clone()).build()))
             .clone();
+        let limit_lower: Vec<f64> = match run.limit_lower {
+            Some(l) => l.to_vec(),
+            None => run.limit.iter().map(|l| -l).collect(),
+        };
         for (i, &t) in run.t.iter().enumerate() {
             let ns = sim_ns(t);
             samples.log_with_time(
@@ -971,6 +983,7 @@ impl Recorder {
                     y_ref: run.y_ref[i * run.ny..(i + 1) * run.ny].to_vec(),
                     u: run.u[i * run.nu..(i + 1) * run.nu].to_vec(),
                     limit: run.limit.to_vec(),
+                    limit_lower: limit_lower.clone(),
                 },
                 ns,
             );

@@ -13,8 +13,11 @@ pub type Tube3d = (Vec<[f64; 3]>, Vec<[f64; 3]>);
 /// How a plant's run is drawn by [`record_mpc`].
 #[derive(Clone, Copy)]
 pub struct MpcDrawing<'a, const NP: usize> {
-    /// The input limits drawn beside the inputs.
+    /// The input limits drawn beside the inputs (the upper bounds).
     pub limits: &'a [f64],
+    /// The lower bounds, for limits that are not symmetric (a rotor's `f_min`); `None`:
+    /// `−limits`.
+    pub limits_lower: Option<&'a [f64]>,
     /// The 3D point drawn for a state of the true plant (the mass's position, the arm's tool
     /// tip).
     pub point3d: &'a dyn Fn(&[f64]) -> [f64; 3],
@@ -39,7 +42,7 @@ pub fn record_mpc<const NP: usize>(
     let n = outcome.t.len();
     let nx = outcome.x.len() / n.max(1);
     let nu = outcome.u.len() / n.max(1);
-    let output_states = &cfg.output_states;
+    let output_states = &cfg.controller.goal_states;
     let ny = output_states.len();
     let (mut y, mut y_ref, mut path) = (Vec::new(), Vec::new(), Vec::new());
     // the reference has every output; the first `ny` are the states' ([`crate::online::MpcSettings::goal_states`])
@@ -94,6 +97,7 @@ pub fn record_mpc<const NP: usize>(
         y_ref: &y_ref,
         u: &outcome.u,
         limit: drawing.limits,
+        limit_lower: drawing.limits_lower,
         path: &path,
         cycles: &cycles,
         obstacles: &obstacles,
