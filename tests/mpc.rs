@@ -212,7 +212,6 @@ fn the_harness_is_deterministic_for_any_number_of_plant_threads() {
             guard_switch: false,
             deadline: None,
         },
-        output_states: vec![0, 1, 2],
         obstacles: vec![],
         disturbance: Disturbance {
             pulse: Some((1.5, 0.2, vec![0.0, 0.0, 2.0])),
@@ -295,7 +294,6 @@ fn the_pulse_back_off_is_the_worst_response_of_the_full_closed_loop() {
             guard_switch: false,
             deadline: None,
         },
-        output_states: vec![0, 1, 2],
         obstacles: vec![],
         disturbance: Disturbance {
             pulse,

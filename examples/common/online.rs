@@ -239,14 +239,14 @@ impl OnlineArgs {
             carry_sensitivity: self.carry_sensitivity,
             back_off,
             back_off_lower: vec![],
-            goal_states: output_states.clone(),
+            goal_states: output_states,
             goal_weight: self.goal_weight,
             guard_switch: !self.unguarded,
             deadline: self.deadline_ms.map(|d| d * 1e-3),
         };
         HarnessConfig {
             plant_threads: self.plant_threads,
-            ..HarnessConfig::new(controller, output_states)
+            ..HarnessConfig::new(controller)
         }
     }
 

@@ -99,10 +99,10 @@ impl<const NP: usize> Disturbance<NP> {
 #[derive(Debug, Clone, PartialEq)]
 pub struct HarnessConfig<const NP: usize> {
     /// The controller of every online plant; its [`MpcSettings::constraints`] is set by the
-    /// mode ([`Mode::constraints`]).
+    /// mode ([`Mode::constraints`]). Its [`MpcSettings::goal_states`] are the tracked
+    /// outputs' states of every mode, offline included: the final error and the recorded
+    /// outputs are taken on them.
     pub controller: MpcSettings,
-    /// The tracked outputs' states (`y = x[output_states]`), for the final error.
-    pub output_states: Vec<usize>,
     /// Obstacles whose clearance by the true position is reported (point, no tube).
     pub obstacles: Vec<Obstacles>,
     /// Disturbances of the true plants.
@@ -119,12 +119,11 @@ pub struct HarnessConfig<const NP: usize> {
 }
 
 impl<const NP: usize> HarnessConfig<NP> {
-    /// `controller` on plants whose final error is taken on `output_states`: no obstacles,
+    /// `controller` on plants whose final error is taken on its goal states: no obstacles,
     /// no disturbance, no saturation, one plant at a time, no plans kept.
-    pub fn new(controller: MpcSettings, output_states: Vec<usize>) -> Self {
+    pub fn new(controller: MpcSettings) -> Self {
         Self {
             controller,
-            output_states,
             obstacles: Vec::new(),
             disturbance: Disturbance::default(),
             saturate: false,
@@ -378,21 +377,7 @@ pub fn run_plant<Sys: ClosedLoop<NP> + Clone, const NP: usize>(
     };
     let per = settings.steps_per_period(&g)?;
     cfg.disturbance.validate(dims.nu, dims.nx)?;
-    for &s in &cfg.output_states {
-        if s >= dims.nx {
-            return Err(Error::OutOfRange {
-                what: "output state index (must be below n_x)",
-                value: s as f64,
-            });
-        }
-    }
-    if cfg.output_states.is_empty() || cfg.output_states.len() > dims.ny {
-        return Err(Error::DimensionMismatch {
-            what: "output states (one per output, the first of them when an output is not a state)",
-            expected: dims.ny,
-            got: cfg.output_states.len(),
-        });
-    }
+    // (the goal states, on which the final error is taken, included)
     settings.validate(problem)?;
     let limits = limits_of(problem);
     let sat = cfg
@@ -504,7 +489,8 @@ fn finish_outcome<Sys: ClosedLoop<NP>, const NP: usize>(
     }
     let (_, end) = problem.family().boundaries();
     let final_error = cfg
-        .output_states
+        .controller
+        .goal_states
         .iter()
         .zip(&end.y)
         .map(|(&s, g)| (x_final[s] - g).powi(2))
