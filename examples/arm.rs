@@ -291,7 +291,7 @@ fn choices(
     payload: bool,
 ) -> Result<Vec<(Parameter, f64)>, Box<dyn std::error::Error>> {
     use sensitivity_tubes::check;
-    let rel = parse_relative("--link-masses", &args.link_masses)?;
+    let rel = common::fraction(&args.link_masses).map_err(|e| format!("--link-masses: {e}"))?;
     if let Err(e) = check::relative_half_width("--link-masses", rel) {
         // at 100 % or more a link's mass (and its moments) reaches zero or below at a vertex
         let body = model
@@ -361,16 +361,6 @@ fn choices(
         }
         e => e.into(),
     })
-}
-
-/// `20%` or `0.2`, finite and `>= 0`, read for `flag`.
-fn parse_relative(flag: &'static str, s: &str) -> Result<f64, Box<dyn std::error::Error>> {
-    let v = match s.strip_suffix('%') {
-        Some(p) => p.trim().parse::<f64>().map(|v| v / 100.0),
-        None => s.trim().parse::<f64>(),
-    }
-    .map_err(|e| format!("{flag}: cannot read {s:?} as a fraction (20% or 0.2): {e}"))?;
-    Ok(sensitivity_tubes::check::non_negative(flag, v)?)
 }
 
 fn plan(

@@ -34,17 +34,13 @@ enum UncertaintyArg {
     Gaussian,
 }
 
-/// A fraction written as `10%` or `0.1`.
-fn fraction(s: &str) -> Result<f64, String> {
-    let (v, scale) = match s.strip_suffix('%') {
-        Some(v) => (v, 0.01),
-        None => (s, 1.0),
-    };
-    let x = v.trim().parse::<f64>().map_err(|e| format!("{s}: {e}"))? * scale;
-    if x.is_finite() && x > 0.0 {
+/// A positive fraction written as `10%` or `0.1`.
+fn positive_fraction(s: &str) -> Result<f64, String> {
+    let x = common::fraction(s)?;
+    if x > 0.0 {
         Ok(x)
     } else {
-        Err(format!("{s}: must be positive and finite"))
+        Err(format!("{s}: must be positive"))
     }
 }
 
@@ -84,7 +80,7 @@ struct Args {
     confidence: f64,
     /// Standard deviation of each parameter relative to its nominal value, `10%` or `0.1`
     /// (gaussian only; diagonal covariance).
-    #[arg(long, default_value = "10%", value_parser = fraction)]
+    #[arg(long, default_value = "10%", value_parser = positive_fraction)]
     sigma: f64,
     /// Joint chance tube over the whole trajectory, z = sqrt(χ²₂(1 − ε)), instead of the
     /// per-constraint z = Φ⁻¹(1 − ε) (gaussian only).

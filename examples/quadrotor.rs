@@ -45,14 +45,14 @@ struct Args {
     /// Distance the position tube keeps from every tree (m).
     #[arg(long, default_value_t = 0.01)]
     clearance: f64,
-    /// Half-width of the mass, relative.
-    #[arg(long, default_value_t = 0.2)]
+    /// Half-width of the mass, relative (`20%` or `0.2`).
+    #[arg(long, default_value = "20%", value_parser = common::fraction)]
     mass: f64,
-    /// Half-width of each principal inertia, relative.
-    #[arg(long, default_value_t = 0.2)]
+    /// Half-width of each principal inertia, relative (`20%` or `0.2`).
+    #[arg(long, default_value = "20%", value_parser = common::fraction)]
     inertia: f64,
-    /// Half-width of the drag-to-thrust ratio c_tau_f, relative.
-    #[arg(long, default_value_t = 0.2)]
+    /// Half-width of the drag-to-thrust ratio c_tau_f, relative (`20%` or `0.2`).
+    #[arg(long, default_value = "20%", value_parser = common::fraction)]
     c_tau_f: f64,
     /// Half-width of each horizontal centre-of-mass offset (m).
     #[arg(long, default_value_t = 0.01)]

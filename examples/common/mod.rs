@@ -44,6 +44,25 @@ impl ModelArg {
     }
 }
 
+/// A relative half-width or spread written `20%` or `0.2`, finite and `>= 0` (the value
+/// parser of the examples' relative flags; a flag that needs more checks its own range).
+pub fn fraction(s: &str) -> Result<f64, String> {
+    let (v, per) = match s.strip_suffix('%') {
+        Some(v) => (v, 100.0),
+        None => (s, 1.0),
+    };
+    let x = v
+        .trim()
+        .parse::<f64>()
+        .map_err(|e| format!("cannot read {s:?} as a fraction (20% or 0.2): {e}"))?
+        / per;
+    if x.is_finite() && x >= 0.0 {
+        Ok(x)
+    } else {
+        Err(format!("{s}: must be >= 0 and finite"))
+    }
+}
+
 /// Set the global thread pool (`0`: all cores) and return its size.
 pub fn init_threads(threads: usize) -> Result<usize, Box<dyn std::error::Error>> {
     if threads > 0 {
