@@ -300,7 +300,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             "dt": forest.ts,
             "tf": forest.tf,
             "gravity": quadrotor::GRAVITY,
-            "desired_rates": "Omega_d = (0, 0, yaw rate of the reference), dOmega_d = (0, 0, yaw acceleration)",
+            "desired_rates": quadrotor::DESIRED_RATES,
             "start": forest.start,
             "goal": forest.goal,
         },

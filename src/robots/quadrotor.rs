@@ -84,6 +84,9 @@ pub const PARAMETER_NAMES: [&str; NP] =
     ["mass", "J_xx", "J_yy", "J_zz", "c_tau_f", "com_x", "com_y"];
 /// State indices of the position `p`.
 pub const POSITION: [usize; 3] = [0, 1, 2];
+/// How the controller takes its desired rates, in words (the `quadrotor` example's summary,
+/// `model.desired_rates`): the simplification of the [module docs](self).
+pub const DESIRED_RATES: &str = "Omega_d = (R_d^T dR_d/dt)^vee, with dR_d/dt from dA/dt = -k_x e_v - k_v de_v, de_v = (f/m_n) R e_3 - g e_3 - ddp_d (the nominal model's acceleration; the reference's jerk taken as 0); dOmega_d = 0";
 
 /// The vehicle's parameters: the uncertain ones and the arm length.
 #[derive(Debug, Clone, Copy, PartialEq)]
