@@ -12,14 +12,13 @@ mod common;
 use clap::Parser;
 use sensitivity_tubes::dynamic::Robot;
 use sensitivity_tubes::eval::certify::{CertifyConfig, certify_bounds};
-use sensitivity_tubes::eval::montecarlo::{self, MonteCarlo, Report};
+use sensitivity_tubes::eval::montecarlo::{self, MonteCarlo};
 use sensitivity_tubes::planner::PlannerConfig;
-use sensitivity_tubes::record::summary::{PlanRun, PlanSummary};
+use sensitivity_tubes::record::summary::{PlanRun, PlanSummary, QuadrotorSummary};
 use sensitivity_tubes::record::{record_montecarlo, record_plan};
 use sensitivity_tubes::robots::quadrotor::{self, Forest, QuadrotorParams};
 use sensitivity_tubes::scoring::Path;
-use sensitivity_tubes::{ClosedLoop, Evaluation, Integrator, TubeShape};
-use serde_json::json;
+use sensitivity_tubes::{Integrator, TubeShape};
 
 #[derive(Parser)]
 #[command(about = "A quadrotor through a forest, rotor-thrust and position tubes")]
@@ -87,36 +86,6 @@ fn main() -> std::process::ExitCode {
     common::main_with(run)
 }
 
-/// The two margins of a rollout (negative: violated): thrust (hyperbox tube against
-/// `[f_min, f_max]`) and trees (signed distance of the position tube to the nearest tree,
-/// less the clearance).
-fn margins(pb: &quadrotor::ForestProblem, ev: &Evaluation<7>) -> (f64, f64) {
-    let trees = pb.task().obstacles().next().expect("the forest has trees");
-    let distance = trees.margin(
-        &ev.trajectory,
-        pb.uncertainty(),
-        TubeShape::Hyperbox,
-        pb.tube_skip(),
-    );
-    (
-        ev.margin_of(TubeShape::Hyperbox).unwrap_or(f64::NAN),
-        distance - trees.clearance,
-    )
-}
-
-/// The Monte Carlo summary of the keys.
-fn mc_json(rep: &Report, saturated: bool, seed: u64) -> serde_json::Value {
-    let mut v = rep.to_json(seed, saturated);
-    v["samples"] = json!(rep.draws - rep.vertices);
-    v["draws"] = json!(rep.draws);
-    v["max_thrust"] = json!(rep.max_u);
-    v["min_thrust"] = json!(rep.min_u);
-    v["obstacle_hits"] = json!(rep.obstacle_hits);
-    v["worst_penetration"] = json!(rep.worst_penetration);
-    v["min_obstacle_distance"] = json!(rep.min_obstacle_distance);
-    v
-}
-
 fn run() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
     let threads = common::init_threads(args.threads)?;
@@ -176,8 +145,8 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let guess = pb.family().curve(&pb.family().min_norm_guess()?)?;
     let ev_guess = pb.evaluate(&guess, &shapes)?;
     let ev = pb.evaluate(&plan.reference, &shapes)?;
-    let (thrust_guess, clear_guess) = margins(&pb, &ev_guess);
-    let (thrust_plan, clear_plan) = margins(&pb, &ev);
+    let (thrust_guess, clear_guess) = quadrotor::forest_margins(&pb, &ev_guess);
+    let (thrust_plan, clear_plan) = quadrotor::forest_margins(&pb, &ev);
     let obstacles = pb.task().obstacles().next().expect("trees").clone();
     let mc = |saturate: bool, keep: usize| {
         montecarlo::validate_plan(
@@ -238,13 +207,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     );
     // the quaternion's norm along the plan: RK4 does not keep it at 1 (the rotation is taken
     // as R_h(q)/|q|^2, so this changes nothing computed)
-    let tr = &ev.trajectory;
-    let drift = (0..tr.len())
-        .map(|i| {
-            let q = &tr.x_at(i)[6..10];
-            ((q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt() - 1.0).abs()
-        })
-        .fold(0.0f64, f64::max);
+    let drift = quadrotor::attitude_drift(&ev.trajectory);
     println!("attitude: max | |q| - 1 | along the plan {drift:.2e}");
     println!();
     for (title, r) in [
@@ -265,82 +228,35 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         );
     }
 
-    let sys = pb.system();
-    let gains = sys.gains;
-    let mut plan_json = PlanSummary::of(
-        &plan,
-        &ev,
-        &shapes,
-        PlanRun {
-            shape: TubeShape::Hyperbox,
-            threads,
-            integrator: Integrator::Rk4,
-            seed: args.seed,
-        },
-    )
+    let summary = QuadrotorSummary {
+        problem: &pb,
+        forest: &forest,
+        plan: PlanSummary::of(
+            &plan,
+            &ev,
+            &shapes,
+            PlanRun {
+                shape: TubeShape::Hyperbox,
+                threads,
+                integrator: Integrator::Rk4,
+                seed: args.seed,
+            },
+        ),
+        evaluation: &ev,
+        guess: &ev_guess,
+        montecarlo: &rep,
+        saturated: &rep_sat,
+        seed: args.seed,
+        certification: certification.as_ref(),
+    }
     .to_json();
-    plan_json["obstacle_margin"] = json!(clear_plan);
-    plan_json["coefficients_convention"] = json!(format!(
-        "per flat output x, y, z, yaw: monomials in absolute time t in [0, {}] s, highest power first",
-        args.tf
-    ));
-    let mut mc_no_sat = mc_json(&rep, false, args.seed);
-    mc_no_sat["saturated_run"] = mc_json(&rep_sat, true, args.seed);
-    let hw = pb.uncertainty().half_width();
-    let summary = json!({
-        "model": {
-            "mass": sys.nominal.mass,
-            "inertia": sys.nominal.inertia,
-            "arm_length": sys.nominal.arm_length,
-            "c_tau_f": sys.nominal.c_tau_f,
-            "gains": {"k_x": gains.kx, "k_v": gains.kv, "k_R": gains.kr, "k_Omega": gains.kw},
-            "attitude": "unit quaternion (w, x, y, z), body to world; R = R_h(q)/|q|^2",
-            "attitude_drift": drift,
-            "integrator": "rk4",
-            "dt": forest.ts,
-            "tf": forest.tf,
-            "gravity": quadrotor::GRAVITY,
-            "desired_rates": quadrotor::DESIRED_RATES,
-            "start": forest.start,
-            "goal": forest.goal,
-        },
-        "parameters": quadrotor::PARAMETER_NAMES
-            .iter()
-            .zip(sys.nominal())
-            .zip(hw)
-            .map(|((name, nominal), delta)| json!({"name": name, "nominal": nominal, "delta": delta}))
-            .collect::<Vec<_>>(),
-        "rotor_limits": forest.rotor_limits,
-        "altitude_limits": forest.altitude,
-        "clearance": forest.clearance,
-        "obstacles": forest.obstacles.iter().map(|o| o.to_json()).collect::<Vec<_>>(),
-        "plan": {
-            "feasible": plan.feasible,
-            "cost": ev.cost,
-            "hyperbox_margin": thrust_plan,
-            "obstacle_margin": clear_plan,
-            "obstacle_margin_convention": "min over time and trees of the signed distance between the position tube (hyperbox) and the tree, less the clearance",
-            "coefficients": plan.reference.to_monomials(),
-            "rollouts": plan.rollouts,
-            "wall_s": plan.wall.as_secs_f64(),
-            "details": plan_json,
-        },
-        "initial_guess": {
-            "cost": ev_guess.cost,
-            "hyperbox_margin": thrust_guess,
-            "obstacle_margin": clear_guess,
-            "feasible": ev_guess.violation == 0.0,
-        },
-        "montecarlo": mc_no_sat,
-        "certification": certification.as_ref().map(|c| c.to_json()),
-    });
     common::write_summary(&args.summary, &summary)?;
     println!();
     println!("summary: {}", args.summary);
     if let Some(mut r) = rec {
         record_plan(&mut r, &pb, &ev.trajectory, 50.0)?;
         // the path with its position tube and the vehicle along it
-        sys.draw(&mut r, &ev.trajectory, pb.uncertainty())?;
+        pb.system().draw(&mut r, &ev.trajectory, pb.uncertainty())?;
         record_montecarlo(&mut r, &ev.trajectory, &rep)?;
         let done = r.finish()?;
         println!("log: {} ({} messages)", done.path.display(), done.total());

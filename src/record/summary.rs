@@ -16,6 +16,7 @@ use crate::eval::montecarlo::Report;
 use crate::paper::mass;
 use crate::planner::PlanResult;
 use crate::problem::Evaluation;
+use crate::robots::quadrotor::{self, Forest, ForestProblem};
 use crate::tube::{TubeShape, Uncertainty};
 use serde_json::{Map, Value, json};
 
@@ -209,6 +210,121 @@ impl MassSummary<'_> {
             },
             "montecarlo": self.montecarlo.to_json(self.seed, false),
             "second_order": self.second_order.map(InputBound::to_json),
+            "certification": self.certification.map(Certification::to_json),
+        })
+    }
+}
+
+/// The `quadrotor` example's summary of a flight through the forest
+/// (`logs/quadrotor.summary.json`): the model with its controller in words (enough to
+/// re-simulate the plan), the parameters, the bounds and trees, the plan and the straight
+/// guess with their margins ([`quadrotor::forest_margins`]), and the Monte Carlo checks
+/// without and with rotor saturation.
+#[derive(Debug, Clone)]
+pub struct QuadrotorSummary<'a> {
+    /// The problem.
+    pub problem: &'a ForestProblem,
+    /// The task it was built from.
+    pub forest: &'a Forest,
+    /// The plan's part.
+    pub plan: PlanSummary<'a>,
+    /// The plan evaluated (its rollout with sensitivity).
+    pub evaluation: &'a Evaluation<{ quadrotor::NP }>,
+    /// The min-norm guess (the straight line) evaluated.
+    pub guess: &'a Evaluation<{ quadrotor::NP }>,
+    /// Monte Carlo without rotor saturation.
+    pub montecarlo: &'a Report,
+    /// Monte Carlo with the rotors saturated at their bounds.
+    pub saturated: &'a Report,
+    /// The Monte Carlo seed.
+    pub seed: u64,
+    /// The certification, when the plan was certified.
+    pub certification: Option<&'a Certification>,
+}
+
+impl QuadrotorSummary<'_> {
+    /// The summary as JSON: `model` (`mass`, `inertia`, `arm_length`, `c_tau_f`, `gains`,
+    /// `attitude` and its measured `attitude_drift`, `integrator`, `dt`, `tf`,
+    /// `desired_rates`, …), `parameters` (`[{name, nominal, delta}]`), `rotor_limits`,
+    /// `altitude_limits`, `clearance`, `obstacles`, `plan` (`feasible`, `cost`,
+    /// `hyperbox_margin` of the thrust tube, `obstacle_margin`, `coefficients`, `rollouts`,
+    /// `wall_s`, and [`PlanSummary::to_json`] as `details`), `initial_guess` (`cost`,
+    /// `hyperbox_margin`, `obstacle_margin`, `feasible`), `montecarlo` (with `samples`,
+    /// `max_thrust`, `min_thrust`, `obstacle_hits`, `worst_penetration`, and the saturated
+    /// run as `saturated_run`) and `certification`.
+    pub fn to_json(&self) -> Value {
+        let pb = self.problem;
+        let sys = pb.system();
+        let forest = self.forest;
+        let result = self.plan.plan;
+        let (thrust, clear) = quadrotor::forest_margins(pb, self.evaluation);
+        let (thrust_guess, clear_guess) = quadrotor::forest_margins(pb, self.guess);
+        let mut details = self.plan.to_json();
+        details["obstacle_margin"] = json!(clear);
+        details["coefficients_convention"] = json!(format!(
+            "per flat output x, y, z, yaw: monomials in absolute time t in [0, {}] s, highest power first",
+            forest.tf
+        ));
+        let mc = |rep: &Report, saturated: bool| {
+            let mut v = rep.to_json(self.seed, saturated);
+            v["samples"] = json!(rep.draws - rep.vertices);
+            v["draws"] = json!(rep.draws);
+            v["max_thrust"] = json!(rep.max_u);
+            v["min_thrust"] = json!(rep.min_u);
+            v["obstacle_hits"] = json!(rep.obstacle_hits);
+            v["worst_penetration"] = json!(rep.worst_penetration);
+            v["min_obstacle_distance"] = json!(rep.min_obstacle_distance);
+            v
+        };
+        let mut montecarlo = mc(self.montecarlo, false);
+        montecarlo["saturated_run"] = mc(self.saturated, true);
+        let g = sys.gains;
+        let hw = pb.uncertainty().half_width();
+        json!({
+            "model": {
+                "mass": sys.nominal.mass,
+                "inertia": sys.nominal.inertia,
+                "arm_length": sys.nominal.arm_length,
+                "c_tau_f": sys.nominal.c_tau_f,
+                "gains": {"k_x": g.kx, "k_v": g.kv, "k_R": g.kr, "k_Omega": g.kw},
+                "attitude": "unit quaternion (w, x, y, z), body to world; R = R_h(q)/|q|^2",
+                "attitude_drift": quadrotor::attitude_drift(&self.evaluation.trajectory),
+                "integrator": "rk4",
+                "dt": forest.ts,
+                "tf": forest.tf,
+                "gravity": quadrotor::GRAVITY,
+                "desired_rates": quadrotor::DESIRED_RATES,
+                "start": forest.start,
+                "goal": forest.goal,
+            },
+            "parameters": quadrotor::PARAMETER_NAMES
+                .iter()
+                .zip(sys.nominal.vector())
+                .zip(hw)
+                .map(|((name, nominal), delta)| json!({"name": name, "nominal": nominal, "delta": delta}))
+                .collect::<Vec<_>>(),
+            "rotor_limits": forest.rotor_limits,
+            "altitude_limits": forest.altitude,
+            "clearance": forest.clearance,
+            "obstacles": forest.obstacles.iter().map(|o| o.to_json()).collect::<Vec<_>>(),
+            "plan": {
+                "feasible": result.feasible,
+                "cost": self.evaluation.cost,
+                "hyperbox_margin": thrust,
+                "obstacle_margin": clear,
+                "obstacle_margin_convention": "min over time and trees of the signed distance between the position tube (hyperbox) and the tree, less the clearance",
+                "coefficients": result.reference.to_monomials(),
+                "rollouts": result.rollouts,
+                "wall_s": result.wall.as_secs_f64(),
+                "details": details,
+            },
+            "initial_guess": {
+                "cost": self.guess.cost,
+                "hyperbox_margin": thrust_guess,
+                "obstacle_margin": clear_guess,
+                "feasible": self.guess.violation == 0.0,
+            },
+            "montecarlo": montecarlo,
             "certification": self.certification.map(Certification::to_json),
         })
     }

@@ -67,12 +67,12 @@
 //! once.
 
 use crate::ad::dual::{Dual, Real, Scalar};
-use crate::closed_loop::{ClosedLoop, Dims, RefPoint, TangentScratch};
+use crate::closed_loop::{ClosedLoop, Dims, RefPoint, TangentScratch, Trajectory};
 use crate::error::{Error, Result};
-use crate::problem::Problem;
+use crate::problem::{Evaluation, Problem};
 use crate::reference::{Boundary, CurveFamily, SplineBasis};
 use crate::task::{InputLimits, Obstacle, Obstacles, StateLimits, TerminalKernel};
-use crate::tube::{KernelNorm, Uncertainty};
+use crate::tube::{KernelNorm, TubeShape, Uncertainty};
 use crate::{Grid, Integrator};
 
 /// Gravity (m/s²), along `−z`.
@@ -568,4 +568,37 @@ pub fn forest_problem(forest: &Forest, uncertainty: Uncertainty<NP>) -> Result<F
     })
     .term(StateLimits::new(z_lower, z_upper)?)
     .build()
+}
+
+/// The two margins of an evaluated flight (negative: violated): the rotors'
+/// (`min (f − f_min − α, f_max − f − α)` of the hyperbox thrust tube) and the trees' (the
+/// least signed distance between the position tube's hyperbox and a tree, less the
+/// clearance); `∞` without rotor bounds, NaN without trees (a forest problem has both).
+pub fn forest_margins(problem: &ForestProblem, evaluation: &Evaluation<NP>) -> (f64, f64) {
+    let trees = problem.task().obstacles().next().map_or(f64::NAN, |o| {
+        o.margin(
+            &evaluation.trajectory,
+            problem.uncertainty(),
+            TubeShape::Hyperbox,
+            problem.tube_skip(),
+        ) - o.clearance
+    });
+    (
+        evaluation
+            .margin_of(TubeShape::Hyperbox)
+            .unwrap_or(f64::NAN),
+        trees,
+    )
+}
+
+/// `max_t | ‖q(t)‖ − 1 |` along a rollout: how far the integrator lets the quaternion drift
+/// from the unit sphere (RK4 keeps `‖q‖` only to its truncation error; the rotation
+/// `R_h(q)/‖q‖²` makes the drift change nothing computed).
+pub fn attitude_drift(trajectory: &Trajectory<NP>) -> f64 {
+    (0..trajectory.len())
+        .map(|i| {
+            let q = &trajectory.x_at(i)[6..10];
+            ((q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt() - 1.0).abs()
+        })
+        .fold(0.0f64, f64::max)
 }
