@@ -226,11 +226,7 @@ impl<Sys: ClosedLoop<NP> + Clone, const NP: usize> Problem<Sys, NP> {
     ///
     /// Errors: [`Error::Unsupported`] without input limits, and `tightened`'s.
     pub fn with_input_back_off(&self, back_off: &[f64]) -> Result<Self> {
-        let limits = self.input_limits().ok_or(Error::Unsupported {
-            what: "an input back-off on a problem without input limits",
-        })?;
-        let tight = InputLimits(limits.0.tightened(back_off)?);
-        self.to_builder().set(tight).build()
+        self.with_input_back_off_sides(back_off, back_off)
     }
     /// The same problem with its input bounds moved inwards by `lower_by` from below and
     /// `upper_by` from above ([`Bounds::tightened_sides`](crate::task::Bounds::tightened_sides)):
