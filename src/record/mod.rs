@@ -623,6 +623,14 @@ impl std::fmt::Debug for Recorder {
     }
 }
 
+/// The lower input bounds a trace gives, or `−limit` for symmetric limits.
+fn lower_limits(limit: &[f64], lower: Option<&[f64]>) -> Vec<f64> {
+    match lower {
+        Some(l) => l.to_vec(),
+        None => limit.iter().map(|l| -l).collect(),
+    }
+}
+
 impl Recorder {
     /// Starts a recording that [`finish`](Self::finish) will leave at `path`.
     ///
@@ -744,10 +752,7 @@ impl Recorder {
         };
         self.check_clock("/plan/inputs", sim_ns(t0))?;
         self.check_clock("/plan/states", sim_ns(t0))?;
-        let limit_lower: Vec<f64> = match plan.limit_lower {
-            Some(l) => l.to_vec(),
-            None => plan.limit.iter().map(|l| -l).collect(),
-        };
+        let limit_lower = lower_limits(plan.limit, plan.limit_lower);
         let (nu, nx) = (plan.nu, plan.nx);
         for (i, &t) in plan.t.iter().enumerate() {
             let ns = sim_ns(t);
@@ -970,10 +975,7 @@ impl Recorder {
             .entry(topics[2].clone())
             .or_insert_with(|| Arc::new(ctx.channel_builder(topics[2].clone()).build()))
             .clone();
-        let limit_lower: Vec<f64> = match run.limit_lower {
-            Some(l) => l.to_vec(),
-            None => run.limit.iter().map(|l| -l).collect(),
-        };
+        let limit_lower = lower_limits(run.limit, run.limit_lower);
         for (i, &t) in run.t.iter().enumerate() {
             let ns = sim_ns(t);
             samples.log_with_time(
